@@ -1,4 +1,5 @@
 add_library(directlight
+  src/alpha_model.cpp
   src/animation.cpp
   src/direct_lighting.cpp
   src/display_transform.cpp
@@ -6,12 +7,14 @@ add_library(directlight
   src/import_gltf.cpp
   src/import_obj.cpp
   src/luminaire.cpp
+  src/reference_data.cpp
   src/render.cpp
   src/rng.cpp
   src/scene.cpp
   src/scene_description.cpp
   src/scene_loader.cpp
   src/sphere_sampling.cpp
+  src/temporary_file.cpp
   src/triangle_sampling.cpp
 )
 add_library(directlight::directlight ALIAS directlight)

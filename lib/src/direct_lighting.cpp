@@ -2,6 +2,7 @@
 #include <directlight/error.h>
 
 #include "sampling_math.h"
+#include "triangle_sampling.h"
 #include "strategy_names.h"
 
 #include <algorithm>
@@ -12,6 +13,7 @@
 namespace dl {
 
 using detail::kPi;
+using detail::luminance;
 
 namespace {
 
@@ -23,9 +25,8 @@ constexpr std::pair<AlphaStrategy, std::string_view> kAlphaNames[] = {
     {AlphaStrategy::Uniform, "uniform"},
     {AlphaStrategy::Power, "power"},
     {AlphaStrategy::Estimate, "estimate"},
-    {AlphaStrategy::Center, "center"}};
-
-float luminance(const glm::vec3& c) { return 0.2126f * c.x + 0.7152f * c.y + 0.0722f * c.z; }
+    {AlphaStrategy::Center, "center"},
+    {AlphaStrategy::Fitted, "fitted"}};
 
 // Eq. 3 for one sampled point with the visibility left out: f Le cos(theta) / p.
 glm::vec3 unoccluded(const LightSample& s, const ShadingPoint& sp) {
@@ -35,9 +36,10 @@ glm::vec3 unoccluded(const LightSample& s, const ShadingPoint& sp) {
   return eval_brdf(*sp.material, sp.normal, s.wi, sp.wo) * s.Le * (cos_theta / s.pdf);
 }
 
-// Scratch space for one shading point's alpha distribution, reused so that no sample allocates.
-std::vector<float>& scratch(std::size_t n) {
-  thread_local std::vector<float> buffer;
+// Scratch space for one shading point's luminaire table, reused so that no sample allocates.
+template <typename T>
+std::vector<T>& scratch(std::size_t n) {
+  thread_local std::vector<T> buffer;
   buffer.resize(n);
   return buffer;
 }
@@ -75,8 +77,7 @@ DirectLighting::DirectLighting(const Scene& scene, EstimatorOptions options)
   sun_cross_section_ = kPi * r * r;
 }
 
-// One luminaire's sample, Eq. 3 with its visibility: f Le cos V / p (delta: f E cos V).
-glm::vec3 DirectLighting::one_light(std::size_t i, const ShadingPoint& sp, glm::vec2 u,
+glm::vec3 DirectLighting::light_estimate(std::size_t i, const ShadingPoint& sp, glm::vec2 u,
                                     std::uint64_t& rays) const {
   const LightSample s = scene_->lights().sample(i, sp.point, sp.normal, u);
   const glm::vec3 value = unoccluded(s, sp);
@@ -92,9 +93,7 @@ float DirectLighting::weight(std::size_t i, const ShadingPoint& sp, Rng& rng) co
   const LightSet& lights = scene_->lights();
   switch (options_.alpha) {
     case AlphaStrategy::Uniform: return 1.0f;
-    case AlphaStrategy::Power:
-      return static_cast<std::ptrdiff_t>(i) == sun_ ? luminance(lights.power(i)) * sun_cross_section_
-                                                    : luminance(lights.power(i));
+    case AlphaStrategy::Power: return power(i);
     case AlphaStrategy::Estimate:
       return luminance(unoccluded(lights.sample_for_estimate(i, sp.point, rng.uniform2()), sp));
     case AlphaStrategy::Center: {
@@ -124,12 +123,72 @@ float DirectLighting::weight(std::size_t i, const ShadingPoint& sp, Rng& rng) co
       if (!std::isfinite(s.pdf)) return 0.0f;
       return luminance(unoccluded(s, sp));
     }
+    case AlphaStrategy::Fitted: break;  // alphas() takes the whole table at once
   }
   return 0.0f;
 }
 
+float DirectLighting::power(std::size_t i) const {
+  const float p = luminance(scene_->lights().power(i));
+  return static_cast<std::ptrdiff_t>(i) == sun_ ? p * sun_cross_section_ : p;
+}
+
+void DirectLighting::features(const ShadingPoint& sp, Rng& rng,
+                              std::span<LuminaireFeatures> out) const {
+  const LightSet& lights = scene_->lights();
+  const bool skip_sun = options_.mode == EstimatorMode::SunPlusUnion;
+  for (std::size_t i = 0; i < lights.size(); ++i) {
+    LuminaireFeatures& f = out[i];
+    f = LuminaireFeatures{};
+    f.is_sun = static_cast<std::ptrdiff_t>(i) == sun_;
+    if ((skip_sun && f.is_sun) || !lights.can_contribute(i, sp.point, sp.normal)) continue;
+    f.contributes = true;
+    auto& v = f.value;
+    const float estimate =
+        luminance(unoccluded(lights.sample_for_estimate(i, sp.point, rng.uniform2()), sp));
+    v[kFeatureEstimate] = std::isfinite(estimate) ? std::max(0.0f, estimate) : 0.0f;
+    v[kFeaturePower] = power(i);
+    const LuminaireShape& l = lights[i];
+    if (const auto* sun = std::get_if<SunLuminaire>(&l)) {
+      v[kFeatureDistance] = v[kFeatureCosLuminaire] = v[kFeatureSolidAngle] = kUndefined;
+      v[kFeatureCosReceiver] = std::max(0.0f, glm::dot(sp.normal, sun->direction));
+      continue;
+    }
+    glm::vec3 centre;
+    if (const auto* t = std::get_if<TriangleLuminaire>(&l)) {
+      centre = t->p0 + (t->e1 + t->e2) * (1.0f / 3.0f);
+      v[kFeatureSolidAngle] = static_cast<float>(detail::triangle_solid_angle(*t, sp.point));
+    } else {
+      const auto& s = std::get<SphereLuminaire>(l);
+      centre = s.center;
+      // The cone's 2 pi (1 - cos) with 1 - cos = sin^2 / (1 + cos), free of cancellation.
+      const float d2 = glm::dot(s.center - sp.point, s.center - sp.point);
+      const float sin2 = std::min(1.0f, s.radius * s.radius / d2);
+      v[kFeatureSolidAngle] = 2.0f * kPi * sin2 / (1.0f + std::sqrt(1.0f - sin2));
+      v[kFeatureCosLuminaire] = 1.0f;
+    }
+    const glm::vec3 d = centre - sp.point;
+    const float distance = glm::length(d);
+    v[kFeatureDistance] = distance;
+    const glm::vec3 wi = distance > 0.0f ? d / distance : sp.normal;
+    v[kFeatureCosReceiver] = std::max(0.0f, glm::dot(sp.normal, wi));
+    if (const auto* t = std::get_if<TriangleLuminaire>(&l)) {
+      const float c = -glm::dot(t->normal, wi);
+      v[kFeatureCosLuminaire] = t->emission.two_sided ? std::abs(c) : std::max(0.0f, c);
+    }
+  }
+}
+
 void DirectLighting::alphas(const ShadingPoint& sp, Rng& rng, std::span<float> out) const {
   const LightSet& lights = scene_->lights();
+  if (options_.alpha == AlphaStrategy::Fitted) {
+    std::vector<LuminaireFeatures>& f = scratch<LuminaireFeatures>(lights.size());
+    std::vector<double>& alpha = scratch<double>(lights.size());
+    features(sp, rng, f);
+    fitted_alphas<double>(f, options_.model.theta.data(), alpha);
+    std::copy(alpha.begin(), alpha.end(), out.begin());
+    return;
+  }
   const bool skip_sun = options_.mode == EstimatorMode::SunPlusUnion;
   float total = 0.0f;
   int contributing = 0;
@@ -166,7 +225,7 @@ glm::vec3 DirectLighting::estimate(const ShadingPoint& sp, Rng& rng, std::uint64
       const bool contributes = lights.can_contribute(i, sp.point, sp.normal);
       for (int j = 0; j < k; ++j) {
         const glm::vec2 u = rng.uniform2();  // drawn even when skipped: later numbers stay put
-        if (contributes) sum += one_light(i, sp, u, rays) * inv_k;
+        if (contributes) sum += light_estimate(i, sp, u, rays) * inv_k;
       }
     }
     return sum;
@@ -176,11 +235,11 @@ glm::vec3 DirectLighting::estimate(const ShadingPoint& sp, Rng& rng, std::uint64
   if (options_.mode == EstimatorMode::SunPlusUnion && sun_ >= 0) {
     const glm::vec2 u = rng.uniform2();
     if (lights.can_contribute(static_cast<std::size_t>(sun_), sp.point, sp.normal))
-      sum += one_light(static_cast<std::size_t>(sun_), sp, u, rays);
+      sum += light_estimate(static_cast<std::size_t>(sun_), sp, u, rays);
   }
 
   // Eq. 7 and 8: alpha_i, built once for the K samples, as a running sum for the inverse CDF.
-  std::vector<float>& alpha = scratch(lights.size());
+  std::vector<float>& alpha = scratch<float>(lights.size());
   alphas(sp, rng, alpha);
   float cdf = 0.0f;
   for (float& a : alpha) cdf = (a += cdf);
@@ -196,7 +255,7 @@ glm::vec3 DirectLighting::estimate(const ShadingPoint& sp, Rng& rng, std::uint64
     while (i > 0 && alpha[i] == alpha[i - 1]) --i;  // never a luminaire of zero probability
     const float p = (alpha[i] - (i > 0 ? alpha[i - 1] : 0.0f)) / total;
     if (!(p > 0.0f)) continue;
-    sum += one_light(i, sp, u, rays) * (inv_k / p);
+    sum += light_estimate(i, sp, u, rays) * (inv_k / p);
   }
   return sum;
 }

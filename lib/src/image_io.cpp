@@ -4,12 +4,12 @@
 #include <OpenImageIO/imagebuf.h>
 #include <OpenImageIO/imageio.h>
 
+#include "temporary_file.h"
+
 #include <algorithm>
-#include <atomic>
 #include <cmath>
 #include <optional>
 #include <system_error>
-#include <unistd.h>
 
 namespace dl {
 namespace {
@@ -21,14 +21,6 @@ std::string lower_extension(const fs::path& file) {
   std::string ext = file.extension().string();
   std::transform(ext.begin(), ext.end(), ext.begin(), [](unsigned char c) { return std::tolower(c); });
   return ext;
-}
-
-// A name beside the destination, unique to this process and call, keeping the extension so that
-// OpenImageIO picks the same format.
-fs::path temporary_name(const fs::path& file) {
-  static std::atomic<unsigned> counter{0};
-  return file.parent_path() / ("." + file.stem().string() + ".tmp-" + std::to_string(::getpid()) +
-                               "-" + std::to_string(counter++) + file.extension().string());
 }
 
 }  // namespace
@@ -108,19 +100,13 @@ void write_image(const fs::path& file, const Film& film, const ImageMetadata& me
   ImageBuf out(spec);
   out.set_pixels(ROI(0, film.width, 0, film.height, 0, 1, 0, 3), TypeDesc::FLOAT, rgb.data());
 
-  const fs::path tmp = temporary_name(file);
+  const fs::path tmp = detail::temporary_name(file);
   if (!out.write(tmp.string(), file_type)) {
     std::error_code ec;
     fs::remove(tmp, ec);
     throw Error(file.string() + ": cannot write image: " + out.geterror());
   }
-  std::error_code ec;
-  fs::rename(tmp, file, ec);
-  if (ec) {
-    const std::string why = ec.message();
-    fs::remove(tmp, ec);
-    throw Error(file.string() + ": cannot move the finished image into place: " + why);
-  }
+  detail::move_into_place(tmp, file);
 }
 
 }  // namespace dl

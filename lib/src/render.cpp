@@ -1,6 +1,8 @@
 #include <directlight/direct_lighting.h>
 #include <directlight/render.h>
 
+#include "sampling_math.h"
+
 #include <tbb/blocked_range.h>
 #include <tbb/enumerable_thread_specific.h>
 #include <tbb/global_control.h>
@@ -14,6 +16,8 @@
 
 namespace dl {
 namespace {
+
+using detail::luminance;
 
 // Pinhole camera rays (SCENE_FORMAT.md: right = forward x up, row 0 at the top).
 struct PinholeCamera {
@@ -39,6 +43,53 @@ struct PinholeCamera {
   }
 };
 
+// The shading point of a camera ray's hit: the normal turned towards the viewer.
+ShadingPoint shading_point(const SurfaceHit& hit, const glm::vec3& dir) {
+  ShadingPoint sp;
+  sp.point = hit.point;
+  sp.normal = glm::dot(hit.normal, dir) <= 0.0f ? hit.normal : -hit.normal;
+  sp.wo = -dir;
+  sp.material = hit.material;
+  return sp;
+}
+
+// Runs body(begin, end) over [0, n) on `threads` threads (0: all cores).
+template <typename Body>
+void parallel_range(int threads, int n, int grain, const Body& body) {
+  if (threads <= 0) threads = tbb::this_task_arena::max_concurrency();
+  // More threads than cores is the caller's wish: lift TBB's cap for this call (else it warns
+  // and silently runs fewer).
+  tbb::global_control allow(tbb::global_control::max_allowed_parallelism,
+                            std::max<std::size_t>(threads, tbb::global_control::active_value(
+                                                               tbb::global_control::max_allowed_parallelism)));
+  tbb::task_arena arena(threads);
+  arena.execute([&] {
+    tbb::parallel_for(tbb::blocked_range<int>(0, n, grain),
+                      [&](const tbb::blocked_range<int>& r) { body(r.begin(), r.end()); });
+  });
+}
+
+// Reports progress now and then from any thread, and always at the end.
+class Progress {
+ public:
+  Progress(const std::function<void(double)>& report, int total) : report_(report), total_(total) {}
+  void add(int n) {
+    const int done = done_ += n;
+    if (!report_) return;
+    std::unique_lock lock(mutex_, std::try_to_lock);
+    if (lock.owns_lock() || done == total_) {
+      if (!lock.owns_lock()) lock.lock();
+      report_(static_cast<double>(done) / total_);
+    }
+  }
+
+ private:
+  const std::function<void(double)>& report_;
+  int total_;
+  std::atomic<int> done_{0};
+  std::mutex mutex_;
+};
+
 }  // namespace
 
 Film render(const Scene& scene, const RenderOptions& options, RenderStats* stats) {
@@ -54,12 +105,11 @@ Film render(const Scene& scene, const RenderOptions& options, RenderStats* stats
 
   const DirectLighting direct(scene, options.estimator);
   tbb::enumerable_thread_specific<std::uint64_t> shadow_rays(0);
-  std::atomic<int> rows_done{0};
-  std::mutex progress_mutex;
+  Progress progress(options.progress, h);
 
-  auto render_rows = [&](const tbb::blocked_range<int>& rows) {
+  parallel_range(options.threads, h, 1, [&](int y0, int y1) {
     std::uint64_t& rays = shadow_rays.local();
-    for (int y = rows.begin(); y != rows.end(); ++y) {
+    for (int y = y0; y != y1; ++y) {
       for (int x = 0; x < w; ++x) {
         const std::size_t pixel = std::size_t(y) * w + x;
         // Welford's running mean and sum of squared deviations, in double for long runs.
@@ -70,14 +120,8 @@ Film render(const Scene& scene, const RenderOptions& options, RenderStats* stats
           const glm::vec3 dir = camera.direction(static_cast<float>(x) + jitter.x,
                                                  static_cast<float>(y) + jitter.y);
           glm::vec3 radiance(0.0f);
-          if (auto hit = scene.intersect(Ray{camera.origin, dir})) {
-            ShadingPoint sp;
-            sp.point = hit->point;
-            sp.normal = glm::dot(hit->normal, dir) <= 0.0f ? hit->normal : -hit->normal;
-            sp.wo = -dir;
-            sp.material = hit->material;
-            radiance = scene.emitted(*hit, dir) + direct.estimate(sp, rng, rays);
-          }
+          if (auto hit = scene.intersect(Ray{camera.origin, dir}))
+            radiance = scene.emitted(*hit, dir) + direct.estimate(shading_point(*hit, dir), rng, rays);
           const glm::dvec3 v(radiance);
           const glm::dvec3 delta = v - mean;
           mean += delta / static_cast<double>(k + 1);
@@ -87,25 +131,9 @@ Film render(const Scene& scene, const RenderOptions& options, RenderStats* stats
         film.mean_variance[pixel] =
             spp > 1 ? glm::vec3(m2 / (static_cast<double>(spp) * (spp - 1))) : glm::vec3(0.0f);
       }
-      const int done = ++rows_done;
-      if (options.progress) {
-        std::unique_lock lock(progress_mutex, std::try_to_lock);
-        if (lock.owns_lock() || done == h) {
-          if (!lock.owns_lock()) lock.lock();
-          options.progress(static_cast<double>(done) / h);
-        }
-      }
+      progress.add(1);
     }
-  };
-
-  const int threads = options.threads > 0 ? options.threads : tbb::this_task_arena::max_concurrency();
-  // More threads than cores is the caller's wish: lift TBB's cap for this render (else it warns
-  // and silently runs fewer).
-  tbb::global_control allow(tbb::global_control::max_allowed_parallelism,
-                            std::max<std::size_t>(threads, tbb::global_control::active_value(
-                                                               tbb::global_control::max_allowed_parallelism)));
-  tbb::task_arena arena(threads);
-  arena.execute([&] { tbb::parallel_for(tbb::blocked_range<int>(0, h, 1), render_rows); });
+  });
 
   if (stats) {
     stats->camera_rays = std::uint64_t(w) * h * spp;
@@ -113,6 +141,77 @@ Film render(const Scene& scene, const RenderOptions& options, RenderStats* stats
     stats->seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
   }
   return film;
+}
+
+ReferenceData gather_reference(const Scene& scene, const ReferenceOptions& options,
+                               RenderStats* stats) {
+  const auto start = std::chrono::steady_clock::now();
+  const PinholeCamera camera(scene.camera());
+  const std::size_t lights = scene.lights().size();
+  const int n = std::max(0, options.pixels), samples = std::max(1, options.samples);
+  const DirectLighting direct(scene, options.estimator);
+
+  // Every record in its slot, so that the file does not depend on the threads; misses dropped.
+  std::vector<ReferencePoint> points(n);
+  std::vector<ReferenceEntry> entries(std::size_t(n) * lights);
+  std::vector<char> hit_any(n, 0);
+  std::vector<LuminaireFeatures> no_features;
+  tbb::enumerable_thread_specific<std::uint64_t> shadow_rays(0);
+  tbb::enumerable_thread_specific<std::vector<LuminaireFeatures>> features(lights);
+  Progress progress(options.progress, n);
+  // A stream no render reaches (its sample indices are below spp), so the reference data's
+  // numbers are independent of any image's at the same seed.
+  constexpr std::uint64_t kReferenceStream = std::uint64_t{1} << 40;
+
+  parallel_range(options.threads, n, 16, [&](int p0, int p1) {
+    std::uint64_t& rays = shadow_rays.local();
+    std::vector<LuminaireFeatures>& f = features.local();
+    for (int p = p0; p != p1; ++p) {
+      Rng rng = Rng::for_sample(options.seed, static_cast<std::uint64_t>(p), kReferenceStream);
+      const auto pixel = std::min<std::uint64_t>(
+          static_cast<std::uint64_t>(rng.uniform() * static_cast<float>(camera.width * camera.height)),
+          std::uint64_t(camera.width) * camera.height - 1);
+      const int x = static_cast<int>(pixel % camera.width), y = static_cast<int>(pixel / camera.width);
+      const glm::vec2 jitter = rng.uniform2();
+      const glm::vec3 dir = camera.direction(x + jitter.x, y + jitter.y);
+      const auto hit = scene.intersect(Ray{camera.origin, dir});
+      if (!hit) continue;
+      const ShadingPoint sp = shading_point(*hit, dir);
+      direct.features(sp, rng, f);
+      for (std::size_t i = 0; i < lights; ++i) {
+        ReferenceEntry& e = entries[std::size_t(p) * lights + i];
+        e.features = f[i];
+        if (!f[i].contributes) continue;
+        double m1 = 0.0, m2 = 0.0;
+        for (int k = 0; k < samples; ++k) {
+          const double v = luminance(direct.light_estimate(i, sp, rng.uniform2(), rays));
+          m1 += v;
+          m2 += v * v;
+        }
+        e.m1 = m1 / samples;
+        e.m2 = std::max(m2 / samples, e.m1 * e.m1);  // the same samples: only rounding can break it
+      }
+      points[p] = ReferencePoint{options.frame, x, y};
+      hit_any[p] = 1;
+      progress.add(1);
+    }
+  });
+
+  ReferenceData data;
+  data.lights = static_cast<std::uint32_t>(lights);
+  data.samples = static_cast<std::uint64_t>(samples);
+  for (int p = 0; p < n; ++p) {
+    if (!hit_any[p]) continue;
+    data.points.push_back(points[p]);
+    data.entries.insert(data.entries.end(), entries.begin() + std::ptrdiff_t(p) * lights,
+                        entries.begin() + std::ptrdiff_t(p + 1) * lights);
+  }
+  if (stats) {
+    stats->camera_rays = static_cast<std::uint64_t>(n);
+    stats->shadow_rays = shadow_rays.combine(std::plus<>());
+    stats->seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+  }
+  return data;
 }
 
 }  // namespace dl

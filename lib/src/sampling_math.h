@@ -10,6 +10,9 @@ namespace dl::detail {
 
 inline constexpr float kPi = std::numbers::pi_v<float>;
 
+// Rec. 709 luminance of linear RGB: the scalar the alpha strategies and the fit weigh by.
+inline float luminance(const glm::vec3& c) { return 0.2126f * c.x + 0.7152f * c.y + 0.0722f * c.z; }
+
 // An orthonormal basis (t, b) completing the unit vector n (Duff et al. 2017, branchless).
 inline void orthonormal_basis(const glm::vec3& n, glm::vec3& t, glm::vec3& b) {
   const float sign = std::copysign(1.0f, n.z);

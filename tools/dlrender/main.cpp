@@ -84,20 +84,22 @@ int main(int argc, char** argv) {
       "Examples:\n"
       "  dlrender scenes/cornell2.json --spp 64 -o out/cornell2.exr\n"
       "  dlrender scenes/cornell2_anim.json --frames 1-24x2 -o out/anim.####.png --exposure 1\n"
-      "  dlrender scenes/cornell32.json --mode per-light --variance-out out/var.exr -o out/c32.exr");
+      "  dlrender scenes/cornell32.json --mode per-light --variance-out out/var.exr -o out/c32.exr\n"
+      "  dlrender scenes/cornell32.json --reference-data out/c32.dlref   (then: dlfit out/c32.dlref -o params.json)\n"
+      "  dlrender scenes/cornell32.json --alpha fitted:params.json -o out/c32.exr");
   std::string scene_file, output;
   std::string spp_text = "16", seed_text = "0", threads_text = "0", frame_text, frames_text;
   std::string fps_text = "24", resolution_text, exposure_text = "0";
   std::string triangle_sampling = "spherical", sphere_sampling = "solid-angle";
   std::string mode = "union", alpha = "estimate", shadow_rays_text = "1";
   std::string variance_out, stats_json, ocio_config, display, view;
+  std::string reference_out, reference_pixels_text = "4096", reference_samples_text = "64";
   bool no_guard = false, quiet = false, half = false, skip_existing = false;
 
   app.add_option("scene", scene_file, "Scene file (.json, .obj, .gltf, .glb)")->required();
   app.add_option("-o,--output", output,
                  "Output image: .exr (scene-linear float) or .png/.jpg/.tif (display-referred "
-                 "through OCIO); with --frames, a pattern like out/shot.####.exr or %04d")
-      ->required();
+                 "through OCIO); with --frames, a pattern like out/shot.####.exr or %04d");
   app.add_option("--spp", spp_text, "Samples (viewing rays) per pixel, 1 to 16777216")
       ->capture_default_str();
   app.add_option("--seed", seed_text, "Seed (0 to 2^64-1): the same seed gives the same image")
@@ -110,7 +112,9 @@ int main(int argc, char** argv) {
       ->capture_default_str();
   app.add_option("--resolution", resolution_text, "Image size WxH (overrides the scene's), each 1 to 16384");
   app.add_option("--mode", mode, "Estimator: per-light, union, sun+union")->capture_default_str();
-  app.add_option("--alpha", alpha, "Luminaire selection for the union: uniform, power, estimate, center")
+  app.add_option("--alpha", alpha,
+                 "Luminaire selection for the union: uniform, power, estimate, center, or "
+                 "fitted:PARAMS.json (dlfit's parameters)")
       ->capture_default_str();
   app.add_flag("--no-false-zero-guard", no_guard,
                "Let alpha be 0 for luminaires that can contribute (biased: shows Figure 10)");
@@ -130,6 +134,15 @@ int main(int argc, char** argv) {
   app.add_option("--view", view, "OCIO view (default: the display's)");
   app.add_option("--variance-out", variance_out,
                  "Also write each pixel's variance of the mean to this .exr (a pattern with --frames)");
+  app.add_option("--reference-data", reference_out,
+                 "Write per-luminaire reference data for dlfit to this .dlref file (a pattern with "
+                 "--frames); -o is then optional");
+  app.add_option("--reference-pixels", reference_pixels_text,
+                 "Reference data: random pixels (shading points) per frame, 1 to 16777216")
+      ->capture_default_str();
+  app.add_option("--reference-samples", reference_samples_text,
+                 "Reference data: samples of each luminaire's estimator per pixel, 1 to 1048576")
+      ->capture_default_str();
   app.add_option("--stats-json", stats_json,
                  "Write each frame's figures (time, rays, rays per second) to this JSON file");
   app.add_flag("--skip-existing", skip_existing,
@@ -163,7 +176,20 @@ int main(int argc, char** argv) {
   sampling.spheres = strategy("--sphere-sampling", sphere_sampling, dl::parse_sphere_sampling);
   dl::EstimatorOptions& estimator = options.estimator;
   estimator.mode = strategy("--mode", mode, dl::parse_estimator_mode);
-  estimator.alpha = strategy("--alpha", alpha, dl::parse_alpha_strategy);
+  const std::string fitted_prefix = "fitted:";
+  if (alpha.starts_with(fitted_prefix)) {
+    const std::string params = alpha.substr(fitted_prefix.size());
+    estimator.alpha = dl::AlphaStrategy::Fitted;
+    try {
+      estimator.model = dl::load_alpha_model(params);
+    } catch (const dl::Error& e) {
+      fail(std::string("--alpha: ") + e.what(), 2);
+    }
+  } else {
+    estimator.alpha = strategy("--alpha", alpha, dl::parse_alpha_strategy);
+    if (estimator.alpha == dl::AlphaStrategy::Fitted)
+      fail("--alpha: 'fitted' needs its parameters file: --alpha fitted:params.json", 2);
+  }
   estimator.false_zero_guard = !no_guard;
   estimator.shadow_rays = parse_number("--shadow-rays", shadow_rays_text, 1, 1024);
 
@@ -188,23 +214,38 @@ int main(int argc, char** argv) {
   } else if (one_frame) {
     frames.push_back(parse_number("--frame", frame_text, -1e9, 1e9));
   }
+  if (output.empty() && reference_out.empty())
+    fail("-o: an output image is required (or --reference-data alone)", 2);
+  dl::ReferenceOptions reference;
+  reference.pixels = parse_number("--reference-pixels", reference_pixels_text, 1, 1 << 24);
+  reference.samples = parse_number("--reference-samples", reference_samples_text, 1, 1 << 20);
   const bool pattern = dlrender::has_frame_placeholder(output);
-  if (frames.size() > 1 && !pattern)
+  if (!output.empty() && frames.size() > 1 && !pattern)
     fail("-o: '" + output + "' has no frame number (####) for the " + std::to_string(frames.size()) +
          " frames of --frames " + frames_text, 2);
+  if (!reference_out.empty()) {
+    if (fs::path(reference_out).extension() != ".dlref")
+      fail("--reference-data: " + reference_out + ": reference data is written as .dlref", 2);
+    if (frames.size() > 1 && !dlrender::has_frame_placeholder(reference_out))
+      fail("--reference-data: '" + reference_out + "' has no frame number (####) for a frame range", 2);
+    check_output_folder("--reference-data", dlrender::expand_frame_pattern(reference_out, 0));
+  }
   if (!variance_out.empty()) {
     if (fs::path(variance_out).extension() != ".exr")
       fail("--variance-out: " + variance_out + ": the variance is written as .exr", 2);
     if (frames.size() > 1 && !dlrender::has_frame_placeholder(variance_out))
       fail("--variance-out: '" + variance_out + "' has no frame number (####) for a frame range", 2);
   }
-  if (!dl::is_supported_image(output))
-    fail("-o: " + output + ": unknown image extension (expected .exr, .png, .jpg or .tif)", 2);
-  check_output_folder("-o", dlrender::expand_frame_pattern(output, 0));
+  if (!output.empty()) {
+    if (!dl::is_supported_image(output))
+      fail("-o: " + output + ": unknown image extension (expected .exr, .png, .jpg or .tif)", 2);
+    check_output_folder("-o", dlrender::expand_frame_pattern(output, 0));
+  }
   if (!variance_out.empty()) check_output_folder("--variance-out", dlrender::expand_frame_pattern(variance_out, 0));
 
   std::optional<dl::DisplayTransform> display_transform;
-  if (dl::is_display_image(output) || !ocio_config.empty() || !display.empty() || !view.empty()) {
+  if ((!output.empty() && dl::is_display_image(output)) || !ocio_config.empty() || !display.empty() ||
+      !view.empty()) {
     try {
       display_transform.emplace(ocio_config, display, view);
     } catch (const dl::Error& e) {
@@ -215,7 +256,7 @@ int main(int argc, char** argv) {
                                                            : "--display";
       fail(std::string(source) + ": " + e.what(), 2);
     }
-    if (!quiet && dl::is_display_image(output))
+    if (!quiet && !output.empty() && dl::is_display_image(output))
       std::fprintf(stderr, "dlrender: display images through %s: display '%s', view '%s'%s\n",
                    display_transform->is_builtin() ? "the built-in OCIO config"
                                                    : ("OCIO config " + display_transform->config_name()).c_str(),
@@ -246,78 +287,122 @@ int main(int argc, char** argv) {
   int rendered = 0, skipped = 0, failed = 0;
   const auto run_start = std::chrono::steady_clock::now();
 
+  // A frame's files are all there and whole: what --skip-existing skips.
+  auto complete = [](const std::string& image, const std::string& reference_file) {
+    if (!image.empty() && !dl::is_complete_image(image)) return false;
+    if (!reference_file.empty()) {
+      try {
+        dl::read_reference_data(reference_file);
+      } catch (const dl::Error&) {
+        return false;
+      }
+    }
+    return true;
+  };
+
   for (const double frame : frames) {
     const int frame_number = static_cast<int>(std::floor(frame));
-    const std::string file = pattern ? dlrender::expand_frame_pattern(output, frame_number) : output;
-    if (skip_existing && dl::is_complete_image(file)) {
+    auto expand = [&](const std::string& p) {
+      return p.empty() || !dlrender::has_frame_placeholder(p) ? p : dlrender::expand_frame_pattern(p, frame_number);
+    };
+    const std::string file = expand(output), reference_file = expand(reference_out);
+    if (skip_existing && complete(file, reference_file)) {
       ++skipped;
-      if (!quiet) std::fprintf(stderr, "dlrender: frame %g: %s exists, skipped\n", frame, file.c_str());
+      if (!quiet)
+        std::fprintf(stderr, "dlrender: frame %g: %s exists, skipped\n", frame,
+                     (file.empty() ? reference_file : file).c_str());
       continue;
     }
     try {
       dl::SceneDescription at = dl::at_frame(description, frame, fps);
       if (resolution) at.camera.resolution = *resolution;
       const dl::Scene scene(at, sampling);
-      const double samples = double(at.camera.resolution.x) * at.camera.resolution.y * options.spp;
-      const auto start = std::chrono::steady_clock::now();
-      auto last = start;
-      options.progress = [&](double done) {
-        const auto now = std::chrono::steady_clock::now();
-        // A line every 2 s of a long frame; the "wrote" line closes every frame.
-        if (quiet || done >= 1.0 || now - last < std::chrono::seconds(2)) return;
-        last = now;
-        const double elapsed = std::chrono::duration<double>(now - start).count();
-        const double eta = done > 0 ? elapsed * (1.0 - done) / done : 0.0;
-        std::fprintf(stderr, "dlrender: frame %g: %5.1f%% %.3g samples/s elapsed %s eta %s\n", frame,
-                     100.0 * done, samples * done / std::max(elapsed, 1e-9),
-                     seconds_text(elapsed).c_str(), seconds_text(eta).c_str());
+      // A line every 2 s of a long frame; the "wrote" line closes every phase.
+      auto progress_lines = [&](const char* what, double total) {
+        const auto start = std::chrono::steady_clock::now();
+        return [=, last = start](double done) mutable {
+          const auto now = std::chrono::steady_clock::now();
+          if (quiet || done >= 1.0 || now - last < std::chrono::seconds(2)) return;
+          last = now;
+          const double elapsed = std::chrono::duration<double>(now - start).count();
+          const double eta = done > 0 ? elapsed * (1.0 - done) / done : 0.0;
+          std::fprintf(stderr, "dlrender: frame %g: %5.1f%% %.3g %s/s elapsed %s eta %s\n", frame,
+                       100.0 * done, total * done / std::max(elapsed, 1e-9), what,
+                       seconds_text(elapsed).c_str(), seconds_text(eta).c_str());
+        };
       };
-      dl::RenderStats stats;
-      const dl::Film film = dl::render(scene, options, &stats);
+      nlohmann::json frame_stats = {{"frame", frame}};
 
-      dl::ImageMetadata meta;
-      meta.ints = {{"dl:spp", options.spp}, {"dl:shadowRays", estimator.shadow_rays}};
-      meta.strings = {{"dl:seed", std::to_string(options.seed)},
-                      {"dl:mode", std::string(dl::to_string(estimator.mode))},
-                      {"dl:alpha", std::string(dl::to_string(estimator.alpha))},
-                      {"dl:falseZeroGuard", estimator.false_zero_guard ? "on" : "off"},
-                      {"dl:triangleSampling", std::string(dl::to_string(sampling.triangles))},
-                      {"dl:sphereSampling", std::string(dl::to_string(sampling.spheres))},
-                      {"dl:scene", scene_file},
-                      {"dl:sceneHash", description.source_hash},
-                      {"dl:commandLine", command_line}};
-      meta.floats = {{"dl:frame", static_cast<float>(frame)},
-                     {"dl:renderTimeSeconds", static_cast<float>(stats.seconds)}};
-      dl::ImageOptions image;
-      image.half = half;
-      image.exposure = exposure;
-      image.display = display_transform ? &*display_transform : nullptr;
-      dl::write_image(file, film, meta, image);
-      if (!variance_out.empty()) {
-        dl::Film variance = film;
-        variance.mean = film.mean_variance;
-        meta.strings.emplace_back("dl:content", "variance of the pixel mean");
-        dl::write_image(pattern ? dlrender::expand_frame_pattern(variance_out, frame_number) : variance_out,
-                        variance, meta, {.half = half});
+      if (!file.empty()) {
+        options.progress = progress_lines(
+            "samples", double(at.camera.resolution.x) * at.camera.resolution.y * options.spp);
+        dl::RenderStats stats;
+        const dl::Film film = dl::render(scene, options, &stats);
+
+        dl::ImageMetadata meta;
+        meta.ints = {{"dl:spp", options.spp}, {"dl:shadowRays", estimator.shadow_rays}};
+        meta.strings = {{"dl:seed", std::to_string(options.seed)},
+                        {"dl:mode", std::string(dl::to_string(estimator.mode))},
+                        {"dl:alpha", alpha},
+                        {"dl:falseZeroGuard", estimator.false_zero_guard ? "on" : "off"},
+                        {"dl:triangleSampling", std::string(dl::to_string(sampling.triangles))},
+                        {"dl:sphereSampling", std::string(dl::to_string(sampling.spheres))},
+                        {"dl:scene", scene_file},
+                        {"dl:sceneHash", description.source_hash},
+                        {"dl:commandLine", command_line}};
+        meta.floats = {{"dl:frame", static_cast<float>(frame)},
+                       {"dl:renderTimeSeconds", static_cast<float>(stats.seconds)}};
+        dl::ImageOptions image;
+        image.half = half;
+        image.exposure = exposure;
+        image.display = display_transform ? &*display_transform : nullptr;
+        dl::write_image(file, film, meta, image);
+        if (!variance_out.empty()) {
+          dl::Film variance = film;
+          variance.mean = film.mean_variance;
+          meta.strings.emplace_back("dl:content", "variance of the pixel mean");
+          dl::write_image(expand(variance_out), variance, meta, {.half = half});
+        }
+        const double rays = static_cast<double>(stats.camera_rays + stats.shadow_rays);
+        frame_stats.update({{"output", file},
+                            {"spp", options.spp},
+                            {"width", film.width},
+                            {"height", film.height},
+                            {"mode", dl::to_string(estimator.mode)},
+                            {"alpha", alpha},
+                            {"shadow_rays_per_sample", estimator.shadow_rays},
+                            {"render_seconds", stats.seconds},
+                            {"camera_rays", stats.camera_rays},
+                            {"shadow_rays", stats.shadow_rays},
+                            {"rays_per_second", rays / std::max(stats.seconds, 1e-9)}});
+        if (!quiet)
+          std::fprintf(stderr, "dlrender: wrote %s: %dx%d, %d spp, %.2f s, %.3g rays (%.3g rays/s)\n",
+                       file.c_str(), film.width, film.height, options.spp, stats.seconds, rays,
+                       rays / std::max(stats.seconds, 1e-9));
+      }
+
+      if (!reference_file.empty()) {
+        reference.seed = options.seed;
+        reference.threads = options.threads;
+        reference.frame = frame_number;
+        reference.estimator = estimator;
+        reference.progress = progress_lines("pixels", reference.pixels);
+        dl::RenderStats stats;
+        const dl::ReferenceData data = dl::gather_reference(scene, reference, &stats);
+        dl::write_reference_data(reference_file, data);
+        frame_stats.update({{"reference_data", reference_file},
+                            {"reference_records", data.size()},
+                            {"reference_samples", reference.samples},
+                            {"reference_seconds", stats.seconds},
+                            {"reference_shadow_rays", stats.shadow_rays}});
+        if (!quiet)
+          std::fprintf(stderr,
+                       "dlrender: wrote %s: %zu records of %u luminaires, %d samples each, %.2f s\n",
+                       reference_file.c_str(), data.size(), data.lights, reference.samples,
+                       stats.seconds);
       }
       ++rendered;
-      const double rays = static_cast<double>(stats.camera_rays + stats.shadow_rays);
-      stats_all.push_back({{"frame", frame},
-                           {"output", file},
-                           {"spp", options.spp},
-                           {"width", film.width},
-                           {"height", film.height},
-                           {"mode", dl::to_string(estimator.mode)},
-                           {"alpha", dl::to_string(estimator.alpha)},
-                           {"shadow_rays_per_sample", estimator.shadow_rays},
-                           {"render_seconds", stats.seconds},
-                           {"camera_rays", stats.camera_rays},
-                           {"shadow_rays", stats.shadow_rays},
-                           {"rays_per_second", rays / std::max(stats.seconds, 1e-9)}});
-      if (!quiet)
-        std::fprintf(stderr, "dlrender: wrote %s: %dx%d, %d spp, %.2f s, %.3g rays (%.3g rays/s)\n",
-                     file.c_str(), film.width, film.height, options.spp, stats.seconds, rays,
-                     rays / std::max(stats.seconds, 1e-9));
+      stats_all.push_back(std::move(frame_stats));
     } catch (const std::exception& e) {
       ++failed;
       std::fprintf(stderr, "dlrender: error: frame %g: %s\n", frame, e.what());

@@ -7,6 +7,7 @@
 // The sun counts as one more luminaire in `union`. K shadow rays per viewing ray average K
 // independent union samples (secondary estimators) drawn from one alpha distribution.
 
+#include <directlight/alpha_model.h>
 #include <directlight/rng.h>
 #include <directlight/scene.h>
 
@@ -36,11 +37,14 @@ enum class EstimatorMode { PerLight, Union, SunPlusUnion };
 //   power    proportional to emitted power (the sun: irradiance times the scene's cross-section);
 //   estimate proportional to Eq. 3 with the visibility set to one, at one random point of each
 //            luminaire (random numbers independent of those that sample the chosen luminaire);
-//   center   the same at each luminaire's centre: Figure 10's flawed variant, kept to show it.
-enum class AlphaStrategy { Uniform, Power, Estimate, Center };
+//   center   the same at each luminaire's centre: Figure 10's flawed variant, kept to show it;
+//   fitted   the parametric family of alpha_model.h with EstimatorOptions::model's parameters
+//            (fitted offline by dlfit), which keeps its own floor and so is never biased.
+enum class AlphaStrategy { Uniform, Power, Estimate, Center, Fitted };
 
 EstimatorMode parse_estimator_mode(std::string_view name);  // "per-light", "union", "sun+union"
-AlphaStrategy parse_alpha_strategy(std::string_view name);  // "uniform", "power", "estimate", "center"
+AlphaStrategy parse_alpha_strategy(std::string_view name);  // "uniform", "power", "estimate", "center",
+                                                            // "fitted"
 std::string_view to_string(EstimatorMode m);
 std::string_view to_string(AlphaStrategy a);
 
@@ -54,6 +58,7 @@ struct EstimatorOptions {
   bool false_zero_guard = true;
   float alpha_floor = 0.1f;  // the share of probability spread uniformly, in (0, 1]
   int shadow_rays = 1;       // K >= 1: union samples per estimate (per-light: rays per luminaire)
+  AlphaModel model;          // the parameters of `fitted` (load_alpha_model reads dlfit's file)
 };
 
 class DirectLighting {
@@ -69,11 +74,20 @@ class DirectLighting {
   // is estimated at 0). Draws from rng as estimate() does.
   void alphas(const ShadingPoint& sp, Rng& rng, std::span<float> out) const;
 
+  // The features of alpha_model.h for every luminaire at sp; `contributes` is false for those
+  // that cannot contribute and, in sun+union, for the sun. Draws from rng as `estimate` does.
+  void features(const ShadingPoint& sp, Rng& rng, std::span<LuminaireFeatures> out) const;
+
+  // Luminaire i's own estimator, Eq. 3 with visibility for one point of its density (u):
+  // f Le cos V / p_i (a delta sun: f E cos V). Casts at most one shadow ray.
+  glm::vec3 light_estimate(std::size_t i, const ShadingPoint& sp, glm::vec2 u,
+                           std::uint64_t& shadow_rays) const;
+
   const EstimatorOptions& options() const { return options_; }
 
  private:
-  glm::vec3 one_light(std::size_t i, const ShadingPoint& sp, glm::vec2 u, std::uint64_t& rays) const;
   float weight(std::size_t i, const ShadingPoint& sp, Rng& rng) const;
+  float power(std::size_t i) const;  // luminance of the emitted power, the sun's over the scene
 
   const Scene* scene_;
   EstimatorOptions options_;

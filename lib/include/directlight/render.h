@@ -4,6 +4,7 @@
 // estimate at the first hit (or the emitted radiance of a luminaire seen directly).
 
 #include <directlight/direct_lighting.h>
+#include <directlight/reference_data.h>
 #include <directlight/scene.h>
 
 #include <glm/glm.hpp>
@@ -40,5 +41,22 @@ struct RenderStats {
 };
 
 Film render(const Scene& scene, const RenderOptions& options, RenderStats* stats = nullptr);
+
+// Reference data for fitting alpha (reference_data.h, docs/alpha_fitting.md): `pixels` pixels
+// drawn at random, one camera ray through a random point of each, and at its first hit every
+// luminaire's features and the moments of its own estimator over `samples` samples. Rays that
+// miss give no record. Deterministic in `seed` at any thread count.
+struct ReferenceOptions {
+  int pixels = 4096;
+  int samples = 64;
+  std::uint64_t seed = 0;
+  int threads = 0;             // 0: all cores
+  int frame = 0;               // recorded in every record
+  EstimatorOptions estimator;  // its mode says whether the sun is in the union (not in sun+union)
+  std::function<void(double)> progress;
+};
+
+ReferenceData gather_reference(const Scene& scene, const ReferenceOptions& options,
+                               RenderStats* stats = nullptr);
 
 }  // namespace dl

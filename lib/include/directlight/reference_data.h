@@ -1,0 +1,51 @@
+#pragma once
+// Per-luminaire reference data, the "reference images" an alpha fit is made against (dlrender
+// --reference-data writes it, dlfit reads it; the file layout is in docs/alpha_fitting.md).
+//
+// One record per sampled shading point (a pixel's first hit): for every luminaire i its features
+// (alpha_model.h) and the first and second moments, m1_i and m2_i, of the luminance of luminaire
+// i's own estimator with visibility, f Le cos V / p_i (Eq. 3 with one point of i's density),
+// from `samples` samples. The union's one-sample estimator picks i with probability alpha_i and
+// returns F_i / alpha_i, so its second moment at the point is sum_i m2_i / alpha_i and its
+// variance that minus (sum_i m1_i)^2: the quantity dlfit minimizes over alpha's parameters.
+
+#include <directlight/alpha_model.h>
+
+#include <cstdint>
+#include <span>
+#include <string>
+#include <vector>
+
+namespace dl {
+
+struct ReferenceEntry {
+  LuminaireFeatures features;
+  double m1 = 0.0;  // mean of the luminance of luminaire i's estimator, >= 0
+  double m2 = 0.0;  // mean of its square, >= m1^2
+};
+
+struct ReferencePoint {
+  std::int32_t frame = 0;
+  std::int32_t x = 0, y = 0;  // the pixel, row 0 at the top
+};
+
+struct ReferenceData {
+  std::uint32_t lights = 0;          // luminaires per record
+  std::uint64_t samples = 0;         // samples behind each moment
+  std::vector<ReferencePoint> points;
+  std::vector<ReferenceEntry> entries;  // points.size() * lights, record-major
+
+  std::size_t size() const { return points.size(); }
+  std::span<const ReferenceEntry> record(std::size_t r) const {
+    return {entries.data() + r * lights, lights};
+  }
+};
+
+// Written to a temporary file beside `path` and renamed into place. Throws dl::Error.
+void write_reference_data(const std::string& path, const ReferenceData& data);
+// Checks everything: the magic and version, the sizes against the file's length, finite and
+// non-negative numbers, m2 >= m1^2 (up to rounding), flags. Throws dl::Error naming the file, the
+// record and what is wrong.
+ReferenceData read_reference_data(const std::string& path);
+
+}  // namespace dl

@@ -1,0 +1,43 @@
+#include <directlight/alpha_model.h>
+#include <directlight/error.h>
+
+#include <nlohmann/json.hpp>
+
+#include <fstream>
+
+namespace dl {
+
+AlphaModel load_alpha_model(const std::string& path) {
+  std::ifstream in(path);
+  if (!in) throw Error(path + ": cannot open the alpha parameters");
+  nlohmann::json j;
+  try {
+    j = nlohmann::json::parse(in);
+  } catch (const nlohmann::json::parse_error& e) {
+    throw Error(path + ": not valid JSON: " + e.what());
+  }
+  if (!j.is_object() || !j.contains("parameters") || !j["parameters"].is_object())
+    throw Error(path + ": no \"parameters\" object (a params.json written by dlfit has one)");
+  const nlohmann::json& p = j["parameters"];
+  for (const auto& [key, value] : p.items()) {
+    bool known = false;
+    for (std::string_view name : kParameterNames) known |= key == name;
+    if (!known) throw Error(path + ": parameters: unknown parameter '" + key + "'");
+  }
+  AlphaModel model;
+  for (std::size_t k = 0; k < kParameterCount; ++k) {
+    const std::string name(kParameterNames[k]);
+    if (!p.contains(name)) throw Error(path + ": parameters: '" + name + "' is missing");
+    if (!p[name].is_number()) throw Error(path + ": parameters: '" + name + "' is not a number");
+    const double v = p[name].get<double>();
+    if (!std::isfinite(v)) throw Error(path + ": parameters: '" + name + "' is not finite");
+    model.theta[k] = v;
+  }
+  const double floor = model.theta[kParameterFloor];
+  if (!(floor >= kMinFloor && floor <= 1.0))
+    throw Error(path + ": parameters: 'floor' is " + std::to_string(floor) +
+                ", outside [0.001, 1] (a floor of 0 would break the false-zero rule)");
+  return model;
+}
+
+}  // namespace dl

@@ -1,0 +1,153 @@
+// The .dlref file (docs/alpha_fitting.md): a 32-byte header, then fixed-size records.
+
+#include <directlight/error.h>
+#include <directlight/reference_data.h>
+
+#include "temporary_file.h"
+
+#include <bit>
+#include <cmath>
+#include <cstring>
+#include <fstream>
+#include <iterator>
+
+namespace dl {
+namespace {
+
+namespace fs = std::filesystem;
+static_assert(std::endian::native == std::endian::little, "the .dlref layout is little-endian");
+
+constexpr char kMagic[8] = {'D', 'L', 'R', 'E', 'F', 'D', 'A', 'T'};
+constexpr std::uint32_t kVersion = 1;
+constexpr std::size_t kHeaderBytes = 32, kRecordHeaderBytes = 16, kEntryBytes = 48;
+constexpr std::uint32_t kContributes = 1u, kIsSun = 2u;
+
+template <typename T>
+void put(std::string& out, const T& v) {
+  out.append(reinterpret_cast<const char*>(&v), sizeof(T));
+}
+
+template <typename T>
+T get(const char*& p) {
+  T v;
+  std::memcpy(&v, p, sizeof(T));
+  p += sizeof(T);
+  return v;
+}
+
+std::size_t record_bytes(std::uint32_t lights) { return kRecordHeaderBytes + lights * kEntryBytes; }
+
+}  // namespace
+
+void write_reference_data(const std::string& path, const ReferenceData& data) {
+  if (data.lights == 0) throw Error(path + ": reference data with no luminaires");
+  if (data.entries.size() != data.points.size() * data.lights)
+    throw Error(path + ": reference data has " + std::to_string(data.entries.size()) +
+                " entries for " + std::to_string(data.points.size()) + " records");
+  std::string out;
+  out.reserve(kHeaderBytes + data.size() * record_bytes(data.lights));
+  out.append(kMagic, sizeof kMagic);
+  put(out, kVersion);
+  put(out, static_cast<std::uint32_t>(kFeatureCount));
+  put(out, data.lights);
+  put(out, std::uint32_t{0});
+  put(out, data.samples);
+  for (std::size_t r = 0; r < data.size(); ++r) {
+    const ReferencePoint& pt = data.points[r];
+    put(out, pt.frame);
+    put(out, pt.x);
+    put(out, pt.y);
+    put(out, std::uint32_t{0});
+    for (const ReferenceEntry& e : data.record(r)) {
+      put(out, (e.features.contributes ? kContributes : 0u) | (e.features.is_sun ? kIsSun : 0u));
+      for (float v : e.features.value) put(out, v);
+      put(out, std::uint32_t{0});
+      put(out, e.m1);
+      put(out, e.m2);
+    }
+  }
+  const fs::path file(path);
+  const fs::path tmp = detail::temporary_name(file);
+  {
+    std::ofstream f(tmp, std::ios::binary);
+    f.write(out.data(), static_cast<std::streamsize>(out.size()));
+    f.close();
+    if (!f) {
+      std::error_code ec;
+      fs::remove(tmp, ec);
+      throw Error(path + ": cannot write reference data");
+    }
+  }
+  detail::move_into_place(tmp, file);
+}
+
+ReferenceData read_reference_data(const std::string& path) {
+  std::ifstream f(path, std::ios::binary);
+  if (!f) throw Error(path + ": cannot open reference data");
+  const std::string bytes((std::istreambuf_iterator<char>(f)), std::istreambuf_iterator<char>());
+  if (f.bad()) throw Error(path + ": cannot read reference data");
+  auto fail = [&](const std::string& what) -> Error { return Error(path + ": " + what); };
+
+  if (bytes.size() < kHeaderBytes || std::memcmp(bytes.data(), kMagic, sizeof kMagic) != 0)
+    throw fail("not a directlight reference data file (no DLREFDAT header)");
+  const char* p = bytes.data() + sizeof kMagic;
+  const auto version = get<std::uint32_t>(p);
+  const auto features = get<std::uint32_t>(p);
+  ReferenceData data;
+  data.lights = get<std::uint32_t>(p);
+  const auto reserved = get<std::uint32_t>(p);
+  data.samples = get<std::uint64_t>(p);
+  if (version != kVersion)
+    throw fail("version " + std::to_string(version) + ", this build reads version 1");
+  if (features != kFeatureCount)
+    throw fail(std::to_string(features) + " features per luminaire, version 1 has " +
+               std::to_string(kFeatureCount));
+  if (data.lights == 0) throw fail("0 luminaires per record");
+  if (reserved != 0) throw fail("the header's reserved field is not 0");
+  if (data.samples == 0) throw fail("0 samples behind the moments");
+  const std::size_t body = bytes.size() - kHeaderBytes, record = record_bytes(data.lights);
+  if (body % record != 0)
+    throw fail("truncated or padded: " + std::to_string(body) + " bytes after the header is not a " +
+               "whole number of " + std::to_string(record) + "-byte records");
+
+  const std::size_t n = body / record;
+  data.points.resize(n);
+  data.entries.resize(n * data.lights);
+  for (std::size_t r = 0; r < n; ++r) {
+    const std::string where = "record " + std::to_string(r);
+    ReferencePoint& pt = data.points[r];
+    pt.frame = get<std::int32_t>(p);
+    pt.x = get<std::int32_t>(p);
+    pt.y = get<std::int32_t>(p);
+    if (get<std::uint32_t>(p) != 0) throw fail(where + ": reserved field is not 0");
+    for (std::uint32_t i = 0; i < data.lights; ++i) {
+      const std::string at = where + ", luminaire " + std::to_string(i);
+      ReferenceEntry& e = data.entries[r * data.lights + i];
+      const auto flags = get<std::uint32_t>(p);
+      if (flags & ~(kContributes | kIsSun)) throw fail(at + ": unknown flag bits");
+      e.features.contributes = flags & kContributes;
+      e.features.is_sun = flags & kIsSun;
+      for (int k = 0; k < kFeatureCount; ++k) {
+        const float v = get<float>(p);
+        if (!std::isfinite(v) || (v < 0.0f && v != kUndefined))
+          throw fail(at + ": feature '" + std::string(kFeatureNames[k]) + "' is " +
+                     std::to_string(v) + ", not a finite value >= 0 (or -1, undefined)");
+        e.features.value[k] = v;
+      }
+      if (get<std::uint32_t>(p) != 0) throw fail(at + ": reserved field is not 0");
+      e.m1 = get<double>(p);
+      e.m2 = get<double>(p);
+      if (!std::isfinite(e.m1) || !std::isfinite(e.m2))
+        throw fail(at + ": a moment is not finite");
+      if (e.m1 < 0.0 || e.m2 < 0.0) throw fail(at + ": a moment is negative");
+      // Both are means over the same samples, so m2 >= m1^2 holds up to rounding.
+      if (e.m2 < e.m1 * e.m1 * (1.0 - 1e-9))
+        throw fail(at + ": second moment below the squared first (not moments of one sample set)");
+      if (!e.features.contributes && (e.m1 != 0.0 || e.m2 != 0.0))
+        throw fail(at + ": moments on a luminaire that does not contribute");
+    }
+  }
+  return data;
+}
+
+}  // namespace dl
