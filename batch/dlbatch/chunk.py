@@ -38,13 +38,15 @@ from typing import Any, TypedDict
 class ChunkSpec(TypedDict):
     """What a worker needs to render one chunk; all paths absolute."""
 
-    index: int  # 0-based, in job order
-    label: str  # names the chunk's log files: "chunk003.0009-0012"
+    index: int  # 0-based, in job order (over all the jobs run together)
+    label: str  # names the chunk's log files: "chunk003.0009-0012", "truth.chunk001.0001-0002"
+    name: str  # the job's name in progress lines ("" for a plain render job)
     frames: list[int]
     frames_spec: str  # the same frames as dlrender's --frames reads them: "9-12"
     dlrender: str
     scene: str
     output: str  # the output pattern, e.g. /renders/shot.####.exr
+    output_flag: str  # the dlrender flag the pattern goes with: "-o" or "--reference-data"
     log_dir: str  # the job's log folder
     threads: int | None  # dlrender --threads; None leaves dlrender's default (all cores)
     skip_existing: bool  # pass --skip-existing on the first try too
@@ -263,7 +265,7 @@ def run_chunk(spec: ChunkSpec) -> ChunkResult:
     stats_path.unlink(missing_ok=True)
     skip = spec["skip_existing"] or attempt > 1
     command = [spec["dlrender"], spec["scene"], "--frames", spec["frames_spec"],
-               "-o", spec["output"], "--stats-json", str(stats_path)]
+               spec["output_flag"], spec["output"], "--stats-json", str(stats_path)]
     if spec["threads"] is not None:
         command += ["--threads", str(spec["threads"])]
     if skip:

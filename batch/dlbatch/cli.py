@@ -1,4 +1,5 @@
-"""dlbatch's command line: ``dlbatch render SCENE --frames 1-240 -o renders/shot.####.exr``."""
+"""dlbatch's command line: ``dlbatch render SCENE --frames 1-240 -o renders/shot.####.exr`` and
+``dlbatch fit SCENE --frames 1-24x4 -o params.json``."""
 
 from __future__ import annotations
 
@@ -8,8 +9,8 @@ import re
 import shutil
 import sys
 import time
-from collections.abc import Sequence
-from contextlib import AbstractContextManager, ExitStack
+from collections.abc import Iterator, Sequence
+from contextlib import AbstractContextManager, ExitStack, contextmanager
 from pathlib import Path
 from typing import TYPE_CHECKING
 
@@ -27,7 +28,18 @@ _MANAGED_FLAGS = {
     "-q": "(none: dlbatch reads dlrender's per-frame lines)",
     "--quiet": "(none: dlbatch reads dlrender's per-frame lines)",
 }
+# ... and those dlbatch fit sets itself on top of them.
+_FIT_MANAGED_FLAGS = {
+    **_MANAGED_FLAGS,
+    "--spp": "--spp-list and --ground-truth-spp", "--seed": "--seed",
+    "--mode": "--mode", "--alpha": "(none: dlbatch fit compares estimate with fitted)",
+    "--resolution": "--resolution", "--reference-data": "--workdir",
+    "--reference-pixels": "--reference-pixels", "--reference-samples": "--reference-samples",
+    "--variance-out": "(none: the ground truth's is in the work folder)",
+    "--skip-existing": "(none: dlbatch fit renders everything afresh)",
+}
 _IMAGE_EXTENSIONS = {".exr", ".png", ".jpg", ".jpeg", ".tif", ".tiff"}
+_MAX_SPP = 1 << 24  # dlrender's --spp limit
 
 EPILOG = """\
 Everything after '--' goes to every dlrender run, e.g. -- --spp 64 --resolution 960x540.
@@ -57,8 +69,36 @@ Examples:
 """
 
 
+FIT_EPILOG = """\
+Everything after '--' goes to every dlrender run, e.g. -- --shadow-rays 2 --triangle-sampling area.
+
+The phases (1 and 3 on the cluster, with the same options as dlbatch render):
+  1. reference data: dlrender --reference-data WORKDIR/reference/ref.####.dlref of --frames,
+     at --seed
+  2. the fit: dlfit on those files, writing -o (on this machine)
+  3. validation: per frame of --validation-frames, a per-light ground truth at
+     --ground-truth-spp (seed + 1) and, for each spp of --spp-list, the union with
+     --alpha estimate and with --alpha fitted:PARAMS (seed + 2: held out from the fit's data)
+  4. the report: MSE against the ground truth per spp and method, time per frame, the
+     equal-spp and equal-time ratios, a conclusion (--report), and a plot (--plot)
+
+Exit status: 0 when every phase did all its frames, 1 when frames failed (the report lists the
+validation's) or dlfit failed, 2 for a command-line error, 130 when interrupted.
+
+Examples:
+  dlbatch fit scenes/cornell32.json --frames 1-4 -o fits/cornell32.json
+  dlbatch fit shot.json --frames 1-240x10 -o /farm/fits/shot.json --resolution 960x540 \\
+      --spp-list 1,4,16 --ground-truth-spp 4096 --scheduler tcp://farm-head:8786
+"""
+
+
 class UsageError(Exception):
     """A command line dlbatch refuses; the message is printed as one line, exit status 2."""
+
+
+class Failure(Exception):
+    """A job that could not be done (a cluster out of reach, dlfit failing); the message is
+    printed as one line, exit status 1."""
 
 
 def _positive_int(text: str) -> int:
@@ -91,33 +131,56 @@ def _seconds(text: str) -> float:
     return value
 
 
-def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(
-        prog="dlbatch", description="Renders libdirectlight frame ranges on a Dask cluster.")
-    commands = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
-    render = commands.add_parser(
-        "render", help="render a frame range with dlrender on Dask workers",
-        description="Splits the frames into chunks and renders each chunk with one dlrender "
-                    "process on a Dask worker, retrying chunks that fail.",
-        epilog=EPILOG, formatter_class=argparse.RawDescriptionHelpFormatter)
-    render.add_argument("scene", help="scene file, as dlrender reads it")
-    render.add_argument("--frames", required=True, help="frame range: 1-240, 1-240x4, 1,5,10-20")
-    render.add_argument("-o", "--output", required=True,
-                        help="output pattern with #### or %%04d, e.g. renders/shot.####.exr")
+def _spp(text: str) -> int:
+    value = _positive_int(text)
+    if value > _MAX_SPP:
+        raise argparse.ArgumentTypeError(f"{value} is more than {_MAX_SPP} (dlrender's limit)")
+    return value
 
-    job = render.add_argument_group("job")
+
+def _seed(text: str) -> int:
+    value = _count(text)
+    if value >= 1 << 64:
+        raise argparse.ArgumentTypeError(f"{value} is not below 2^64")
+    return value
+
+
+def _resolution(text: str) -> str:
+    m = re.fullmatch(r"(\d+)x(\d+)", text)
+    if not m or not all(1 <= int(n) <= 16384 for n in m.groups()):
+        raise argparse.ArgumentTypeError(f"'{text}' is not WxH with each 1 to 16384")
+    return text
+
+
+def parse_spp_list(text: str) -> list[int]:
+    """``1,2,4,8,16`` as sorted sample counts; a malformed, empty or repeated one is refused."""
+    counts: list[int] = []
+    for part in text.split(","):
+        try:
+            counts.append(_spp(part.strip()))
+        except argparse.ArgumentTypeError as e:
+            raise UsageError(f"--spp-list: '{text}': {e}") from None
+    if len(set(counts)) != len(counts):
+        raise UsageError(f"--spp-list: '{text}' names a sample count twice")
+    return sorted(counts)
+
+
+def _add_job_options(parser: argparse.ArgumentParser, render: bool) -> None:
+    job = parser.add_argument_group("job")
     job.add_argument("--chunk", type=_positive_int, default=4, metavar="N",
                      help="frames per dlrender run (default 4)")
     job.add_argument("--retries", type=_count, default=2, metavar="R",
                      help="tries after the first for a chunk that fails or whose worker dies "
                           "(default 2)")
-    job.add_argument("--skip-existing", action="store_true",
-                     help="skip frames already complete on disk (retries always skip them)")
+    if render:
+        job.add_argument("--skip-existing", action="store_true",
+                         help="skip frames already complete on disk (retries always skip them)")
     job.add_argument("--timeout", type=_seconds, metavar="S",
                      help="kill a dlrender run (one try of a chunk) after S seconds")
     job.add_argument("--log-dir", metavar="DIR",
-                     help="log folder (default: logs/ beside the output); each job writes a "
-                          "folder of its own in it")
+                     help="log folder (default: "
+                          + ("logs/ beside the output" if render else "WORKDIR/logs")
+                          + "); each job writes a folder of its own in it")
     job.add_argument("--dlrender", metavar="PATH",
                      help="the dlrender binary (default: dlrender on PATH)")
     job.add_argument("--threads", type=_count, metavar="N",
@@ -126,7 +189,9 @@ def build_parser() -> argparse.ArgumentParser:
     job.add_argument("-q", "--quiet", action="store_true",
                      help="no progress, only errors and the summary")
 
-    cluster = render.add_argument_group("cluster")
+
+def _add_cluster_options(parser: argparse.ArgumentParser) -> None:
+    cluster = parser.add_argument_group("cluster")
     where = cluster.add_mutually_exclusive_group()
     where.add_argument("--scheduler", metavar="ADDR",
                        help="use a running Dask scheduler, e.g. tcp://farm-head:8786")
@@ -138,7 +203,7 @@ def build_parser() -> argparse.ArgumentParser:
     cluster.add_argument("--dashboard", metavar="ADDR",
                          help="LocalCluster dashboard address, e.g. :8787 (default: none)")
 
-    batch = render.add_argument_group("--slurm / --pbs (dask-jobqueue)")
+    batch = parser.add_argument_group("--slurm / --pbs (dask-jobqueue)")
     batch.add_argument("--queue", help="queue or partition")
     batch.add_argument("--account", help="account or project to charge")
     batch.add_argument("--cores", type=_positive_int, help="cores per job")
@@ -154,6 +219,71 @@ def build_parser() -> argparse.ArgumentParser:
                             "(repeatable)")
     batch.add_argument("--print-job-script", action="store_true",
                        help="print the job script and exit without submitting")
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="dlbatch", description="Renders libdirectlight frame ranges on a Dask cluster.")
+    commands = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
+    render = commands.add_parser(
+        "render", help="render a frame range with dlrender on Dask workers",
+        description="Splits the frames into chunks and renders each chunk with one dlrender "
+                    "process on a Dask worker, retrying chunks that fail.",
+        epilog=EPILOG, formatter_class=argparse.RawDescriptionHelpFormatter)
+    render.add_argument("scene", help="scene file, as dlrender reads it")
+    render.add_argument("--frames", required=True, help="frame range: 1-240, 1-240x4, 1,5,10-20")
+    render.add_argument("-o", "--output", required=True,
+                        help="output pattern with #### or %%04d, e.g. renders/shot.####.exr")
+    _add_job_options(render, render=True)
+    _add_cluster_options(render)
+
+    fit = commands.add_parser(
+        "fit", help="fit alpha to a scene's reference data with dlfit, and validate the fit",
+        description="Renders the reference data of the frames on Dask workers, fits the "
+                    "'fitted' alpha strategy's parameters to it with dlfit, and measures the "
+                    "fit against --alpha estimate on held-out renders, at equal spp and at "
+                    "equal time.",
+        epilog=FIT_EPILOG, formatter_class=argparse.RawDescriptionHelpFormatter)
+    fit.add_argument("scene", help="scene file, as dlrender reads it")
+    fit.add_argument("--frames", required=True,
+                     help="frames of the reference data: 1-240, 1-240x4, 1,5,10-20")
+    fit.add_argument("-o", "--output", required=True, metavar="PARAMS.json",
+                     help="the parameters dlfit writes, for dlrender --alpha fitted:PARAMS.json")
+    data = fit.add_argument_group("reference data and fit")
+    data.add_argument("--workdir", metavar="DIR",
+                      help="folder of the reference data, validation renders and logs "
+                           "(default: PARAMS.json.work beside -o)")
+    data.add_argument("--reference-pixels", type=_positive_int, default=4096, metavar="N",
+                      help="dlrender --reference-pixels: shading points per frame (default 4096)")
+    data.add_argument("--reference-samples", type=_positive_int, default=64, metavar="S",
+                      help="dlrender --reference-samples: samples per luminaire and point "
+                           "(default 64)")
+    data.add_argument("--seed", type=_seed, default=0, metavar="S",
+                      help="seed of the reference data; the ground truth uses S+1, the "
+                           "validation renders S+2 (default 0)")
+    data.add_argument("--mode", choices=["union", "sun+union"], default="union",
+                      help="the estimator alpha is fitted for and validated with "
+                           "(default union)")
+    data.add_argument("--resolution", type=_resolution, metavar="WxH",
+                      help="image size of every render (default: the scene's)")
+    data.add_argument("--dlfit", metavar="PATH",
+                      help="the dlfit binary (default: dlfit on PATH, else beside dlrender)")
+    data.add_argument("--max-iterations", type=_positive_int, metavar="N",
+                      help="dlfit --max-iterations (default: dlfit's)")
+    check = fit.add_argument_group("validation")
+    check.add_argument("--validation-frames", metavar="RANGE",
+                       help="frames to validate on (default: --frames)")
+    check.add_argument("--spp-list", default="1,2,4,8,16", metavar="N,N,...",
+                       help="samples per pixel of the compared renders (default 1,2,4,8,16)")
+    check.add_argument("--ground-truth-spp", type=_spp, default=1024, metavar="N",
+                       help="samples per pixel of the per-light ground truth (default 1024)")
+    check.add_argument("--report", metavar="FILE.json",
+                       help="the report (default: -o with the suffix .report.json)")
+    check.add_argument("--plot", metavar="FILE.png",
+                       help="MSE against spp and time (default: -o with the suffix "
+                            ".report.png)")
+    _add_job_options(fit, render=False)
+    _add_cluster_options(fit)
     return parser
 
 
@@ -167,23 +297,30 @@ def split_extra(argv: Sequence[str]) -> tuple[list[str], list[str]]:
     return argv, []
 
 
-def _check_extra(extra: list[str]) -> None:
+def _check_extra(extra: list[str], managed: dict[str, str]) -> None:
     for arg in extra:
         flag = arg.split("=", 1)[0]
-        if flag in _MANAGED_FLAGS:
+        if flag in managed:
             raise UsageError(f"dlrender flag {flag} after '--' is set by dlbatch; use "
-                             f"{_MANAGED_FLAGS[flag]}")
+                             f"{managed[flag]}")
 
 
-def _find_dlrender(path: str | None) -> str:
+def _find_binary(path: str | None, name: str, beside: str | None = None) -> str:
+    """``path`` (a file, or a name on PATH) if given, else ``name`` on PATH, else ``name`` in
+    the folder of ``beside`` (dlfit beside the dlrender being used)."""
     if path is not None:
         found = shutil.which(path) if os.sep not in path else path
         if not found or not os.path.isfile(found) or not os.access(found, os.X_OK):
-            raise UsageError(f"--dlrender: {path} is not an executable file")
+            raise UsageError(f"--{name}: {path} is not an executable file")
         return os.path.abspath(found)
-    found = shutil.which("dlrender")
+    found = shutil.which(name)
+    if not found and beside is not None:
+        candidate = os.path.join(os.path.dirname(beside), name)
+        if os.path.isfile(candidate) and os.access(candidate, os.X_OK):
+            found = candidate
     if not found:
-        raise UsageError("dlrender is not on PATH; put it there or give --dlrender PATH")
+        where = f" nor beside {beside}" if beside else ""
+        raise UsageError(f"{name} is not on PATH{where}; put it there or give --{name} PATH")
     return os.path.abspath(found)
 
 
@@ -193,20 +330,14 @@ def _job_name(output: str) -> str:
     return name.strip("._- ") or "job"
 
 
-def _validate(args: argparse.Namespace, extra: list[str]) -> list[int]:
+def _parse_frames(flag: str, spec: str) -> list[int]:
     try:
-        frames = parse_frames(args.frames)
+        return parse_frames(spec)
     except FrameRangeError as e:
-        raise UsageError(f"--frames: {e}") from None
-    if len(frames) > 1 and not has_placeholder(args.output):
-        raise UsageError(f"-o: '{args.output}' has no frame number (#### or %04d) for the "
-                         f"{len(frames)} frames of --frames {args.frames}")
-    if Path(args.output).suffix.lower() not in _IMAGE_EXTENSIONS:
-        raise UsageError(f"-o: {args.output}: unknown image extension (expected .exr, .png, "
-                         ".jpg or .tif)")
-    if not os.path.isfile(args.scene):
-        raise UsageError(f"scene {args.scene} does not exist")
-    _check_extra(extra)
+        raise UsageError(f"{flag}: {e}") from None
+
+
+def _validate_cluster(args: argparse.Namespace) -> None:
     jobqueue = args.slurm or args.pbs
     if args.workers is not None and (args.scheduler or jobqueue):
         raise UsageError("--workers is for the LocalCluster (with --slurm/--pbs: --jobs)")
@@ -227,6 +358,20 @@ def _validate(args: argparse.Namespace, extra: list[str]) -> list[int]:
         if lacking:
             raise UsageError(f"--{system} needs {' and '.join(lacking)} per job (or "
                              f"jobqueue.{system}.cores/memory in the Dask configuration)")
+
+
+def _validate(args: argparse.Namespace, extra: list[str]) -> list[int]:
+    frames = _parse_frames("--frames", args.frames)
+    if len(frames) > 1 and not has_placeholder(args.output):
+        raise UsageError(f"-o: '{args.output}' has no frame number (#### or %04d) for the "
+                         f"{len(frames)} frames of --frames {args.frames}")
+    if Path(args.output).suffix.lower() not in _IMAGE_EXTENSIONS:
+        raise UsageError(f"-o: {args.output}: unknown image extension (expected .exr, .png, "
+                         ".jpg or .tif)")
+    if not os.path.isfile(args.scene):
+        raise UsageError(f"scene {args.scene} does not exist")
+    _check_extra(extra, _MANAGED_FLAGS)
+    _validate_cluster(args)
     return frames
 
 
@@ -252,40 +397,52 @@ def _jobqueue_options(args: argparse.Namespace, log_root: Path) -> JobQueueOptio
                            log_directory=str(log_root / "jobs"))
 
 
-def render(args: argparse.Namespace, extra: list[str]) -> int:
-    frames = _validate(args, extra)
-    output = os.path.abspath(args.output)
-    log_root = Path(os.path.abspath(args.log_dir)) if args.log_dir else Path(output).parent / "logs"
+def _print_job_script(args: argparse.Namespace, log_root: Path) -> int:
+    from dlbatch.cluster import make_jobqueue_cluster
 
-    if args.print_job_script:
-        from dlbatch.cluster import make_jobqueue_cluster
+    try:
+        batch = make_jobqueue_cluster(_jobqueue_options(args, log_root), args.retries)
+    except ValueError as e:  # dask-jobqueue's word on missing cores/memory
+        raise UsageError(str(e)) from None
+    try:
+        print(batch.job_script())
+    finally:
+        batch.close()
+    return 0
 
-        try:
-            batch = make_jobqueue_cluster(_jobqueue_options(args, log_root), args.retries)
-        except ValueError as e:  # dask-jobqueue's word on missing cores/memory
-            raise UsageError(str(e)) from None
-        try:
-            print(batch.job_script())
-        finally:
-            batch.close()
-        return 0
 
-    dlrender = _find_dlrender(args.dlrender)
-    from dlbatch.job import Job, Progress, run_job, summary_lines
-
-    Path(output).parent.mkdir(parents=True, exist_ok=True)
-    run_name = f"{_job_name(output)}-{time.strftime('%Y%m%d-%H%M%S')}-{os.getpid()}"
-    log_dir = log_root / run_name
-    log_dir.mkdir(parents=True, exist_ok=True)
-    started = time.monotonic()
+@contextmanager
+def _connected(args: argparse.Namespace, log_root: Path) -> Iterator[Cluster]:
+    """The cluster of the command line, connected, and closed at the end."""
     with ExitStack() as stack:
         try:
             cluster = stack.enter_context(_open_cluster(args, log_root))
         except ValueError as e:  # e.g. dask-jobqueue without cores or memory
             raise UsageError(str(e)) from None
         except OSError as e:  # a scheduler that cannot be reached
-            print(f"dlbatch: error: cannot start or reach the cluster: {e}", file=sys.stderr)
-            return 1
+            raise Failure(f"cannot start or reach the cluster: {e}") from None
+        yield cluster
+
+
+def _run_name(output: str) -> str:
+    return f"{_job_name(output)}-{time.strftime('%Y%m%d-%H%M%S')}-{os.getpid()}"
+
+
+def render(args: argparse.Namespace, extra: list[str]) -> int:
+    frames = _validate(args, extra)
+    output = os.path.abspath(args.output)
+    log_root = Path(os.path.abspath(args.log_dir)) if args.log_dir else Path(output).parent / "logs"
+    if args.print_job_script:
+        return _print_job_script(args, log_root)
+
+    dlrender = _find_binary(args.dlrender, "dlrender")
+    from dlbatch.job import Job, Progress, run_job, summary_lines
+
+    Path(output).parent.mkdir(parents=True, exist_ok=True)
+    log_dir = log_root / _run_name(output)
+    log_dir.mkdir(parents=True, exist_ok=True)
+    started = time.monotonic()
+    with _connected(args, log_root) as cluster:
         if not args.quiet:
             print(f"dlbatch: {len(frames)} frames ({args.frames}) in chunks of {args.chunk} on "
                   f"{cluster.description}, started in {time.monotonic() - started:.1f} s; "
@@ -303,16 +460,77 @@ def render(args: argparse.Namespace, extra: list[str]) -> int:
     return 1 if report.missing else 0
 
 
+def fit(args: argparse.Namespace, extra: list[str]) -> int:
+    from dlbatch.fit import FitError, FitSettings, run_fit
+
+    frames = _parse_frames("--frames", args.frames)
+    validation_frames = (frames if args.validation_frames is None
+                         else _parse_frames("--validation-frames", args.validation_frames))
+    spp_list = parse_spp_list(args.spp_list)
+    if Path(args.output).suffix.lower() != ".json" or has_placeholder(args.output):
+        raise UsageError(f"-o: {args.output}: expected the parameters' .json file, one for all "
+                         "the frames")
+    if os.path.isdir(args.output):
+        raise UsageError(f"-o: {args.output} is a folder")
+    if not os.path.isfile(args.scene):
+        raise UsageError(f"scene {args.scene} does not exist")
+    for flag, value, suffix in (("--report", args.report, ".json"),
+                                ("--plot", args.plot, ".png")):
+        if value is not None and Path(value).suffix.lower() != suffix:
+            raise UsageError(f"{flag}: {value}: expected a {suffix} file")
+    _check_extra(extra, _FIT_MANAGED_FLAGS)
+    _validate_cluster(args)
+
+    output = Path(os.path.abspath(args.output))
+    workdir = Path(os.path.abspath(args.workdir)) if args.workdir else \
+        output.with_name(output.name + ".work")
+    log_root = Path(os.path.abspath(args.log_dir)) if args.log_dir else workdir / "logs"
+    if args.print_job_script:
+        return _print_job_script(args, log_root)
+    dlrender = _find_binary(args.dlrender, "dlrender")
+    dlfit = _find_binary(args.dlfit, "dlfit", beside=dlrender)
+
+    settings = FitSettings(
+        scene=os.path.abspath(args.scene), frames=frames, validation_frames=validation_frames,
+        params=str(output), workdir=str(workdir),
+        report=os.path.abspath(args.report) if args.report else
+        str(output.with_suffix(".report.json")),
+        plot=os.path.abspath(args.plot) if args.plot else str(output.with_suffix(".report.png")),
+        log_dir=str(log_root / _run_name(str(output))), dlrender=dlrender, dlfit=dlfit,
+        reference_pixels=args.reference_pixels, reference_samples=args.reference_samples,
+        seed=args.seed, mode=args.mode, resolution=args.resolution, spp_list=spp_list,
+        ground_truth_spp=args.ground_truth_spp, max_iterations=args.max_iterations,
+        chunk_size=args.chunk, retries=args.retries, timeout=args.timeout, extra=extra,
+        quiet=args.quiet)
+    for folder in (output.parent, workdir, Path(settings.log_dir)):
+        folder.mkdir(parents=True, exist_ok=True)
+    started = time.monotonic()
+    with _connected(args, log_root) as cluster:
+        if not args.quiet:
+            print(f"dlbatch: fit: {cluster.description}, started in "
+                  f"{time.monotonic() - started:.1f} s; work folder {workdir}, logs in "
+                  f"{settings.log_dir}", file=sys.stderr, flush=True)
+        try:
+            return run_fit(cluster, settings)
+        except FitError as e:
+            raise Failure(str(e)) from None
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     own, extra = split_extra(sys.argv[1:] if argv is None else argv)
     args = build_parser().parse_args(own)
     try:
         if args.command == "render":
             return render(args, extra)
+        if args.command == "fit":
+            return fit(args, extra)
         raise AssertionError(args.command)
     except UsageError as e:
         print(f"dlbatch: error: {e}", file=sys.stderr)
         return 2
+    except Failure as e:
+        print(f"dlbatch: error: {e}", file=sys.stderr)
+        return 1
     except KeyboardInterrupt:
         print("dlbatch: interrupted", file=sys.stderr)
         return 130

@@ -35,6 +35,10 @@ class Job:
     timeout: float | None = None
     threads: int | None = None
     extra: list[str] = field(default_factory=list)
+    # Several jobs can run together in one log folder (dlbatch fit): the name prefixes their
+    # chunks' log files and progress lines, and must differ between them.
+    name: str = ""
+    output_flag: str = "-o"  # the dlrender flag of the output pattern ("--reference-data")
 
 
 @dataclass
@@ -43,6 +47,7 @@ class ChunkOutcome:
 
     index: int
     frames: list[int]
+    name: str = ""  # its job's name
     rendered: list[int] = field(default_factory=list)
     skipped: list[int] = field(default_factory=list)
     tries: int = 0
@@ -86,17 +91,20 @@ def make_chunks(frames: list[int], size: int) -> list[list[int]]:
     return [frames[i:i + size] for i in range(0, len(frames), size)]
 
 
-def chunk_specs(job: Job) -> list[ChunkSpec]:
+def chunk_specs(job: Job, first_index: int = 0) -> list[ChunkSpec]:
+    """The chunks of ``job``, numbered from ``first_index`` (jobs run together number on)."""
     width = max(4, max(len(str(abs(f))) for f in job.frames))
+    prefix = f"{job.name}." if job.name else ""
     specs: list[ChunkSpec] = []
-    for index, frames in enumerate(make_chunks(job.frames, job.chunk_size)):
+    for n, frames in enumerate(make_chunks(job.frames, job.chunk_size)):
         first, last = (str(frames[0]).zfill(width), str(frames[-1]).zfill(width))
         specs.append({
-            "index": index, "label": f"chunk{index + 1:03d}.{first}-{last}",
-            "frames": frames, "frames_spec": format_frames(frames), "dlrender": job.dlrender,
-            "scene": job.scene, "output": job.output, "log_dir": job.log_dir,
-            "threads": job.threads, "skip_existing": job.skip_existing,
-            "timeout": job.timeout, "extra": list(job.extra),
+            "index": first_index + n, "label": f"{prefix}chunk{n + 1:03d}.{first}-{last}",
+            "name": job.name, "frames": frames, "frames_spec": format_frames(frames),
+            "dlrender": job.dlrender, "scene": job.scene, "output": job.output,
+            "output_flag": job.output_flag, "log_dir": job.log_dir, "threads": job.threads,
+            "skip_existing": job.skip_existing, "timeout": job.timeout,
+            "extra": list(job.extra),
         })
     return specs
 
@@ -144,13 +152,14 @@ class Progress:
 
 
 def _outcome_line(o: ChunkOutcome, finished: int, total: int) -> str:
-    frames = format_frames(o.frames)
+    frames = f"{o.name} frames " if o.name else "frames "
+    frames += format_frames(o.frames)
     tries = f", {o.tries} tries" if o.tries > 1 else ""
     if o.error:
-        return (f"dlbatch: [{finished}/{total}] frames {frames} FAILED{tries}: {o.error}"
+        return (f"dlbatch: [{finished}/{total}] {frames} FAILED{tries}: {o.error}"
                 + (f" (log: {o.log})" if o.log else ""))
     where = f" on {o.worker}" if o.worker else ""
-    return (f"dlbatch: [{finished}/{total}] frames {frames} done{where}: {len(o.rendered)} "
+    return (f"dlbatch: [{finished}/{total}] {frames} done{where}: {len(o.rendered)} "
             f"rendered, {len(o.skipped)} skipped, {o.process_seconds:.1f} s{tries}")
 
 
@@ -162,8 +171,8 @@ def _count_tries(log_dir: str, label: str) -> int:
     return len(list(Path(log_dir).glob(f"{label}.try*.log")))
 
 
-def _outcome_from_result(result: ChunkResult) -> ChunkOutcome:
-    return ChunkOutcome(index=result["index"], frames=result["frames"],
+def _outcome_from_result(result: ChunkResult, name: str) -> ChunkOutcome:
+    return ChunkOutcome(index=result["index"], frames=result["frames"], name=name,
                         rendered=result["rendered"], skipped=result["skipped"],
                         tries=result["attempt"], error=result["error"], log=result["log"],
                         render_seconds=result["render_seconds"],
@@ -175,7 +184,7 @@ def _outcome_from_error(spec: ChunkSpec, error: BaseException) -> ChunkOutcome:
 
     result = error.args[1] if len(error.args) > 1 and isinstance(error.args[1], dict) else None
     if result is not None:  # chunk_error(): dlrender ran and left frames undone
-        outcome = _outcome_from_result(result)  # type: ignore[arg-type]
+        outcome = _outcome_from_result(result, spec["name"])  # type: ignore[arg-type]
         outcome.error = outcome.error or str(error.args[0])
         return outcome
     tries = _count_tries(spec["log_dir"], spec["label"])
@@ -184,8 +193,8 @@ def _outcome_from_error(spec: ChunkSpec, error: BaseException) -> ChunkOutcome:
     else:
         why = f"{type(error).__name__}: {error}"
     logs = sorted(Path(spec["log_dir"]).glob(f"{spec['label']}.try*.log"))
-    return ChunkOutcome(index=spec["index"], frames=spec["frames"], tries=tries, error=why,
-                        log=str(logs[-1]) if logs else "")
+    return ChunkOutcome(index=spec["index"], frames=spec["frames"], name=spec["name"],
+                        tries=tries, error=why, log=str(logs[-1]) if logs else "")
 
 
 def worker_slots(client: Any, resource: str | None) -> int:
@@ -203,11 +212,23 @@ def worker_slots(client: Any, resource: str | None) -> int:
 
 def run_job(client: Any, job: Job, progress: Progress, resource: str | None = None,
             clock: Callable[[], float] = time.monotonic) -> Report:
-    """Runs ``job`` on the cluster behind ``client`` and accounts for every frame.
+    """Runs ``job`` on the cluster behind ``client``, accounts for every frame and writes the
+    report to ``summary.json`` in the job's log folder (see ``run_jobs``)."""
+    (report,) = run_jobs(client, [job], progress, resource, clock)
+    (Path(job.log_dir) / "summary.json").write_text(json.dumps(report.to_json(), indent=2) + "\n")
+    return report
+
+
+def run_jobs(client: Any, jobs: list[Job], progress: Progress, resource: str | None = None,
+             clock: Callable[[], float] = time.monotonic) -> list[Report]:
+    """Runs ``jobs`` together on the cluster behind ``client``, chunks handed out in the order
+    of the jobs, and accounts for every frame of each: one Report per job (their wall time is
+    that of the whole run). Jobs sharing a log folder need different names.
 
     Chunks are handed to Dask no faster than the cluster has slots for them (so that a worker
     dying fails only the chunk it was rendering, not a queue of chunks waiting behind it), with
     Dask's ``retries``; ``resource`` (e.g. "dlrender") restricts them to workers offering it.
+    A chunk whose dlrender refuses its command line stops every job.
     """
     import cloudpickle
     from distributed import as_completed, wait
@@ -220,22 +241,29 @@ def run_job(client: Any, job: Job, progress: Progress, resource: str | None = No
     def render_chunk(spec: ChunkSpec) -> ChunkResult:
         return run_chunk(spec)
 
-    Path(job.log_dir).mkdir(parents=True, exist_ok=True)
-    specs = chunk_specs(job)
+    job_specs: list[list[ChunkSpec]] = []
+    for job in jobs:
+        Path(job.log_dir).mkdir(parents=True, exist_ok=True)
+        job_specs.append(chunk_specs(job, sum(len(specs) for specs in job_specs)))
+    specs = [spec for specs in job_specs for spec in specs]
+    keys = [(spec["log_dir"], spec["label"]) for spec in specs]
+    if len(set(keys)) != len(keys):
+        raise ValueError("jobs sharing a log folder need different names")
+    retries = {spec["index"]: job.retries for job, js in zip(jobs, job_specs) for spec in js}
     waiting = deque(specs)
     running: dict[Any, ChunkSpec] = {}
     outcomes: dict[int, ChunkOutcome] = {}
     start = clock()
     completed = as_completed(raise_errors=False)
-    token = Path(job.log_dir).name  # the job's folder name: unique, so are the task keys
 
     def hand_out() -> None:
         free = max(1, worker_slots(client, resource)) - len(running)
         while waiting and free > 0:
             spec = waiting.popleft()
+            # The job's folder name is unique, and so are the task keys.
             future = client.submit(render_chunk, spec,
-                                   key=f"dlbatch-{token}-{spec['label']}",
-                                   retries=job.retries, pure=False,
+                                   key=f"dlbatch-{Path(spec['log_dir']).name}-{spec['label']}",
+                                   retries=retries[spec["index"]], pure=False,
                                    resources={resource: 1} if resource else None)
             running[future] = spec
             completed.add(future)
@@ -244,12 +272,12 @@ def run_job(client: Any, job: Job, progress: Progress, resource: str | None = No
     def give_up(why: str) -> None:
         for spec in list(waiting):
             outcomes[spec["index"]] = ChunkOutcome(index=spec["index"], frames=spec["frames"],
-                                                   error=why)
+                                                   name=spec["name"], error=why)
         waiting.clear()
         for future, spec in list(running.items()):
             future.cancel()
             outcomes[spec["index"]] = ChunkOutcome(index=spec["index"], frames=spec["frames"],
-                                                   error=why)
+                                                   name=spec["name"], error=why)
         running.clear()
 
     def finish(future: Any) -> bool:
@@ -260,9 +288,10 @@ def run_job(client: Any, job: Job, progress: Progress, resource: str | None = No
         result: ChunkResult | None = None
         if future.status == "finished":
             result = future.result()
-            outcome = _outcome_from_result(result)
+            outcome = _outcome_from_result(result, spec["name"])
         elif future.status == "cancelled":
-            outcome = ChunkOutcome(index=spec["index"], frames=spec["frames"], error="cancelled")
+            outcome = ChunkOutcome(index=spec["index"], frames=spec["frames"],
+                                   name=spec["name"], error="cancelled")
         else:
             outcome = _outcome_from_error(spec, future.exception())
         outcomes[spec["index"]] = outcome
@@ -291,26 +320,27 @@ def run_job(client: Any, job: Job, progress: Progress, resource: str | None = No
         progress.close()
     wall = clock() - start
 
-    ordered = [outcomes[s["index"]] for s in specs]
-    done: set[int] = set()
-    for o in ordered:
-        done.update(o.rendered)
-        done.update(o.skipped)
-    report = Report(
-        frames=len(job.frames),
-        rendered=sum(len(o.rendered) for o in ordered),
-        skipped=sum(len(o.skipped) for o in ordered),
-        missing=[f for f in job.frames if f not in done],
-        retries=sum(max(0, o.tries - 1) for o in ordered),
-        wall_seconds=wall,
-        render_seconds=sum(o.render_seconds for o in ordered),
-        process_seconds=sum(o.process_seconds for o in ordered),
-        chunks=ordered,
-        log_dir=job.log_dir,
-        refused=refused,
-    )
-    (Path(job.log_dir) / "summary.json").write_text(json.dumps(report.to_json(), indent=2) + "\n")
-    return report
+    reports = []
+    for job, js in zip(jobs, job_specs):
+        ordered = [outcomes[s["index"]] for s in js]
+        done: set[int] = set()
+        for o in ordered:
+            done.update(o.rendered)
+            done.update(o.skipped)
+        reports.append(Report(
+            frames=len(job.frames),
+            rendered=sum(len(o.rendered) for o in ordered),
+            skipped=sum(len(o.skipped) for o in ordered),
+            missing=[f for f in job.frames if f not in done],
+            retries=sum(max(0, o.tries - 1) for o in ordered),
+            wall_seconds=wall,
+            render_seconds=sum(o.render_seconds for o in ordered),
+            process_seconds=sum(o.process_seconds for o in ordered),
+            chunks=ordered,
+            log_dir=job.log_dir,
+            refused=refused,
+        ))
+    return reports
 
 
 def summary_lines(report: Report) -> list[str]:

@@ -63,3 +63,20 @@ def tiny_scene(tmp_path: Path) -> Path:
     path = folder / "tiny.json"
     path.write_text(json.dumps(tiny_scene_description(), indent=2))
     return path
+
+
+@pytest.fixture(scope="session")
+def dlfit(dlrender: Path) -> Path:
+    """The dlfit binary: $DLFIT if set, else the one beside dlrender. Fails, never skips, when
+    it is missing."""
+    from_env = os.environ.get("DLFIT")
+    binary = Path(from_env) if from_env else dlrender.parent / "dlfit"
+    if not binary.is_file() or not os.access(binary, os.X_OK):
+        origin = "$DLFIT" if from_env else "beside dlrender"
+        pytest.fail(
+            f"dlfit binary not found at {binary} ({origin}); build it with "
+            "'cmake --build --preset release --target dlfit' or point DLFIT at an existing "
+            "binary",
+            pytrace=False,
+        )
+    return binary.resolve()

@@ -1,0 +1,366 @@
+"""``dlbatch fit``: reference data on the cluster, the fit with dlfit, and its validation.
+
+1. Reference data: ``dlrender --reference-data WORKDIR/reference/ref.####.dlref`` of every
+   frame, on the cluster (docs/alpha_fitting.md describes the file).
+2. The fit: ``dlfit`` on those files, here, writing the parameters to -o.
+3. Validation, on the cluster, with seeds the reference data did not use: a per-light ground
+   truth of each frame with its variance image, and for every spp the union with
+   ``--alpha estimate`` and with ``--alpha fitted:PARAMS``, each with its render time.
+4. The report (fit_report.py): MSE against the ground truth, time per frame, the equal-spp and
+   equal-time ratios and a conclusion, as JSON and as a plot.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import re
+import subprocess
+import sys
+import time
+from concurrent.futures import ThreadPoolExecutor
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from dlbatch import fit_report
+from dlbatch.chunk import expand_pattern
+from dlbatch.cluster import Cluster, machine_cores
+from dlbatch.frames import format_frames
+from dlbatch.image_compare import ImageCompareError, compare_frame
+from dlbatch.job import Job, Progress, Report, run_jobs, summary_lines
+
+METHODS = ("estimate", "fitted")
+_SEED_RANGE = 1 << 64
+
+
+class FitError(Exception):
+    """A phase that could not be done (reference frames missing, dlfit failing); one line."""
+
+
+@dataclass(frozen=True)
+class FitSettings:
+    """What ``dlbatch fit`` was asked for; paths absolute, as the workers see them."""
+
+    scene: str
+    frames: list[int]  # of the reference data
+    validation_frames: list[int]
+    params: str  # -o: dlfit's parameters
+    workdir: str  # reference data and validation renders
+    report: str
+    plot: str
+    log_dir: str  # this run's log folder
+    dlrender: str
+    dlfit: str
+    reference_pixels: int = 4096
+    reference_samples: int = 64
+    seed: int = 0  # the reference data's; the ground truth uses seed + 1, validation seed + 2
+    mode: str = "union"
+    resolution: str | None = None
+    spp_list: list[int] = field(default_factory=lambda: [1, 2, 4, 8, 16])
+    ground_truth_spp: int = 1024
+    max_iterations: int | None = None
+    chunk_size: int = 4
+    retries: int = 2
+    timeout: float | None = None
+    extra: list[str] = field(default_factory=list)  # flags for every dlrender run
+    quiet: bool = False
+
+    @property
+    def ground_truth_seed(self) -> int:
+        return (self.seed + 1) % _SEED_RANGE
+
+    @property
+    def validation_seed(self) -> int:
+        return (self.seed + 2) % _SEED_RANGE
+
+    def reference_pattern(self) -> str:
+        return str(Path(self.workdir) / "reference" / "ref.####.dlref")
+
+    def truth_pattern(self) -> str:
+        return str(Path(self.workdir) / "validation" / "truth.####.exr")
+
+    def variance_pattern(self) -> str:
+        return str(Path(self.workdir) / "validation" / "truth.variance.####.exr")
+
+    def render_pattern(self, method: str, spp: int) -> str:
+        return str(Path(self.workdir) / "validation" / f"{method}.spp{spp:04d}.####.exr")
+
+
+def _say(settings: FitSettings, line: str) -> None:
+    if not settings.quiet:
+        print(f"dlbatch: fit: {line}", file=sys.stderr, flush=True)
+
+
+def _error(line: str) -> None:
+    print(f"dlbatch: error: {line}", file=sys.stderr, flush=True)
+
+
+def _frames(frames: list[int]) -> str:
+    return f"{len(frames)} frame{'s' if len(frames) != 1 else ''} ({format_frames(frames)})"
+
+
+def _megabytes(size: int) -> str:
+    return f"{size / 1e6:.2f} MB" if size < 1e9 else f"{size / 1e9:.2f} GB"
+
+
+# ------------------------------------------------------------------------------------------------
+# The jobs
+
+
+def _job(settings: FitSettings, cluster: Cluster, name: str, frames: list[int], output: str,
+         extra: list[str], log_dir: str, output_flag: str = "-o") -> Job:
+    common = ["--resolution", settings.resolution] if settings.resolution else []
+    return Job(scene=settings.scene, frames=frames, output=output, log_dir=log_dir,
+               dlrender=settings.dlrender, chunk_size=settings.chunk_size,
+               retries=settings.retries, timeout=settings.timeout, threads=cluster.threads,
+               extra=common + extra + settings.extra, name=name, output_flag=output_flag)
+
+
+def reference_job(settings: FitSettings, cluster: Cluster) -> Job:
+    return _job(settings, cluster, "reference", settings.frames, settings.reference_pattern(),
+                ["--reference-pixels", str(settings.reference_pixels),
+                 "--reference-samples", str(settings.reference_samples),
+                 "--seed", str(settings.seed), "--mode", settings.mode],
+                str(Path(settings.log_dir) / "reference"), output_flag="--reference-data")
+
+
+def validation_jobs(settings: FitSettings,
+                    cluster: Cluster) -> tuple[Job, dict[tuple[str, int], Job]]:
+    """The ground truth's job, and one job per method and spp. The ground truth goes first and
+    the largest spp next (the longest chunks first leave the shortest tail); at each spp the
+    two methods go one after the other, so they share the cluster's load alike."""
+    log_dir = str(Path(settings.log_dir) / "validation")
+    frames = settings.validation_frames
+    truth = _job(settings, cluster, "truth", frames, settings.truth_pattern(),
+                 ["--mode", "per-light", "--spp", str(settings.ground_truth_spp),
+                  "--seed", str(settings.ground_truth_seed),
+                  "--variance-out", settings.variance_pattern()], log_dir)
+    renders: dict[tuple[str, int], Job] = {}
+    for spp in sorted(settings.spp_list, reverse=True):
+        for method in METHODS:
+            alpha = "estimate" if method == "estimate" else f"fitted:{settings.params}"
+            renders[method, spp] = _job(
+                settings, cluster, f"{method}-{spp}spp", frames,
+                settings.render_pattern(method, spp),
+                ["--mode", settings.mode, "--alpha", alpha, "--spp", str(spp),
+                 "--seed", str(settings.validation_seed)], log_dir)
+    return truth, renders
+
+
+_TRY = re.compile(r"\.try(\d+)\.stats\.json$")
+
+
+def frame_seconds(job: Job, key: str = "render_seconds") -> dict[int, float]:
+    """dlrender's own time of each frame of ``job`` from its --stats-json files (``key``:
+    "reference_seconds" for reference data); a frame rendered again by a retry counts the
+    retry's time."""
+    seconds: dict[int, float] = {}
+    tries = []
+    for path in Path(job.log_dir).glob(f"{job.name}.chunk*.try*.stats.json"):
+        if m := _TRY.search(path.name):
+            tries.append((int(m.group(1)), path.name, path))
+    for _, _, path in sorted(tries):
+        try:
+            stats = json.loads(path.read_text())
+        except (OSError, ValueError):
+            continue
+        for entry in stats if isinstance(stats, list) else []:
+            try:
+                seconds[int(float(entry["frame"]))] = float(entry[key])
+            except (KeyError, TypeError, ValueError):
+                continue
+    return seconds
+
+
+def _failures(job: Job, report: Report) -> list[dict[str, Any]]:
+    """The frames of ``job`` missing at the end, with each chunk's reason and log."""
+    failed = []
+    missing = set(report.missing)
+    for chunk in report.chunks:
+        frames = [f for f in chunk.frames if f in missing]
+        if frames:
+            failed.append({"render": job.name, "frames": frames, "frames_spec":
+                           format_frames(frames), "error": chunk.error or "not rendered",
+                           "log": chunk.log})
+    return failed
+
+
+def _run_phase(settings: FitSettings, cluster: Cluster, jobs: list[Job]) -> list[Report]:
+    chunks = sum(-(-len(job.frames) // job.chunk_size) for job in jobs)
+    progress = Progress(sum(len(job.frames) for job in jobs), chunks, quiet=settings.quiet)
+    reports = run_jobs(cluster.client, jobs, progress, resource=cluster.resource)
+    summary = {"jobs": [{"name": job.name, **report.to_json()}
+                        for job, report in zip(jobs, reports)]}
+    (Path(jobs[0].log_dir) / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
+    return reports
+
+
+# ------------------------------------------------------------------------------------------------
+# The fit
+
+
+def _last_error(text: str) -> str:
+    """The last line of ``text`` that says "error", else its last line."""
+    lines = [line.strip() for line in text.splitlines() if line.strip()]
+    errors = [line for line in lines if "error" in line.lower()]
+    return (errors or lines or ["no output"])[-1]
+
+
+def load_params(path: str) -> dict[str, Any]:
+    """dlfit's params.json, checked for what the report and dlrender need: an object whose
+    ``parameters`` are all finite numbers."""
+    try:
+        params = json.loads(Path(path).read_text())
+    except (OSError, ValueError) as e:
+        raise FitError(f"dlfit wrote no readable parameters to {path}: {e}") from None
+    parameters = params.get("parameters") if isinstance(params, dict) else None
+    if not isinstance(parameters, dict) or not parameters:
+        raise FitError(f"{path}: no 'parameters' object")
+    for name, value in parameters.items():
+        if isinstance(value, bool) or not isinstance(value, (int, float)) \
+                or not math.isfinite(value):
+            raise FitError(f"{path}: parameters.{name} is {value!r}, not a finite number")
+    return params
+
+
+def run_dlfit(settings: FitSettings, files: list[str]) -> tuple[dict[str, Any], float]:
+    """Runs dlfit on ``files`` and moves its parameters to -o; returns them and dlfit's wall
+    time. dlfit writes to a temporary file beside -o, so a failed fit leaves -o as it was.
+    dlfit's output goes to dlfit.log in the run's log folder."""
+    params = Path(settings.params)
+    temporary = params.with_name(f".{params.stem}.tmp-{os.getpid()}{params.suffix}")
+    command = [settings.dlfit, *files, "-o", str(temporary)]
+    if settings.max_iterations is not None:
+        command += ["--max-iterations", str(settings.max_iterations)]
+    log_path = Path(settings.log_dir) / "dlfit.log"
+    started = time.monotonic()
+    try:
+        try:
+            result = subprocess.run(command, stdin=subprocess.DEVNULL, capture_output=True,
+                                    text=True, errors="replace")
+        except OSError as e:
+            raise FitError(f"--dlfit: cannot run {settings.dlfit}: {e.strerror or e}") from None
+        seconds = time.monotonic() - started
+        log_path.write_text(f"dlbatch: {' '.join(command)}\n{result.stdout}{result.stderr}"
+                            f"dlbatch: dlfit exited with status {result.returncode} "
+                            f"(ran {seconds:.3f} s)\n")
+        if result.returncode != 0:
+            raise FitError(f"dlfit failed (exit status {result.returncode}): "
+                           f"{_last_error(result.stderr or result.stdout)} (log: {log_path})")
+        fitted = load_params(str(temporary))
+        os.replace(temporary, params)
+    finally:
+        temporary.unlink(missing_ok=True)
+    return fitted, seconds
+
+
+# ------------------------------------------------------------------------------------------------
+# Measuring the validation renders
+
+
+def measure(settings: FitSettings, truth: Job, renders: dict[tuple[str, int], Job],
+            missing: dict[str, set[int]]) -> fit_report.Measurements:
+    """Each frame's MSE of every render against its ground truth (one oiiotool run per frame,
+    frames in parallel), the ground truth's mean variance, and every render time."""
+    keys = list(renders)
+
+    def one(frame: int) -> tuple[int, Any]:
+        present = [k for k in keys if frame not in missing[renders[k].name]]
+        # A retry skips a ground truth whose image is complete: its variance may be missing.
+        variance = expand_pattern(settings.variance_pattern(), frame)
+        errors = compare_frame(expand_pattern(settings.truth_pattern(), frame),
+                               [expand_pattern(renders[k].output, frame) for k in present],
+                               variance=variance if os.path.isfile(variance) else None)
+        return frame, (errors.variance_mean, dict(zip(present, errors.mse)))
+
+    frames = [f for f in settings.validation_frames if f not in missing[truth.name]]
+    with ThreadPoolExecutor(max_workers=machine_cores()) as pool:
+        try:
+            results = dict(pool.map(one, frames))
+        except ImageCompareError as e:
+            raise FitError(f"cannot measure the validation renders: {e}") from None
+    times = {k: frame_seconds(job) for k, job in renders.items()}
+    return fit_report.Measurements(
+        truth_variance={f: v for f, (v, _) in results.items()},
+        truth_seconds=frame_seconds(truth),
+        mse={k: {f: mses[k] for f, (_, mses) in results.items() if k in mses} for k in keys},
+        seconds=times)
+
+
+# ------------------------------------------------------------------------------------------------
+# The whole of it
+
+
+def run_fit(cluster: Cluster, settings: FitSettings) -> int:
+    """Runs the four phases; returns the exit status (0: everything done, 1: validation frames
+    failed, listed in the report, 2: dlrender refused its command line). Raises FitError when
+    a phase cannot be done at all."""
+    started = time.monotonic()
+    for folder in ("reference", "validation"):
+        (Path(settings.workdir) / folder).mkdir(parents=True, exist_ok=True)
+
+    # 1. Reference data.
+    job = reference_job(settings, cluster)
+    _say(settings, f"[1/4] reference data: {_frames(settings.frames)}, "
+                   f"{settings.reference_pixels} pixels x "
+                   f"{settings.reference_samples} samples per luminaire, seed {settings.seed}, "
+                   f"into {Path(job.output).parent}")
+    (report,) = _run_phase(settings, cluster, [job])
+    if report.refused or report.missing:
+        for line in summary_lines(report)[1:]:
+            print(line, file=sys.stderr)
+        if report.refused:
+            return 2
+        raise FitError(f"no fit: the reference data of {len(report.missing)} of "
+                       f"{len(settings.frames)} frames is missing")
+    files = [expand_pattern(job.output, f) for f in settings.frames]
+    data_bytes = sum(os.path.getsize(f) for f in files)
+    reference = {"files": len(files), "bytes": data_bytes, "wall_seconds": report.wall_seconds,
+                 "seconds": sum(frame_seconds(job, "reference_seconds").values())}
+    _say(settings, f"reference data: {len(files)} file{'s' if len(files) != 1 else ''}, "
+                   f"{_megabytes(data_bytes)}, "
+                   f"{report.wall_seconds:.1f} s")
+
+    # 2. The fit.
+    _say(settings, f"[2/4] dlfit on {len(files)} files ({_megabytes(data_bytes)})")
+    params, fit_seconds = run_dlfit(settings, files)
+    before, after = params.get("objective_before"), params.get("objective_after")
+    change = ""
+    if isinstance(before, (int, float)) and isinstance(after, (int, float)) and before > 0:
+        change = f": objective {before:.4g} -> {after:.4g} ({after / before - 1:+.1%})"
+    _say(settings, f"fitted in {fit_seconds:.1f} s{change}; wrote {settings.params}")
+
+    # 3. Validation renders.
+    truth, renders = validation_jobs(settings, cluster)
+    jobs = [truth, *renders.values()]
+    _say(settings, f"[3/4] validation: {_frames(settings.validation_frames)} x (a per-light "
+                   f"ground truth "
+                   f"at {settings.ground_truth_spp} spp + estimate and fitted at spp "
+                   f"{','.join(map(str, settings.spp_list))}), seed {settings.validation_seed}")
+    reports = _run_phase(settings, cluster, jobs)
+    if any(r.refused for r in reports):
+        for r in reports:
+            for line in summary_lines(r)[1:]:
+                print(line, file=sys.stderr)
+        return 2
+    failed = [f for j, r in zip(jobs, reports) for f in _failures(j, r)]
+    for f in failed:
+        _error(f"validation {f['render']} frames {f['frames_spec']}: {f['error']}"
+               + (f" (log: {f['log']})" if f["log"] else ""))
+    _say(settings, f"validation renders: {sum(r.rendered for r in reports)} of "
+                   f"{sum(r.frames for r in reports)} done, {reports[0].wall_seconds:.1f} s")
+
+    # 4. The report.
+    missing = {j.name: set(r.missing) for j, r in zip(jobs, reports)}
+    measurements = measure(settings, truth, renders, missing)
+    result = fit_report.build_report(settings, params, fit_seconds, reference, measurements,
+                                     failed, time.monotonic() - started)
+    fit_report.write_json(result, settings.report)
+    fit_report.write_plot(result, settings.plot)
+    for entry in result["validation"]:
+        _say(settings, fit_report.spp_line(entry))
+    _say(settings, f"[4/4] wrote {settings.report} and {settings.plot}")
+    print(f"dlbatch: fit: {result['conclusion']}", file=sys.stderr, flush=True)
+    return 1 if failed else 0
