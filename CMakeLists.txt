@@ -47,6 +47,8 @@ find_package(nlohmann_json 3 CONFIG REQUIRED)
 find_package(tinyobjloader CONFIG REQUIRED)
 find_package(TinyGLTF CONFIG REQUIRED)
 find_package(CLI11 CONFIG REQUIRED)
+# dlfit: the alpha fit (Debian 12: libceres-dev 2.1, which ships a CMake config).
+find_package(Ceres REQUIRED)
 
 # --- Build flags shared by every target of the project (never exported) ---
 add_library(dl_warnings INTERFACE)

@@ -17,3 +17,9 @@ target_compile_definitions(sampling_variance PRIVATE DL_SOURCE_DIR="${PROJECT_SO
 # threads), against which bench/figures.py sets dlrender's rays per second.
 add_executable(ray_rate ray_rate.cpp)
 target_link_libraries(ray_rate PRIVATE directlight::directlight dl_warnings)
+
+# alpha_bench: Google Benchmark of the cost of DirectLighting::alphas per strategy (ns per
+# shading point) on cornell32 and sunroom, including `fitted` with few and with all features.
+add_executable(alpha_bench alpha_bench.cpp)
+target_link_libraries(alpha_bench PRIVATE directlight::directlight benchmark::benchmark dl_warnings)
+target_compile_definitions(alpha_bench PRIVATE DL_SOURCE_DIR="${PROJECT_SOURCE_DIR}")

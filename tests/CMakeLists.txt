@@ -2,8 +2,8 @@ find_package(GTest CONFIG REQUIRED)
 include(GoogleTest)
 
 # One GoogleTest binary per subject, named after it.
-set(DL_TESTS animation_test direct_lighting_test estimator_test import_test luminaire_sampling_test render_test scene_loader_test
-  scene_test)
+set(DL_TESTS alpha_model_test animation_test direct_lighting_test estimator_test import_test luminaire_sampling_test
+  render_test scene_loader_test scene_test)
 foreach(name IN LISTS DL_TESTS)
   if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/${name}.cpp)
     add_executable(${name} ${name}.cpp)
@@ -59,4 +59,14 @@ if(EXISTS ${DL_PYTHON})
     ENVIRONMENT "DLRENDER=$<TARGET_FILE:dlrender>")
 else()
   message(WARNING "No ${DL_PYTHON}: run scripts/install-deps.sh; the Python tests are not registered")
+endif()
+
+# --- dlfit: the fit's library (tools/dlfit/fit.h) called directly, and the tool for pytest ---
+if(TARGET dlfit_fit)
+  add_executable(dlfit_test dlfit_test.cpp)
+  target_link_libraries(dlfit_test PRIVATE dlfit_fit GTest::gtest_main dl_warnings)
+  gtest_discover_tests(dlfit_test TEST_PREFIX "dlfit." DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 300)
+endif()
+if(TEST python.pytest)
+  set_property(TEST python.pytest APPEND PROPERTY ENVIRONMENT "DLFIT=$<TARGET_FILE:dlfit>")
 endif()

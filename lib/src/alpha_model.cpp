@@ -7,6 +7,28 @@
 
 namespace dl {
 
+void log_features(std::span<const LuminaireFeatures> f, std::span<LogFeatures> g) {
+  std::array<double, kFeatureCount> mean{};
+  std::array<int, kFeatureCount> defined{};
+  for (const LuminaireFeatures& l : f) {
+    if (!l.contributes) continue;
+    for (int k = 0; k < kFeatureCount; ++k)
+      if (l.value[k] >= 0.0f) mean[k] += static_cast<double>(l.value[k]), ++defined[k];
+  }
+  std::array<float, kFeatureCount> inv_mean{};
+  for (int k = 0; k < kFeatureCount; ++k)
+    inv_mean[k] = defined[k] > 0 && mean[k] > 0.0 ? static_cast<float>(defined[k] / mean[k]) : 0.0f;
+  for (std::size_t i = 0; i < f.size(); ++i) {
+    g[i].fill(0.0f);
+    if (!f[i].contributes) continue;
+    for (int k = 0; k < kFeatureCount; ++k) {
+      const float v = f[i].value[k];
+      if (v >= 0.0f && inv_mean[k] > 0.0f)
+        g[i][k] = std::log(std::max(v * inv_mean[k], static_cast<float>(kFeatureClamp)));
+    }
+  }
+}
+
 AlphaModel load_alpha_model(const std::string& path) {
   std::ifstream in(path);
   if (!in) throw Error(path + ": cannot open the alpha parameters");

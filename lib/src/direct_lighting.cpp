@@ -70,6 +70,8 @@ DirectLighting::DirectLighting(const Scene& scene, EstimatorOptions options)
     : scene_(&scene), options_(options) {
   options_.shadow_rays = std::max(1, options_.shadow_rays);
   options_.alpha_floor = std::clamp(options_.alpha_floor, 1e-6f, 1.0f);
+  for (int k = 0; k < kFeatureCount; ++k)
+    if (options_.model.theta[k] != 0.0) fitted_features_ |= 1u << k;
   const LightSet& lights = scene.lights();
   for (std::size_t i = 0; i < lights.size(); ++i)
     if (std::holds_alternative<SunLuminaire>(lights[i])) sun_ = static_cast<std::ptrdiff_t>(i);
@@ -135,6 +137,14 @@ float DirectLighting::power(std::size_t i) const {
 
 void DirectLighting::features(const ShadingPoint& sp, Rng& rng,
                               std::span<LuminaireFeatures> out) const {
+  features(sp, rng, out, (1u << kFeatureCount) - 1);
+}
+
+// Only the features in the mask `needed` (bit k: feature k); the others are left 0, which
+// fitted_alphas multiplies by a zero exponent. The random numbers drawn are the same.
+void DirectLighting::features(const ShadingPoint& sp, Rng& rng, std::span<LuminaireFeatures> out,
+                              unsigned needed) const {
+  auto wanted = [needed](int k) { return (needed >> k & 1u) != 0; };
   const LightSet& lights = scene_->lights();
   const bool skip_sun = options_.mode == EstimatorMode::SunPlusUnion;
   for (std::size_t i = 0; i < lights.size(); ++i) {
@@ -144,20 +154,26 @@ void DirectLighting::features(const ShadingPoint& sp, Rng& rng,
     if ((skip_sun && f.is_sun) || !lights.can_contribute(i, sp.point, sp.normal)) continue;
     f.contributes = true;
     auto& v = f.value;
-    const float estimate =
-        luminance(unoccluded(lights.sample_for_estimate(i, sp.point, rng.uniform2()), sp));
-    v[kFeatureEstimate] = std::isfinite(estimate) ? std::max(0.0f, estimate) : 0.0f;
-    v[kFeaturePower] = power(i);
+    const glm::vec2 u = rng.uniform2();
+    if (wanted(kFeatureEstimate)) {
+      const float estimate = luminance(unoccluded(lights.sample_for_estimate(i, sp.point, u), sp));
+      v[kFeatureEstimate] = std::isfinite(estimate) ? std::max(0.0f, estimate) : 0.0f;
+    }
+    if (wanted(kFeaturePower)) v[kFeaturePower] = power(i);
     const LuminaireShape& l = lights[i];
     if (const auto* sun = std::get_if<SunLuminaire>(&l)) {
       v[kFeatureDistance] = v[kFeatureCosLuminaire] = v[kFeatureSolidAngle] = kUndefined;
       v[kFeatureCosReceiver] = std::max(0.0f, glm::dot(sp.normal, sun->direction));
       continue;
     }
+    constexpr unsigned kGeometry = 1u << kFeatureDistance | 1u << kFeatureCosReceiver |
+                                   1u << kFeatureCosLuminaire | 1u << kFeatureSolidAngle;
+    if ((needed & kGeometry) == 0) continue;
     glm::vec3 centre;
     if (const auto* t = std::get_if<TriangleLuminaire>(&l)) {
       centre = t->p0 + (t->e1 + t->e2) * (1.0f / 3.0f);
-      v[kFeatureSolidAngle] = static_cast<float>(detail::triangle_solid_angle(*t, sp.point));
+      if (wanted(kFeatureSolidAngle))
+        v[kFeatureSolidAngle] = static_cast<float>(detail::triangle_solid_angle(*t, sp.point));
     } else {
       const auto& s = std::get<SphereLuminaire>(l);
       centre = s.center;
@@ -183,9 +199,11 @@ void DirectLighting::alphas(const ShadingPoint& sp, Rng& rng, std::span<float> o
   const LightSet& lights = scene_->lights();
   if (options_.alpha == AlphaStrategy::Fitted) {
     std::vector<LuminaireFeatures>& f = scratch<LuminaireFeatures>(lights.size());
+    std::vector<LogFeatures>& g = scratch<LogFeatures>(lights.size());
     std::vector<double>& alpha = scratch<double>(lights.size());
-    features(sp, rng, f);
-    fitted_alphas<double>(f, options_.model.theta.data(), alpha);
+    features(sp, rng, f, fitted_features_);
+    log_features(f, g);
+    fitted_alphas<double>(f, g, options_.model.theta.data(), alpha);
     std::copy(alpha.begin(), alpha.end(), out.begin());
     return;
   }

@@ -160,14 +160,15 @@ ReferenceData gather_reference(const Scene& scene, const ReferenceOptions& optio
   tbb::enumerable_thread_specific<std::vector<LuminaireFeatures>> features(lights);
   Progress progress(options.progress, n);
   // A stream no render reaches (its sample indices are below spp), so the reference data's
-  // numbers are independent of any image's at the same seed.
-  constexpr std::uint64_t kReferenceStream = std::uint64_t{1} << 40;
+  // numbers are independent of any image's at the same seed; and one per frame, so that the
+  // frames of a static shot add data instead of repeating it.
+  const std::uint64_t stream = (std::uint64_t{1} << 40) + static_cast<std::uint32_t>(options.frame);
 
   parallel_range(options.threads, n, 16, [&](int p0, int p1) {
     std::uint64_t& rays = shadow_rays.local();
     std::vector<LuminaireFeatures>& f = features.local();
     for (int p = p0; p != p1; ++p) {
-      Rng rng = Rng::for_sample(options.seed, static_cast<std::uint64_t>(p), kReferenceStream);
+      Rng rng = Rng::for_sample(options.seed, static_cast<std::uint64_t>(p), stream);
       const auto pixel = std::min<std::uint64_t>(
           static_cast<std::uint64_t>(rng.uniform() * static_cast<float>(camera.width * camera.height)),
           std::uint64_t(camera.width) * camera.height - 1);

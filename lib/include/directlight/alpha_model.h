@@ -23,6 +23,7 @@
 #include <span>
 #include <string>
 #include <string_view>
+#include <vector>
 
 namespace dl {
 
@@ -68,37 +69,28 @@ struct AlphaModel {
 // finite, floor in [kMinFloor, 1]. Throws dl::Error naming the file and what is wrong.
 AlphaModel load_alpha_model(const std::string& path);
 
-// alpha_i of the family above for one shading point's luminaires, into alpha (same size as f);
-// all 0 if none contributes. A template so that dlfit differentiates this very function with
-// Ceres' automatic derivatives (T = ceres::Jet) while the renderer runs it with T = double.
-template <typename T>
-void fitted_alphas(std::span<const LuminaireFeatures> f, const T* theta, std::span<T> alpha) {
-  using std::exp;
-  std::array<double, kFeatureCount> mean{};
-  std::array<int, kFeatureCount> defined{};
-  int contributing = 0;
-  for (const LuminaireFeatures& l : f) {
-    if (!l.contributes) continue;
-    ++contributing;
-    for (int k = 0; k < kFeatureCount; ++k)
-      if (l.value[k] >= 0.0f) mean[k] += static_cast<double>(l.value[k]), ++defined[k];
-  }
-  for (int k = 0; k < kFeatureCount; ++k) mean[k] = defined[k] > 0 ? mean[k] / defined[k] : 0.0;
+// g_ik = log(max(f_ik / mean_k, kFeatureClamp)) of the family above for one shading point's
+// luminaires (0 where undefined or not contributing): the part that does not depend on theta.
+using LogFeatures = std::array<float, kFeatureCount>;
+void log_features(std::span<const LuminaireFeatures> f, std::span<LogFeatures> g);
 
+// alpha_i from the features and their logs g (log_features), into alpha (same size as f); all 0
+// if none contributes. A template so that dlfit differentiates this very function with Ceres'
+// automatic derivatives (T = ceres::Jet) while the renderer runs it with T = double.
+template <typename T>
+void fitted_alphas(std::span<const LuminaireFeatures> f, std::span<const LogFeatures> g,
+                   const T* theta, std::span<T> alpha) {
+  using std::exp;
   // s_i into alpha, and its largest value so that exp() cannot overflow.
   T largest(0.0);
-  bool first = true;
+  int contributing = 0;
   for (std::size_t i = 0; i < f.size(); ++i) {
     alpha[i] = T(0.0);
     if (!f[i].contributes) continue;
     T s = f[i].is_sun ? theta[kParameterSun] : T(0.0);
-    for (int k = 0; k < kFeatureCount; ++k) {
-      const float v = f[i].value[k];
-      if (v < 0.0f || !(mean[k] > 0.0)) continue;
-      s += theta[k] * std::log(std::max(static_cast<double>(v) / mean[k], kFeatureClamp));
-    }
+    for (int k = 0; k < kFeatureCount; ++k) s += theta[k] * static_cast<double>(g[i][k]);
     alpha[i] = s;
-    if (first || s > largest) largest = s, first = false;
+    if (contributing++ == 0 || s > largest) largest = s;
   }
   if (contributing == 0) return;
 
@@ -109,6 +101,14 @@ void fitted_alphas(std::span<const LuminaireFeatures> f, const T* theta, std::sp
   const T share = floor / static_cast<double>(contributing);
   for (std::size_t i = 0; i < f.size(); ++i)
     if (f[i].contributes) alpha[i] = (1.0 - floor) * alpha[i] / total + share;
+}
+
+// The same, computing the logs on the way (convenient where the features change every call).
+template <typename T>
+void fitted_alphas(std::span<const LuminaireFeatures> f, const T* theta, std::span<T> alpha) {
+  std::vector<LogFeatures> g(f.size());
+  log_features(f, g);
+  fitted_alphas<T>(f, g, theta, alpha);
 }
 
 }  // namespace dl

@@ -88,11 +88,14 @@ class DirectLighting {
  private:
   float weight(std::size_t i, const ShadingPoint& sp, Rng& rng) const;
   float power(std::size_t i) const;  // luminance of the emitted power, the sun's over the scene
+  void features(const ShadingPoint& sp, Rng& rng, std::span<LuminaireFeatures> out,
+                unsigned needed) const;
 
   const Scene* scene_;
   EstimatorOptions options_;
   std::ptrdiff_t sun_ = -1;          // index of the sun in the light set, -1 if none
   float sun_cross_section_ = 0.0f;   // m^2: the scene's bounding disc, for the sun's `power`
+  unsigned fitted_features_ = 0;     // bit k: `fitted` has a nonzero exponent for feature k
 };
 
 // The per-light estimate of Eq. 6 with each luminaire's own density: one shadow ray each.

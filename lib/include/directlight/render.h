@@ -45,13 +45,13 @@ Film render(const Scene& scene, const RenderOptions& options, RenderStats* stats
 // Reference data for fitting alpha (reference_data.h, docs/alpha_fitting.md): `pixels` pixels
 // drawn at random, one camera ray through a random point of each, and at its first hit every
 // luminaire's features and the moments of its own estimator over `samples` samples. Rays that
-// miss give no record. Deterministic in `seed` at any thread count.
+// miss give no record. Deterministic in (`seed`, `frame`) at any thread count.
 struct ReferenceOptions {
   int pixels = 4096;
   int samples = 64;
   std::uint64_t seed = 0;
   int threads = 0;             // 0: all cores
-  int frame = 0;               // recorded in every record
+  int frame = 0;               // recorded in every record, and mixed into the random numbers
   EstimatorOptions estimator;  // its mode says whether the sun is in the union (not in sun+union)
   std::function<void(double)> progress;
 };

@@ -1,0 +1,69 @@
+#pragma once
+// dlfit's fit (docs/alpha_fitting.md): the parameters theta of the `fitted` alpha family
+// (alpha_model.h) that minimize the union estimator's second moment summed over reference records,
+//
+//   objective(theta) = sum_r sum_i m2_ri / alpha_ri(theta)
+//
+// over the entries that contribute and have m2 > 0. Ceres solves it as least squares, one residual
+// block per record with r_i = sqrt(m2_i / alpha_i), differentiating dl::fitted_alphas itself.
+
+#include <directlight/alpha_model.h>
+#include <directlight/reference_data.h>
+
+#include <array>
+#include <cstddef>
+#include <span>
+#include <string>
+
+namespace dlfit {
+
+struct FitOptions {
+  int max_iterations = 200;        // Levenberg-Marquardt iterations, >= 1
+  int threads = 0;                 // residual evaluation threads; 0: all cores
+  dl::AlphaModel start;            // the starting point (default: estimate-like)
+};
+
+// theta on some data: the sums of the objective above.
+struct Evaluation {
+  double objective = 0.0;           // sum over records of the second moment, sum_i m2 / alpha
+  double predicted_variance = 0.0;  // mean over the records that have terms of
+                                    // sum_i m2 / alpha - (sum_i m1)^2
+  std::size_t records = 0;          // records in the data, all of them
+  std::size_t fitted_records = 0;   // those with at least one term
+  std::size_t terms = 0;            // entries that contribute with m2 > 0
+};
+
+struct FitResult {
+  dl::AlphaModel model;  // the fitted parameters
+  Evaluation before;     // at options.start
+  Evaluation after;      // at model
+  double objective_uniform = 0.0;  // at theta = 0, floor = 1: alpha = 1 / N_c
+  // Parameters held at their start because no record can move them (no contributing entry has
+  // the feature, or no record has a contributing sun or two contributing luminaires).
+  std::array<bool, dl::kParameterCount> held{};
+
+  // Ceres' account of the solve. Its costs are 0.5 * objective / cost_scale: the residuals are
+  // divided by sqrt(cost_scale), the objective at the start, so that its tolerances do not
+  // depend on the scene's units.
+  std::string summary;      // Solver::Summary::BriefReport()
+  std::string termination;  // CONVERGENCE, NO_CONVERGENCE, ...
+  std::string message;      // why the solver stopped
+  int iterations = 0;       // steps taken, successful or not (at most FitOptions::max_iterations)
+  double seconds = 0.0;     // Ceres' total time
+  double initial_cost = 0.0, final_cost = 0.0, cost_scale = 1.0;
+  bool successful = false;  // the solution is usable (CONVERGENCE or NO_CONVERGENCE)
+};
+
+// Throws dl::Error, without solving, when the data has no records ("no records"), no term
+// ("nothing to fit: every luminaire's second moment is 0"), or a non-finite objective at the
+// start; and when Ceres gives no usable solution.
+FitResult fit(std::span<const dl::ReferenceData> data, const FitOptions& options = {});
+
+// theta on the data (nothing is refused: no terms gives zeros).
+Evaluation evaluate(std::span<const dl::ReferenceData> data, const dl::AlphaModel& model);
+double objective(std::span<const dl::ReferenceData> data, const dl::AlphaModel& model);
+
+// The family as one line, for params.json.
+std::string family_formula();
+
+}  // namespace dlfit

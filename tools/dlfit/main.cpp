@@ -1,0 +1,258 @@
+// dlfit: fits the parameters of the `fitted` alpha strategy to reference data written by
+// dlrender --reference-data (docs/alpha_fitting.md), or evaluates given parameters on it:
+//   dlfit ref/scene.*.dlref -o params.json
+//   dlfit held_out/*.dlref --evaluate params.json
+
+#include "fit.h"
+
+#include <directlight/alpha_model.h>
+#include <directlight/error.h>
+#include <directlight/reference_data.h>
+
+#include <CLI/CLI.hpp>
+#include <nlohmann/json.hpp>
+
+#include <algorithm>
+#include <charconv>
+#include <cmath>
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
+#include <string>
+#include <system_error>
+#include <unistd.h>
+#include <vector>
+
+namespace {
+
+namespace fs = std::filesystem;
+
+[[noreturn]] void fail(const std::string& message, int status = 1) {
+  std::fprintf(stderr, "dlfit: error: %s\n", message.c_str());
+  std::exit(status);
+}
+
+// A number flag in plain decimal (CLI11 would also take hex, octal and wrapped negatives).
+template <typename T>
+T parse_number(const std::string& flag, const std::string& text, T lo, T hi) {
+  T value{};
+  const char* end = text.data() + text.size();
+  const auto [ptr, ec] = std::from_chars(text.data(), end, value);
+  if (ec == std::errc::result_out_of_range) fail(flag + ": '" + text + "' is out of range", 2);
+  if (ec != std::errc() || ptr != end || text.empty())
+    fail(flag + ": '" + text + "' is not a decimal number", 2);
+  if (value < lo || value > hi)
+    fail(flag + ": " + text + " is outside [" + std::to_string(lo) + ", " + std::to_string(hi) + "]", 2);
+  return value;
+}
+
+// The folder a file will be written to must exist and be writable before any work is done.
+void check_output_folder(const char* flag, const fs::path& file) {
+  const fs::path folder = file.parent_path().empty() ? fs::path(".") : file.parent_path();
+  std::error_code ec;
+  if (!fs::is_directory(folder, ec))
+    fail(std::string(flag) + ": " + file.string() + ": output folder '" + folder.string() +
+         "' does not exist", 2);
+  if (::access(folder.c_str(), W_OK) != 0)
+    fail(std::string(flag) + ": " + file.string() + ": output folder '" + folder.string() +
+         "' is not writable", 2);
+}
+
+// Written beside the destination and renamed into place: a failure leaves no partial file.
+void write_json(const fs::path& file, const nlohmann::json& j) {
+  const fs::path tmp =
+      file.parent_path() / ("." + file.filename().string() + ".tmp-" + std::to_string(::getpid()));
+  {
+    std::ofstream out(tmp);
+    out << j.dump(2) << "\n";
+    out.close();
+    if (!out) {
+      std::error_code ec;
+      fs::remove(tmp, ec);
+      fail(file.string() + ": cannot write");
+    }
+  }
+  std::error_code ec;
+  fs::rename(tmp, file, ec);
+  if (ec) {
+    const std::string why = ec.message();
+    fs::remove(tmp, ec);
+    fail(file.string() + ": cannot move the finished file into place: " + why);
+  }
+}
+
+nlohmann::json parameters_json(const dl::AlphaModel& model) {
+  nlohmann::json p = nlohmann::json::object();
+  for (std::size_t k = 0; k < dl::kParameterCount; ++k)
+    p[std::string(dl::kParameterNames[k])] = model.theta[k];
+  return p;
+}
+
+// The same refusals for a fit and an evaluation: there must be something to weigh.
+void check_evaluation(const dlfit::Evaluation& e) {
+  if (e.records == 0) fail("no records");
+  if (e.terms == 0) fail("nothing to fit: every luminaire's second moment is 0");
+  if (!std::isfinite(e.objective))
+    fail("the objective of these parameters is " + std::to_string(e.objective) + ", not a finite number");
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  CLI::App app{"Fits the `fitted` alpha strategy's parameters to dlrender --reference-data files "
+               "(Ceres, Levenberg-Marquardt), or evaluates parameters on them.",
+               "dlfit"};
+  app.footer(
+      "Examples:\n"
+      "  dlfit ref/scene.*.dlref -o params.json\n"
+      "  dlfit held_out/*.dlref --evaluate params.json\n"
+      "  dlrender scene.json --alpha fitted:params.json -o out.exr");
+  std::vector<std::string> files;
+  std::string output, evaluate_file, max_iterations_text = "200", threads_text = "0";
+  bool quiet = false;
+  app.add_option("data", files, "Reference data files (.dlref); their records are pooled")->required();
+  app.add_option("-o,--output", output,
+                 "The parameters (params.json); with --evaluate, the evaluation (else stdout)");
+  app.add_option("--max-iterations", max_iterations_text, "Levenberg-Marquardt iterations, 1 to 100000")
+      ->capture_default_str();
+  app.add_option("--threads", threads_text, "Threads, 0 to 1024 (0: all cores)")->capture_default_str();
+  app.add_option("--evaluate", evaluate_file,
+                 "No fit: the objective and predicted variance of these parameters on the data");
+  app.add_flag("-q,--quiet", quiet, "Print nothing but errors");
+  app.set_version_flag("--version", "dlfit 0.1.0");
+
+  try {
+    app.parse(argc, argv);
+  } catch (const CLI::CallForHelp& e) {
+    return app.exit(e);
+  } catch (const CLI::CallForAllHelp& e) {
+    return app.exit(e);
+  } catch (const CLI::CallForVersion& e) {
+    return app.exit(e);
+  } catch (const CLI::ParseError& e) {
+    std::fprintf(stderr, "dlfit: error: %s (see dlfit --help)\n", e.what());
+    return 2;
+  }
+
+  // --- Everything the command line says is checked before any work ---
+  dlfit::FitOptions options;
+  options.max_iterations = parse_number("--max-iterations", max_iterations_text, 1, 100000);
+  options.threads = parse_number("--threads", threads_text, 0, 1024);
+  const bool evaluating = app.count("--evaluate") > 0;
+  if (evaluating && evaluate_file.empty()) fail("--evaluate: no parameters file given", 2);
+  if (app.count("-o") && output.empty()) fail("-o: no output file given", 2);
+  if (!evaluating && output.empty())
+    fail("-o,--output is required: where to write the fitted parameters (or --evaluate PARAMS.json)", 2);
+  if (!output.empty()) {
+    check_output_folder("-o", output);
+    std::error_code ec;
+    for (const std::string& f : files)
+      if (fs::equivalent(f, output, ec))
+        fail("-o: " + output + " is also a DATA file; it would be overwritten", 2);
+  }
+
+  dl::AlphaModel evaluated;
+  if (evaluating) {
+    try {
+      evaluated = dl::load_alpha_model(evaluate_file);
+    } catch (const dl::Error& e) {
+      fail(std::string("--evaluate: ") + e.what());
+    }
+  }
+
+  // --- The data, pooled ---
+  std::vector<dl::ReferenceData> data;
+  data.reserve(files.size());
+  std::uintmax_t bytes = 0;
+  std::uint32_t lights = 0;
+  for (const std::string& f : files) {
+    try {
+      data.push_back(dl::read_reference_data(f));
+    } catch (const dl::Error& e) {
+      fail(e.what());
+    }
+    std::error_code ec;
+    const std::uintmax_t size = fs::file_size(f, ec);
+    if (!ec) bytes += size;
+    lights = std::max(lights, data.back().lights);
+  }
+
+  if (evaluating) {
+    const dlfit::Evaluation e = dlfit::evaluate(data, evaluated);
+    check_evaluation(e);
+    const nlohmann::json j = {{"objective", e.objective},
+                              {"predicted_variance", e.predicted_variance},
+                              {"records", e.records},
+                              {"fitted_records", e.fitted_records},
+                              {"terms", e.terms},
+                              {"parameters_file", evaluate_file},
+                              {"files", files}};
+    if (output.empty()) {
+      std::printf("%s\n", j.dump(2).c_str());
+    } else {
+      write_json(output, j);
+      if (!quiet) std::fprintf(stderr, "dlfit: wrote %s\n", output.c_str());
+    }
+    return 0;
+  }
+
+  // --- The fit ---
+  dlfit::FitResult r;
+  try {
+    r = dlfit::fit(data, options);
+  } catch (const dl::Error& e) {
+    fail(e.what());
+  }
+  nlohmann::json held = nlohmann::json::array();
+  for (std::size_t k = 0; k < dl::kParameterCount; ++k)
+    if (r.held[k]) held.push_back(std::string(dl::kParameterNames[k]));
+  const nlohmann::json j = {
+      {"format", "directlight-alpha-model"},
+      {"version", 1},
+      {"family", dlfit::family_formula()},
+      {"parameters", parameters_json(r.model)},
+      {"objective_before", r.before.objective},
+      {"objective_after", r.after.objective},
+      {"predicted_variance_before", r.before.predicted_variance},
+      {"predicted_variance_after", r.after.predicted_variance},
+      {"objective_uniform", r.objective_uniform},
+      {"data",
+       {{"files", files},
+        {"records", r.before.records},
+        {"fitted_records", r.before.fitted_records},
+        {"terms", r.before.terms},
+        {"bytes", bytes},
+        {"lights", lights}}},
+      {"solver",
+       {{"summary", r.summary},
+        {"termination", r.termination},
+        {"message", r.message},
+        {"iterations", r.iterations},
+        {"seconds", r.seconds},
+        {"initial_cost", r.initial_cost},
+        {"final_cost", r.final_cost},
+        {"cost_scale", r.cost_scale},
+        {"held_constant", held},
+        {"successful", r.successful}}}};
+  write_json(output, j);
+
+  if (!quiet) {
+    std::fprintf(stderr, "dlfit: %zu file(s), %zu records (%zu with light), %zu terms, up to %u luminaires\n",
+                 files.size(), r.before.records, r.before.fitted_records, r.before.terms, lights);
+    std::fprintf(stderr,
+                 "dlfit: objective %.4g -> %.4g (%.3fx the start's, %.3fx uniform's), %d iterations, "
+                 "%.2f s, %s\n",
+                 r.before.objective, r.after.objective, r.after.objective / r.before.objective,
+                 r.after.objective / r.objective_uniform, r.iterations, r.seconds, r.termination.c_str());
+    std::string line;
+    for (std::size_t k = 0; k < dl::kParameterCount; ++k) {
+      char buf[64];
+      std::snprintf(buf, sizeof buf, "%s%s %.4g%s", k ? ", " : "", std::string(dl::kParameterNames[k]).c_str(),
+                    r.model.theta[k], r.held[k] ? " (held)" : "");
+      line += buf;
+    }
+    std::fprintf(stderr, "dlfit: %s\n", line.c_str());
+    std::fprintf(stderr, "dlfit: wrote %s\n", output.c_str());
+  }
+  return 0;
+}
