@@ -183,6 +183,11 @@ BAD_COMMAND_LINES = {
     "unknown-flag": (["{data}", "-o", "{out}", "--bogus"], ["--bogus"]),
     "output-folder-missing": (["{data}", "-o", "{missing}/params.json"], ["-o", "does not exist"]),
     "evaluate-without-file": (["{data}", "--evaluate"], ["--evaluate"]),
+    "hold-unknown-parameter": (["{data}", "-o", "{out}", "--hold", "estimate,bogus"],
+                               ["--hold", "bogus"]),
+    "hold-empty-name": (["{data}", "-o", "{out}", "--hold", "power,"], ["--hold", "''"]),
+    "hold-with-evaluate": (["{data}", "--evaluate", "{out}", "--hold", "power"],
+                           ["--hold", "--evaluate"]),
 }
 
 
@@ -348,6 +353,19 @@ def test_fit_of_a_synthetic_file(dlfit, valid, tmp_path):
     evaluated = tmp_path / "evaluation.json"
     ok(run(dlfit, data, "--evaluate", out, "-o", evaluated, "-q"))
     assert json.loads(evaluated.read_text())["objective"] == evaluation["objective"]
+
+
+def test_held_parameters_stay_at_their_start(dlfit, valid, tmp_path):
+    data, records = valid
+    out = tmp_path / "params.json"
+    ok(run(dlfit, data, "-o", out, "--hold", "solid_angle,estimate", "-q"))
+    params = json.loads(out.read_text())
+    assert params["parameters"]["solid_angle"] == START["solid_angle"] == 0.0
+    assert params["parameters"]["estimate"] == START["estimate"]
+    assert {"solid_angle", "estimate"} <= set(params["solver"]["held_constant"])
+    # The others still move, and the fit still does not lose.
+    assert params["parameters"]["power"] != START["power"]
+    assert params["objective_after"] <= params["objective_before"]
 
 
 def test_files_of_different_light_counts_pool(dlfit, valid, tmp_path):

@@ -207,6 +207,7 @@ FitResult fit(std::span<const dl::ReferenceData> data, const FitOptions& options
   }
   set_bounds(problem, theta);
   result.held = held_parameters(p);
+  for (std::size_t k = 0; k < dl::kParameterCount; ++k) result.held[k] |= options.hold[k];
   std::vector<int> held;
   for (std::size_t k = 0; k < dl::kParameterCount; ++k)
     if (result.held[k]) held.push_back(static_cast<int>(k));

@@ -21,6 +21,9 @@ struct FitOptions {
   int max_iterations = 200;        // Levenberg-Marquardt iterations, >= 1
   int threads = 0;                 // residual evaluation threads; 0: all cores
   dl::AlphaModel start;            // the starting point (default: estimate-like)
+  // Parameters held at their start by request (dlfit --hold): an exponent held at 0 spares the
+  // renderer that feature's computation.
+  std::array<bool, dl::kParameterCount> hold{};
 };
 
 // theta on some data: the sums of the objective above.
@@ -38,8 +41,9 @@ struct FitResult {
   Evaluation before;     // at options.start
   Evaluation after;      // at model
   double objective_uniform = 0.0;  // at theta = 0, floor = 1: alpha = 1 / N_c
-  // Parameters held at their start because no record can move them (no contributing entry has
-  // the feature, or no record has a contributing sun or two contributing luminaires).
+  // Parameters held at their start: by request (FitOptions::hold), or because no record can move
+  // them (no contributing entry has the feature, or no record has a contributing sun or two
+  // contributing luminaires).
   std::array<bool, dl::kParameterCount> held{};
 
   // Ceres' account of the solve. Its costs are 0.5 * objective / cost_scale: the residuals are

@@ -106,9 +106,10 @@ int main(int argc, char** argv) {
       "Examples:\n"
       "  dlfit ref/scene.*.dlref -o params.json\n"
       "  dlfit held_out/*.dlref --evaluate params.json\n"
+      "  dlfit ref/scene.*.dlref --hold solid_angle -o params.json   (cheaper to render)\n"
       "  dlrender scene.json --alpha fitted:params.json -o out.exr");
   std::vector<std::string> files;
-  std::string output, evaluate_file, max_iterations_text = "200", threads_text = "0";
+  std::string output, evaluate_file, max_iterations_text = "200", threads_text = "0", hold_text;
   bool quiet = false;
   app.add_option("data", files, "Reference data files (.dlref); their records are pooled")->required();
   app.add_option("-o,--output", output,
@@ -118,6 +119,9 @@ int main(int argc, char** argv) {
   app.add_option("--threads", threads_text, "Threads, 0 to 1024 (0: all cores)")->capture_default_str();
   app.add_option("--evaluate", evaluate_file,
                  "No fit: the objective and predicted variance of these parameters on the data");
+  app.add_option("--hold", hold_text,
+                 "Parameters to keep at their start, comma-separated (e.g. solid_angle,distance): "
+                 "an exponent held at 0 is a feature the renderer need not compute");
   app.add_flag("-q,--quiet", quiet, "Print nothing but errors");
   app.set_version_flag("--version", "dlfit 0.1.0");
 
@@ -138,7 +142,23 @@ int main(int argc, char** argv) {
   dlfit::FitOptions options;
   options.max_iterations = parse_number("--max-iterations", max_iterations_text, 1, 100000);
   options.threads = parse_number("--threads", threads_text, 0, 1024);
+  if (app.count("--hold")) {
+    std::size_t begin = 0;
+    while (begin <= hold_text.size()) {
+      const std::size_t end = std::min(hold_text.find(',', begin), hold_text.size());
+      const std::string name = hold_text.substr(begin, end - begin);
+      const auto* it = std::find(dl::kParameterNames.begin(), dl::kParameterNames.end(), name);
+      if (it == dl::kParameterNames.end()) {
+        std::string names;
+        for (std::string_view n : dl::kParameterNames) names += (names.empty() ? "" : ", ") + std::string(n);
+        fail("--hold: '" + name + "' is not a parameter (" + names + ")", 2);
+      }
+      options.hold[static_cast<std::size_t>(it - dl::kParameterNames.begin())] = true;
+      begin = end + 1;
+    }
+  }
   const bool evaluating = app.count("--evaluate") > 0;
+  if (evaluating && app.count("--hold")) fail("--hold: only for a fit, not with --evaluate", 2);
   if (evaluating && evaluate_file.empty()) fail("--evaluate: no parameters file given", 2);
   if (app.count("-o") && output.empty()) fail("-o: no output file given", 2);
   if (!evaluating && output.empty())
