@@ -77,13 +77,17 @@ The phases (1 and 3 on the cluster, with the same options as dlbatch render):
      at --seed
   2. the fit: dlfit on those files, writing -o (on this machine)
   3. validation: per frame of --validation-frames, a per-light ground truth at
-     --ground-truth-spp (seed + 1) and, for each spp of --spp-list, the union with
-     --alpha estimate and with --alpha fitted:PARAMS (seed + 2: held out from the fit's data)
-  4. the report: MSE against the ground truth per spp and method, time per frame, the
-     equal-spp and equal-time ratios, a conclusion (--report), and a plot (--plot)
+     --ground-truth-spp (seed + 1), held-out reference data (seed + 2) and, for each spp of
+     --spp-list, the union with --alpha estimate and with --alpha fitted:PARAMS (seed + 2:
+     held out from the fit's data)
+  4. the report: dlfit --evaluate of the fitted and the start parameters on the held-out
+     data; MSE, relMSE and the median pixel error against the ground truth per spp and
+     method, time per frame, the equal-spp and equal-time ratios, a conclusion (--report),
+     and a plot (--plot)
 
 Exit status: 0 when every phase did all its frames, 1 when frames failed (the report lists the
-validation's) or dlfit failed, 2 for a command-line error, 130 when interrupted.
+validation's), dlfit failed or its held-out evaluation did, 2 for a command-line error, 130
+when interrupted.
 
 Examples:
   dlbatch fit scenes/cornell32.json --frames 1-4 -o fits/cornell32.json
@@ -280,8 +284,8 @@ def build_parser() -> argparse.ArgumentParser:
     check.add_argument("--report", metavar="FILE.json",
                        help="the report (default: -o with the suffix .report.json)")
     check.add_argument("--plot", metavar="FILE.png",
-                       help="MSE against spp and time (default: -o with the suffix "
-                            ".report.png)")
+                       help="MSE and relMSE against spp, MSE against time (default: -o with "
+                            "the suffix .report.png)")
     _add_job_options(fit, render=False)
     _add_cluster_options(fit)
     return parser

@@ -4,9 +4,12 @@
    frame, on the cluster (docs/alpha_fitting.md describes the file).
 2. The fit: ``dlfit`` on those files, here, writing the parameters to -o.
 3. Validation, on the cluster, with seeds the reference data did not use: a per-light ground
-   truth of each frame with its variance image, and for every spp the union with
-   ``--alpha estimate`` and with ``--alpha fitted:PARAMS``, each with its render time.
-4. The report (fit_report.py): MSE against the ground truth, time per frame, the equal-spp and
+   truth of each frame with its variance image, held-out reference data of each frame at the
+   validation seed, and for every spp the union with ``--alpha estimate`` and with
+   ``--alpha fitted:PARAMS``, each with its render time.
+4. The report (fit_report.py): ``dlfit --evaluate`` of the fitted and of the start parameters
+   on the held-out data (the fit's own prediction, on data it was not fitted to); MSE, relMSE
+   and the median pixel error against the ground truth, time per frame, their equal-spp and
    equal-time ratios and a conclusion, as JSON and as a plot.
 """
 
@@ -78,6 +81,14 @@ class FitSettings:
     def reference_pattern(self) -> str:
         return str(Path(self.workdir) / "reference" / "ref.####.dlref")
 
+    def heldout_pattern(self) -> str:
+        return str(Path(self.workdir) / "heldout" / "ref.####.dlref")
+
+    @property
+    def start_params(self) -> str:
+        """The fit's starting point as a parameters file, for dlfit --evaluate."""
+        return str(Path(self.workdir) / "start.params.json")
+
     def truth_pattern(self) -> str:
         return str(Path(self.workdir) / "validation" / "truth.####.exr")
 
@@ -127,16 +138,22 @@ def reference_job(settings: FitSettings, cluster: Cluster) -> Job:
 
 
 def validation_jobs(settings: FitSettings,
-                    cluster: Cluster) -> tuple[Job, dict[tuple[str, int], Job]]:
-    """The ground truth's job, and one job per method and spp. The ground truth goes first and
-    the largest spp next (the longest chunks first leave the shortest tail); at each spp the
-    two methods go one after the other, so they share the cluster's load alike."""
+                    cluster: Cluster) -> tuple[Job, Job, dict[tuple[str, int], Job]]:
+    """The ground truth's job, the held-out reference data's (the validation frames at the
+    validation seed, for dlfit --evaluate), and one job per method and spp. The ground truth
+    goes first and the largest spp next (the longest chunks first leave the shortest tail); at
+    each spp the two methods go one after the other, so they share the cluster's load alike."""
     log_dir = str(Path(settings.log_dir) / "validation")
     frames = settings.validation_frames
     truth = _job(settings, cluster, "truth", frames, settings.truth_pattern(),
                  ["--mode", "per-light", "--spp", str(settings.ground_truth_spp),
                   "--seed", str(settings.ground_truth_seed),
                   "--variance-out", settings.variance_pattern()], log_dir)
+    heldout = _job(settings, cluster, "heldout", frames, settings.heldout_pattern(),
+                   ["--reference-pixels", str(settings.reference_pixels),
+                    "--reference-samples", str(settings.reference_samples),
+                    "--seed", str(settings.validation_seed), "--mode", settings.mode],
+                   log_dir, output_flag="--reference-data")
     renders: dict[tuple[str, int], Job] = {}
     for spp in sorted(settings.spp_list, reverse=True):
         for method in METHODS:
@@ -146,7 +163,7 @@ def validation_jobs(settings: FitSettings,
                 settings.render_pattern(method, spp),
                 ["--mode", settings.mode, "--alpha", alpha, "--spp", str(spp),
                  "--seed", str(settings.validation_seed)], log_dir)
-    return truth, renders
+    return truth, heldout, renders
 
 
 _TRY = re.compile(r"\.try(\d+)\.stats\.json$")
@@ -219,10 +236,32 @@ def load_params(path: str) -> dict[str, Any]:
     if not isinstance(parameters, dict) or not parameters:
         raise FitError(f"{path}: no 'parameters' object")
     for name, value in parameters.items():
-        if isinstance(value, bool) or not isinstance(value, (int, float)) \
-                or not math.isfinite(value):
+        if not _finite(value):
             raise FitError(f"{path}: parameters.{name} is {value!r}, not a finite number")
     return params
+
+
+def _run_dlfit(settings: FitSettings, arguments: list[str], log_name: str,
+               what: str) -> float:
+    """Runs dlfit with ``arguments``, its output to ``log_name`` in the run's log folder;
+    returns its wall time. Raises FitError naming ``what`` failed, dlfit's last error line and
+    the log."""
+    command = [settings.dlfit, *arguments]
+    log_path = Path(settings.log_dir) / log_name
+    started = time.monotonic()
+    try:
+        result = subprocess.run(command, stdin=subprocess.DEVNULL, capture_output=True,
+                                text=True, errors="replace")
+    except OSError as e:
+        raise FitError(f"--dlfit: cannot run {settings.dlfit}: {e.strerror or e}") from None
+    seconds = time.monotonic() - started
+    log_path.write_text(f"dlbatch: {' '.join(command)}\n{result.stdout}{result.stderr}"
+                        f"dlbatch: dlfit exited with status {result.returncode} "
+                        f"(ran {seconds:.3f} s)\n")
+    if result.returncode != 0:
+        raise FitError(f"{what} failed (exit status {result.returncode}): "
+                       f"{_last_error(result.stderr or result.stdout)} (log: {log_path})")
+    return seconds
 
 
 def run_dlfit(settings: FitSettings, files: list[str]) -> tuple[dict[str, Any], float]:
@@ -231,29 +270,90 @@ def run_dlfit(settings: FitSettings, files: list[str]) -> tuple[dict[str, Any], 
     dlfit's output goes to dlfit.log in the run's log folder."""
     params = Path(settings.params)
     temporary = params.with_name(f".{params.stem}.tmp-{os.getpid()}{params.suffix}")
-    command = [settings.dlfit, *files, "-o", str(temporary)]
+    arguments = [*files, "-o", str(temporary)]
     if settings.max_iterations is not None:
-        command += ["--max-iterations", str(settings.max_iterations)]
-    log_path = Path(settings.log_dir) / "dlfit.log"
-    started = time.monotonic()
+        arguments += ["--max-iterations", str(settings.max_iterations)]
     try:
-        try:
-            result = subprocess.run(command, stdin=subprocess.DEVNULL, capture_output=True,
-                                    text=True, errors="replace")
-        except OSError as e:
-            raise FitError(f"--dlfit: cannot run {settings.dlfit}: {e.strerror or e}") from None
-        seconds = time.monotonic() - started
-        log_path.write_text(f"dlbatch: {' '.join(command)}\n{result.stdout}{result.stderr}"
-                            f"dlbatch: dlfit exited with status {result.returncode} "
-                            f"(ran {seconds:.3f} s)\n")
-        if result.returncode != 0:
-            raise FitError(f"dlfit failed (exit status {result.returncode}): "
-                           f"{_last_error(result.stderr or result.stdout)} (log: {log_path})")
+        seconds = _run_dlfit(settings, arguments, "dlfit.log", "dlfit")
         fitted = load_params(str(temporary))
         os.replace(temporary, params)
     finally:
         temporary.unlink(missing_ok=True)
     return fitted, seconds
+
+
+# The fit's starting point (docs/alpha_fitting.md): the estimate strategy up to the features'
+# clamp. Every other parameter of the family is 0 there.
+START = {"estimate": 1.0, "floor": 0.1}
+
+
+def write_start_params(settings: FitSettings, fitted: dict[str, Any]) -> str:
+    """Writes the fit's starting point as a parameters file beside the work: fitted's format
+    and parameter names, every parameter 0 but START's."""
+    start = {"format": fitted.get("format"), "version": fitted.get("version"),
+             "parameters": {name: START.get(name, 0.0) for name in fitted["parameters"]}}
+    path = Path(settings.start_params)
+    path.write_text(json.dumps(start, indent=2) + "\n")
+    return str(path)
+
+
+def evaluate(settings: FitSettings, params: str, files: list[str],
+             label: str) -> tuple[dict[str, Any], float]:
+    """``dlfit FILES --evaluate PARAMS``: its evaluation (objective, predicted_variance,
+    records) and wall time. The evaluation goes to evaluate.LABEL.json in the held-out folder,
+    dlfit's output to dlfit-evaluate-LABEL.log in the run's log folder."""
+    out = Path(settings.heldout_pattern()).parent / f"evaluate.{label}.json"
+    seconds = _run_dlfit(settings, [*files, "--evaluate", params, "-o", str(out)],
+                         f"dlfit-evaluate-{label}.log", f"dlfit --evaluate {label}")
+    try:
+        evaluation = json.loads(out.read_text())
+    except (OSError, ValueError) as e:
+        raise FitError(f"dlfit --evaluate wrote no readable evaluation to {out}: {e}") from None
+    value = evaluation.get("predicted_variance") if isinstance(evaluation, dict) else None
+    if not _finite(value):
+        raise FitError(f"{out}: predicted_variance is {value!r}, not a finite number")
+    return evaluation, seconds
+
+
+def _finite(x: Any) -> bool:
+    return isinstance(x, (int, float)) and not isinstance(x, bool) and math.isfinite(x)
+
+
+def heldout_prediction(settings: FitSettings, fitted: dict[str, Any], job: Job,
+                       missing: set[int]) -> dict[str, Any]:
+    """dlfit's predicted variance of the start and of the fitted parameters on the held-out
+    reference data of the frames ``job`` rendered; on failure the figures are None and
+    ``error`` says why."""
+    frames = [f for f in job.frames if f not in missing]
+    files = [expand_pattern(job.output, f) for f in frames]
+    result: dict[str, Any] = {
+        "frames": frames, "seed": settings.validation_seed, "files": len(files),
+        "bytes": sum(os.path.getsize(f) for f in files),
+        "seconds": sum(frame_seconds(job, "reference_seconds").values()),
+        "start_params": settings.start_params, "records": None,
+        "objective_start": None, "objective_fitted": None,
+        "predicted_variance_start": None, "predicted_variance_fitted": None,
+        "evaluate_seconds": None, "error": None}
+    if not files:
+        result["error"] = "no held-out reference data: every frame of it failed"
+        return result
+    start = write_start_params(settings, fitted)
+    # Two small runs side by side: most of each is dlfit's start-up.
+    with ThreadPoolExecutor(max_workers=2) as pool:
+        runs = {label: pool.submit(evaluate, settings, params, files, label)
+                for label, params in (("start", start), ("fitted", settings.params))}
+    try:
+        seconds = 0.0
+        for label, run in runs.items():
+            evaluation, took = run.result()
+            seconds = max(seconds, took)
+            result[f"objective_{label}"] = evaluation.get("objective")
+            result[f"predicted_variance_{label}"] = evaluation["predicted_variance"]
+            result["records"] = evaluation.get("records")
+        result["evaluate_seconds"] = seconds
+    except FitError as e:
+        result["error"] = str(e)
+    return result
 
 
 # ------------------------------------------------------------------------------------------------
@@ -262,8 +362,9 @@ def run_dlfit(settings: FitSettings, files: list[str]) -> tuple[dict[str, Any], 
 
 def measure(settings: FitSettings, truth: Job, renders: dict[tuple[str, int], Job],
             missing: dict[str, set[int]]) -> fit_report.Measurements:
-    """Each frame's MSE of every render against its ground truth (one oiiotool run per frame,
-    frames in parallel), the ground truth's mean variance, and every render time."""
+    """Each frame's errors of every render against its ground truth (one oiiotool run per
+    frame reads each image once; frames in parallel), what the ground truth's own noise adds
+    to them, and every render time."""
     keys = list(renders)
 
     def one(frame: int) -> tuple[int, Any]:
@@ -273,7 +374,7 @@ def measure(settings: FitSettings, truth: Job, renders: dict[tuple[str, int], Jo
         errors = compare_frame(expand_pattern(settings.truth_pattern(), frame),
                                [expand_pattern(renders[k].output, frame) for k in present],
                                variance=variance if os.path.isfile(variance) else None)
-        return frame, (errors.variance_mean, dict(zip(present, errors.mse)))
+        return frame, (errors.truth_noise, dict(zip(present, errors.renders)))
 
     frames = [f for f in settings.validation_frames if f not in missing[truth.name]]
     with ThreadPoolExecutor(max_workers=machine_cores()) as pool:
@@ -283,9 +384,9 @@ def measure(settings: FitSettings, truth: Job, renders: dict[tuple[str, int], Jo
             raise FitError(f"cannot measure the validation renders: {e}") from None
     times = {k: frame_seconds(job) for k, job in renders.items()}
     return fit_report.Measurements(
-        truth_variance={f: v for f, (v, _) in results.items()},
+        truth_noise={f: noise for f, (noise, _) in results.items()},
         truth_seconds=frame_seconds(truth),
-        mse={k: {f: mses[k] for f, (_, mses) in results.items() if k in mses} for k in keys},
+        errors={k: {f: errs[k] for f, (_, errs) in results.items() if k in errs} for k in keys},
         seconds=times)
 
 
@@ -295,10 +396,10 @@ def measure(settings: FitSettings, truth: Job, renders: dict[tuple[str, int], Jo
 
 def run_fit(cluster: Cluster, settings: FitSettings) -> int:
     """Runs the four phases; returns the exit status (0: everything done, 1: validation frames
-    failed, listed in the report, 2: dlrender refused its command line). Raises FitError when
-    a phase cannot be done at all."""
+    or the held-out prediction failed, listed in the report, 2: dlrender refused its command
+    line). Raises FitError when a phase cannot be done at all."""
     started = time.monotonic()
-    for folder in ("reference", "validation"):
+    for folder in ("reference", "heldout", "validation"):
         (Path(settings.workdir) / folder).mkdir(parents=True, exist_ok=True)
 
     # 1. Reference data.
@@ -332,13 +433,13 @@ def run_fit(cluster: Cluster, settings: FitSettings) -> int:
         change = f": objective {before:.4g} -> {after:.4g} ({after / before - 1:+.1%})"
     _say(settings, f"fitted in {fit_seconds:.1f} s{change}; wrote {settings.params}")
 
-    # 3. Validation renders.
-    truth, renders = validation_jobs(settings, cluster)
-    jobs = [truth, *renders.values()]
+    # 3. Validation renders and held-out reference data.
+    truth, heldout, renders = validation_jobs(settings, cluster)
+    jobs = [truth, heldout, *renders.values()]
     _say(settings, f"[3/4] validation: {_frames(settings.validation_frames)} x (a per-light "
-                   f"ground truth "
-                   f"at {settings.ground_truth_spp} spp + estimate and fitted at spp "
-                   f"{','.join(map(str, settings.spp_list))}), seed {settings.validation_seed}")
+                   f"ground truth at {settings.ground_truth_spp} spp + held-out reference data "
+                   f"+ estimate and fitted at spp {','.join(map(str, settings.spp_list))}), "
+                   f"seed {settings.validation_seed}")
     reports = _run_phase(settings, cluster, jobs)
     if any(r.refused for r in reports):
         for r in reports:
@@ -352,15 +453,23 @@ def run_fit(cluster: Cluster, settings: FitSettings) -> int:
     _say(settings, f"validation renders: {sum(r.rendered for r in reports)} of "
                    f"{sum(r.frames for r in reports)} done, {reports[0].wall_seconds:.1f} s")
 
-    # 4. The report.
+    # 4. The held-out prediction and the report.
     missing = {j.name: set(r.missing) for j, r in zip(jobs, reports)}
+    prediction = heldout_prediction(settings, params, heldout, missing[heldout.name])
+    if prediction["error"]:
+        _error(f"held-out prediction: {prediction['error']}")
+    else:
+        _say(settings, f"held-out prediction ({prediction['records']} records of "
+                       f"{_frames(prediction['frames'])}): predicted variance "
+                       f"{prediction['predicted_variance_start']:.4g} at the start, "
+                       f"{prediction['predicted_variance_fitted']:.4g} fitted")
     measurements = measure(settings, truth, renders, missing)
-    result = fit_report.build_report(settings, params, fit_seconds, reference, measurements,
-                                     failed, time.monotonic() - started)
+    result = fit_report.build_report(settings, params, fit_seconds, reference, prediction,
+                                     measurements, failed, time.monotonic() - started)
     fit_report.write_json(result, settings.report)
     fit_report.write_plot(result, settings.plot)
     for entry in result["validation"]:
         _say(settings, fit_report.spp_line(entry))
     _say(settings, f"[4/4] wrote {settings.report} and {settings.plot}")
     print(f"dlbatch: fit: {result['conclusion']}", file=sys.stderr, flush=True)
-    return 1 if failed else 0
+    return 1 if failed or prediction["error"] else 0

@@ -1,76 +1,110 @@
-"""Image errors against a ground truth, measured by OpenImageIO's oiiotool (the environment has
-no OIIO bindings): one oiiotool run per frame compares the ground truth with every render of
-that frame and takes the mean of the ground truth's variance image.
+"""Image errors against a ground truth. Per frame, one oiiotool run reads the ground truth, its
+variance image and every render of that frame (dlbatch.images: each image's pixels once), and
+numpy measures each render:
 
-``oiiotool A B --diff`` prints the mean absolute error and the RMS error over every pixel and
-channel, with 6 significant digits (``--printstats`` prints fixed 6 decimals, too coarse for
-small errors), and does not pop its images, so one ground truth serves a chain of diffs. The
-mean of a non-negative image is its mean absolute difference from itself times 0.
+* MSE: the mean over pixels and channels of (img - ref)^2;
+* relMSE: the mean over pixels and channels of (img - ref)^2 / (ref^2 + 0.01), the relative MSE
+  of rendering papers: an error counts relative to the brightness it is seen against, and the
+  0.01 keeps black pixels from dominating;
+* median error: the median over pixels of the squared error of the luminance (Rec. 709
+  weights: the renders' primaries). The means are dominated by the few pixels of the largest
+  error (edges and luminaires seen directly, whose noise is the camera's jitter, the same for
+  every alpha); the median is what the typical pixel does.
+
+The ground truth's own noise adds to each figure alike for both methods (it is independent of
+the renders). What it adds is measured from its variance image (the variance of the mean, per
+channel): its mean, its mean over ref^2 + 0.01, and the median of the luminance's variance with
+the channels taken as fully correlated (an upper bound; a per-light render's channels nearly
+are).
 """
 
 from __future__ import annotations
 
-import re
-import subprocess
+from contextlib import closing
 from dataclasses import dataclass
 
-_SECTION = re.compile(r'^Computing diff of "(.*)" vs "(.*)"$', re.M)
-_MEAN = re.compile(r"^\s*Mean error = (\S+)$", re.M)
-_RMS = re.compile(r"^\s*RMS error = (\S+)$", re.M)
+import numpy as np
+
+from dlbatch.images import Image, ImageReadError, iter_images
+
+# relMSE's offset: (img - ref)^2 / (ref^2 + RELMSE_EPSILON).
+RELMSE_EPSILON = 0.01
+LUMINANCE = np.array([0.2126, 0.7152, 0.0722])  # Rec. 709 / sRGB primaries
 
 
 class ImageCompareError(RuntimeError):
-    """oiiotool could not read or compare the images; the message has its words."""
+    """The images could not be read or do not match; the message says which and why."""
+
+
+@dataclass(frozen=True)
+class Errors:
+    """One image's errors against the ground truth."""
+
+    mse: float
+    relmse: float
+    median_error: float  # median over pixels of the luminance's squared error
 
 
 @dataclass(frozen=True)
 class FrameErrors:
-    """One frame's figures, means over every pixel and channel."""
+    """One frame's figures."""
 
-    variance_mean: float | None  # the ground truth's variance image, if one was given
-    mse: list[float]  # of each render against the ground truth, in the order given
+    truth_noise: Errors | None  # what the ground truth's variance adds to each, if given
+    renders: list[Errors]  # of each render against the ground truth, in the order given
 
 
-def _diffs(output: str) -> list[tuple[str, str, float, float]]:
-    """(first, second, mean absolute error, RMS error) of each --diff in oiiotool's output;
-    identical images print PASS and no figures: 0 and 0."""
-    starts = list(_SECTION.finditer(output))
-    diffs = []
-    for n, m in enumerate(starts):
-        body = output[m.end(): starts[n + 1].start() if n + 1 < len(starts) else len(output)]
-        mean, rms = _MEAN.search(body), _RMS.search(body)
-        if (mean is None) != (rms is None) or (mean is None and "PASS" not in body):
-            raise ImageCompareError(f"unexpected oiiotool --diff output: {body.strip()!r}")
-        diffs.append((m.group(1), m.group(2), float(mean.group(1)) if mean else 0.0,
-                      float(rms.group(1)) if rms else 0.0))
-    return diffs
+def luminance(pixels: np.ndarray) -> np.ndarray:
+    """[height, width] luminance of [height, width, channels] linear RGB; an image of fewer
+    than 3 channels: their mean."""
+    if pixels.shape[2] >= 3:
+        return pixels[:, :, :3] @ LUMINANCE
+    return pixels.mean(axis=2)
+
+
+def errors(image: np.ndarray, truth: np.ndarray) -> Errors:
+    squared = (image - truth) ** 2
+    return Errors(mse=float(squared.mean()),
+                  relmse=float((squared / (truth ** 2 + RELMSE_EPSILON)).mean()),
+                  median_error=float(np.median((luminance(image) - luminance(truth)) ** 2)))
+
+
+def truth_noise(variance: np.ndarray, truth: np.ndarray) -> Errors:
+    """The ground truth's expected contribution to each figure, from its variance image."""
+    spread = np.sqrt(np.maximum(variance, 0.0))
+    return Errors(mse=float(variance.mean()),
+                  relmse=float((variance / (truth ** 2 + RELMSE_EPSILON)).mean()),
+                  median_error=float(np.median(luminance(spread) ** 2)))
+
+
+def _check(image: Image, truth: Image) -> None:
+    if image.pixels.shape != truth.pixels.shape:
+        raise ImageCompareError(
+            f"{image.path} is {image.width}x{image.height} with {image.channels} channels, its "
+            f"ground truth {truth.path} {truth.width}x{truth.height} with {truth.channels}")
+    if not np.isfinite(image.pixels).all():
+        raise ImageCompareError(f"{image.path} has NaN or infinite pixels")
 
 
 def compare_frame(truth: str, renders: list[str], variance: str | None = None,
                   oiiotool: str = "oiiotool", timeout: float = 600) -> FrameErrors:
-    """The MSE of each of ``renders`` against ``truth`` (mean over pixels and channels of the
-    squared difference) and the mean of ``variance``, from one oiiotool run."""
-    command = [oiiotool, "--fail", "0", "--warn", "0"]  # every difference prints its figures
-    if variance is not None:
-        command += [variance, "--dup", "--mulc", "0", "--diff", "--pop", "--pop"]
-    command.append(truth)
-    for render in renders:
-        command += [render, "--diff", "--pop"]
+    """The errors of each of ``renders`` against ``truth`` and, if ``variance`` is given,
+    what the ground truth's noise adds to them; one oiiotool run, one image in memory beside
+    the ground truth."""
+    paths = [truth, *([variance] if variance is not None else []), *renders]
+    noise = None
+    measured = []
     try:
-        result = subprocess.run(command, capture_output=True, text=True, timeout=timeout)
-    except (OSError, subprocess.TimeoutExpired) as e:
-        raise ImageCompareError(f"cannot run {oiiotool}: {e}") from None
-    # --diff exits 1 when the images differ; a read error exits 1 too, with "ERROR" on stderr.
-    if result.returncode not in (0, 1) or "ERROR" in result.stderr:
-        words = next((line for line in result.stderr.splitlines() if "ERROR" in line),
-                     result.stderr.strip() or f"exit status {result.returncode}")
-        raise ImageCompareError(f"oiiotool: {words}")
-    diffs = _diffs(result.stdout)
-    expected = (1 if variance is not None else 0) + len(renders)
-    if len(diffs) != expected:
-        raise ImageCompareError(f"oiiotool printed {len(diffs)} of {expected} diffs of {truth}: "
-                                f"{result.stdout.strip()!r}")
-    variance_mean = None
-    if variance is not None:
-        _, _, variance_mean, _ = diffs.pop(0)
-    return FrameErrors(variance_mean=variance_mean, mse=[rms * rms for *_, rms in diffs])
+        with closing(iter_images(paths, metadata=False, oiiotool=oiiotool,
+                                 timeout=timeout)) as images:
+            reference = next(images)
+            _check(reference, reference)
+            if variance is not None:
+                image = next(images)
+                _check(image, reference)
+                noise = truth_noise(image.pixels, reference.pixels)
+            for image in images:
+                _check(image, reference)
+                measured.append(errors(image.pixels, reference.pixels))
+    except ImageReadError as e:
+        raise ImageCompareError(str(e)) from None
+    return FrameErrors(truth_noise=noise, renders=measured)

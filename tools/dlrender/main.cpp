@@ -215,7 +215,7 @@ int main(int argc, char** argv) {
     frames.push_back(parse_number("--frame", frame_text, -1e9, 1e9));
   }
   if (output.empty() && reference_out.empty())
-    fail("-o: an output image is required (or --reference-data alone)", 2);
+    fail("-o,--output is required: the output image (or --reference-data alone)", 2);
   dl::ReferenceOptions reference;
   reference.pixels = parse_number("--reference-pixels", reference_pixels_text, 1, 1 << 24);
   reference.samples = parse_number("--reference-samples", reference_samples_text, 1, 1 << 20);
