@@ -274,6 +274,10 @@ def build_parser() -> argparse.ArgumentParser:
                       help="the dlfit binary (default: dlfit on PATH, else beside dlrender)")
     data.add_argument("--max-iterations", type=_positive_int, metavar="N",
                       help="dlfit --max-iterations (default: dlfit's)")
+    data.add_argument("--objective", choices=("absolute", "relative"), default="absolute",
+                      help="dlfit --objective: absolute variance (image MSE) or relative to each "
+                           "point's brightness (relMSE); the held-out evaluation uses the same "
+                           "(default absolute)")
     check = fit.add_argument_group("validation")
     check.add_argument("--validation-frames", metavar="RANGE",
                        help="frames to validate on (default: --frames)")
@@ -504,6 +508,7 @@ def fit(args: argparse.Namespace, extra: list[str]) -> int:
         reference_pixels=args.reference_pixels, reference_samples=args.reference_samples,
         seed=args.seed, mode=args.mode, resolution=args.resolution, spp_list=spp_list,
         ground_truth_spp=args.ground_truth_spp, max_iterations=args.max_iterations,
+        objective=args.objective,
         chunk_size=args.chunk, retries=args.retries, timeout=args.timeout, extra=extra,
         quiet=args.quiet)
     for folder in (output.parent, workdir, Path(settings.log_dir)):

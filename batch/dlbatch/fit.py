@@ -64,6 +64,7 @@ class FitSettings:
     spp_list: list[int] = field(default_factory=lambda: [1, 2, 4, 8, 16])
     ground_truth_spp: int = 1024
     max_iterations: int | None = None
+    objective: str = "absolute"  # dlfit --objective, for the fit and the held-out evaluation
     chunk_size: int = 4
     retries: int = 2
     timeout: float | None = None
@@ -270,7 +271,7 @@ def run_dlfit(settings: FitSettings, files: list[str]) -> tuple[dict[str, Any], 
     dlfit's output goes to dlfit.log in the run's log folder."""
     params = Path(settings.params)
     temporary = params.with_name(f".{params.stem}.tmp-{os.getpid()}{params.suffix}")
-    arguments = [*files, "-o", str(temporary)]
+    arguments = [*files, "-o", str(temporary), "--objective", settings.objective]
     if settings.max_iterations is not None:
         arguments += ["--max-iterations", str(settings.max_iterations)]
     try:
@@ -303,7 +304,8 @@ def evaluate(settings: FitSettings, params: str, files: list[str],
     records) and wall time. The evaluation goes to evaluate.LABEL.json in the held-out folder,
     dlfit's output to dlfit-evaluate-LABEL.log in the run's log folder."""
     out = Path(settings.heldout_pattern()).parent / f"evaluate.{label}.json"
-    seconds = _run_dlfit(settings, [*files, "--evaluate", params, "-o", str(out)],
+    seconds = _run_dlfit(settings, [*files, "--evaluate", params, "-o", str(out),
+                                    "--objective", settings.objective],
                          f"dlfit-evaluate-{label}.log", f"dlfit --evaluate {label}")
     try:
         evaluation = json.loads(out.read_text())

@@ -110,11 +110,16 @@ def family_alphas(record: list[Entry], theta: dict[str, float]) -> list[float]:
     return [0.0 if v is None else (1 - floor) * math.exp(v - top) / total + floor / n for v in s]
 
 
-def objective(records: list[list[Entry]], theta: dict[str, float]) -> float:
+def objective(records: list[list[Entry]], theta: dict[str, float], relative: bool = False) -> float:
+    """The documented objective; relative: each record's terms over (sum of m1)^2 + 0.01."""
     total = 0.0
     for record in records:
         alpha = family_alphas(record, theta)
-        total += sum(e[3] / a for e, a in zip(record, alpha) if e[0] & CONTRIBUTES and e[3] > 0)
+        weight = 1.0
+        if relative:
+            weight = 1.0 / (sum(e[2] for e in record if e[0] & CONTRIBUTES) ** 2 + 0.01)
+        total += weight * sum(e[3] / a for e, a in zip(record, alpha)
+                              if e[0] & CONTRIBUTES and e[3] > 0)
     return total
 
 
@@ -186,6 +191,7 @@ BAD_COMMAND_LINES = {
     "hold-unknown-parameter": (["{data}", "-o", "{out}", "--hold", "estimate,bogus"],
                                ["--hold", "bogus"]),
     "hold-empty-name": (["{data}", "-o", "{out}", "--hold", "power,"], ["--hold", "''"]),
+    "objective-unknown": (["{data}", "-o", "{out}", "--objective", "rms"], ["--objective", "rms"]),
     "hold-with-evaluate": (["{data}", "--evaluate", "{out}", "--hold", "power"],
                            ["--hold", "--evaluate"]),
 }
@@ -366,6 +372,23 @@ def test_held_parameters_stay_at_their_start(dlfit, valid, tmp_path):
     # The others still move, and the fit still does not lose.
     assert params["parameters"]["power"] != START["power"]
     assert params["objective_after"] <= params["objective_before"]
+
+
+def test_relative_objective(dlfit, valid, tmp_path):
+    data, records = valid
+    out = tmp_path / "params.json"
+    ok(run(dlfit, data, "-o", out, "--objective", "relative", "-q"))
+    params = json.loads(out.read_text())
+    assert params["objective_weighting"] == "relative"
+    assert params["objective_before"] == pytest.approx(objective(records, START, True), rel=1e-6)
+    assert params["objective_after"] == pytest.approx(
+        objective(records, params["parameters"], True), rel=1e-5)
+    assert params["objective_after"] <= params["objective_before"]
+    evaluation = json.loads(ok(run(dlfit, data, "--evaluate", out, "--objective", "relative")).stdout)
+    assert evaluation["objective_weighting"] == "relative"
+    assert evaluation["objective"] == pytest.approx(params["objective_after"], rel=1e-12)
+    absolute = json.loads(ok(run(dlfit, data, "--evaluate", out)).stdout)
+    assert absolute["objective"] == pytest.approx(objective(records, params["parameters"]), rel=1e-5)
 
 
 def test_files_of_different_light_counts_pool(dlfit, valid, tmp_path):

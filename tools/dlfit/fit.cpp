@@ -37,7 +37,7 @@ struct Pool {
 
 // Luminaires that cannot contribute have alpha = 0 and no moments: they are dropped. Those that
 // contribute with m2 = 0 stay, since they still take their share of alpha.
-Pool pool(std::span<const dl::ReferenceData> data) {
+Pool pool(std::span<const dl::ReferenceData> data, Weighting weighting) {
   Pool p;
   struct Offsets {
     std::size_t f0, nf, t0, nt;
@@ -56,6 +56,11 @@ Pool pool(std::span<const dl::ReferenceData> data) {
         ++o.nf;
       }
       o.nt = p.terms.size() - o.t0;
+      if (weighting == Weighting::Relative) {
+        const double w = 1.0 / (o.m1 * o.m1 + kRelativeOffset);
+        for (std::size_t t = o.t0; t < p.terms.size(); ++t) p.terms[t].m2 *= w;
+        o.m1 *= std::sqrt(w);
+      }
       if (o.nt > 0) {
         offsets.push_back(o);
       } else {  // nothing to weigh: drop its luminaires again
@@ -161,16 +166,18 @@ std::string family_formula() {
          "cos_luminaire, solid_angle}";
 }
 
-Evaluation evaluate(std::span<const dl::ReferenceData> data, const dl::AlphaModel& model) {
-  return evaluate(pool(data), model.theta.data());
+Evaluation evaluate(std::span<const dl::ReferenceData> data, const dl::AlphaModel& model,
+                    Weighting weighting) {
+  return evaluate(pool(data, weighting), model.theta.data());
 }
 
-double objective(std::span<const dl::ReferenceData> data, const dl::AlphaModel& model) {
-  return evaluate(data, model).objective;
+double objective(std::span<const dl::ReferenceData> data, const dl::AlphaModel& model,
+                 Weighting weighting) {
+  return evaluate(data, model, weighting).objective;
 }
 
 FitResult fit(std::span<const dl::ReferenceData> data, const FitOptions& options) {
-  const Pool p = pool(data);
+  const Pool p = pool(data, options.weighting);
   if (p.total_records == 0) throw dl::Error("no records");
   if (p.terms.empty()) throw dl::Error("nothing to fit: every luminaire's second moment is 0");
 

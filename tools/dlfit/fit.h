@@ -17,6 +17,13 @@
 
 namespace dlfit {
 
+// What the fit weighs. Absolute: every record's second moment as it is, so bright points dominate,
+// as they dominate an image's MSE. Relative: each record's second moment and first moment scaled by
+// 1 / (mu_r^2 + kRelativeOffset), mu_r = sum_i m1_i, the relative variance that relMSE measures, so
+// that dim points count as much as bright ones.
+enum class Weighting { Absolute, Relative };
+inline constexpr double kRelativeOffset = 0.01;
+
 struct FitOptions {
   int max_iterations = 200;        // Levenberg-Marquardt iterations, >= 1
   int threads = 0;                 // residual evaluation threads; 0: all cores
@@ -24,6 +31,7 @@ struct FitOptions {
   // Parameters held at their start by request (dlfit --hold): an exponent held at 0 spares the
   // renderer that feature's computation.
   std::array<bool, dl::kParameterCount> hold{};
+  Weighting weighting = Weighting::Absolute;
 };
 
 // theta on some data: the sums of the objective above.
@@ -64,8 +72,10 @@ struct FitResult {
 FitResult fit(std::span<const dl::ReferenceData> data, const FitOptions& options = {});
 
 // theta on the data (nothing is refused: no terms gives zeros).
-Evaluation evaluate(std::span<const dl::ReferenceData> data, const dl::AlphaModel& model);
-double objective(std::span<const dl::ReferenceData> data, const dl::AlphaModel& model);
+Evaluation evaluate(std::span<const dl::ReferenceData> data, const dl::AlphaModel& model,
+                    Weighting weighting = Weighting::Absolute);
+double objective(std::span<const dl::ReferenceData> data, const dl::AlphaModel& model,
+                 Weighting weighting = Weighting::Absolute);
 
 // The family as one line, for params.json.
 std::string family_formula();

@@ -110,6 +110,7 @@ int main(int argc, char** argv) {
       "  dlrender scene.json --alpha fitted:params.json -o out.exr");
   std::vector<std::string> files;
   std::string output, evaluate_file, max_iterations_text = "200", threads_text = "0", hold_text;
+  std::string weighting_text = "absolute";
   bool quiet = false;
   app.add_option("data", files, "Reference data files (.dlref); their records are pooled")->required();
   app.add_option("-o,--output", output,
@@ -122,6 +123,10 @@ int main(int argc, char** argv) {
   app.add_option("--hold", hold_text,
                  "Parameters to keep at their start, comma-separated (e.g. solid_angle,distance): "
                  "an exponent held at 0 is a feature the renderer need not compute");
+  app.add_option("--objective", weighting_text,
+                 "absolute: the sum of second moments (image MSE); relative: each point's divided "
+                 "by (its mean^2 + 0.01) (relMSE: dim points count as much as bright ones)")
+      ->capture_default_str();
   app.add_flag("-q,--quiet", quiet, "Print nothing but errors");
   app.set_version_flag("--version", "dlfit 0.1.0");
 
@@ -156,6 +161,11 @@ int main(int argc, char** argv) {
       options.hold[static_cast<std::size_t>(it - dl::kParameterNames.begin())] = true;
       begin = end + 1;
     }
+  }
+  if (weighting_text == "relative") {
+    options.weighting = dlfit::Weighting::Relative;
+  } else if (weighting_text != "absolute") {
+    fail("--objective: '" + weighting_text + "' is not absolute or relative", 2);
   }
   const bool evaluating = app.count("--evaluate") > 0;
   if (evaluating && app.count("--hold")) fail("--hold: only for a fit, not with --evaluate", 2);
@@ -198,9 +208,10 @@ int main(int argc, char** argv) {
   }
 
   if (evaluating) {
-    const dlfit::Evaluation e = dlfit::evaluate(data, evaluated);
+    const dlfit::Evaluation e = dlfit::evaluate(data, evaluated, options.weighting);
     check_evaluation(e);
     const nlohmann::json j = {{"objective", e.objective},
+                              {"objective_weighting", weighting_text},
                               {"predicted_variance", e.predicted_variance},
                               {"records", e.records},
                               {"fitted_records", e.fitted_records},
@@ -231,6 +242,7 @@ int main(int argc, char** argv) {
       {"version", 1},
       {"family", dlfit::family_formula()},
       {"parameters", parameters_json(r.model)},
+      {"objective_weighting", weighting_text},
       {"objective_before", r.before.objective},
       {"objective_after", r.after.objective},
       {"predicted_variance_before", r.before.predicted_variance},
