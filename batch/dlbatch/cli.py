@@ -279,6 +279,10 @@ def build_parser() -> argparse.ArgumentParser:
                            "point's brightness (relMSE); the held-out evaluation uses the same "
                            "(default absolute)")
     check = fit.add_argument_group("validation")
+    check.add_argument("--with-emitted", action="store_true",
+                       help="compare images with the luminaires seen directly (default: the "
+                            "reflected direct light alone, dlrender --no-emitted, since a lamp's "
+                            "edge is camera-jitter noise that no alpha changes)")
     check.add_argument("--validation-frames", metavar="RANGE",
                        help="frames to validate on (default: --frames)")
     check.add_argument("--spp-list", default="1,2,4,8,16", metavar="N,N,...",
@@ -508,7 +512,7 @@ def fit(args: argparse.Namespace, extra: list[str]) -> int:
         reference_pixels=args.reference_pixels, reference_samples=args.reference_samples,
         seed=args.seed, mode=args.mode, resolution=args.resolution, spp_list=spp_list,
         ground_truth_spp=args.ground_truth_spp, max_iterations=args.max_iterations,
-        objective=args.objective,
+        objective=args.objective, emitted=args.with_emitted,
         chunk_size=args.chunk, retries=args.retries, timeout=args.timeout, extra=extra,
         quiet=args.quiet)
     for folder in (output.parent, workdir, Path(settings.log_dir)):

@@ -65,6 +65,10 @@ class FitSettings:
     ground_truth_spp: int = 1024
     max_iterations: int | None = None
     objective: str = "absolute"  # dlfit --objective, for the fit and the held-out evaluation
+    # Validation images with luminaires seen directly (dlrender without --no-emitted). Off by
+    # default: a lamp's edge in a pixel is camera-jitter noise, the same for every alpha, that
+    # would swamp what alpha changes in the image MSE.
+    emitted: bool = False
     chunk_size: int = 4
     retries: int = 2
     timeout: float | None = None
@@ -146,8 +150,9 @@ def validation_jobs(settings: FitSettings,
     each spp the two methods go one after the other, so they share the cluster's load alike."""
     log_dir = str(Path(settings.log_dir) / "validation")
     frames = settings.validation_frames
+    emitted = [] if settings.emitted else ["--no-emitted"]
     truth = _job(settings, cluster, "truth", frames, settings.truth_pattern(),
-                 ["--mode", "per-light", "--spp", str(settings.ground_truth_spp),
+                 [*emitted, "--mode", "per-light", "--spp", str(settings.ground_truth_spp),
                   "--seed", str(settings.ground_truth_seed),
                   "--variance-out", settings.variance_pattern()], log_dir)
     heldout = _job(settings, cluster, "heldout", frames, settings.heldout_pattern(),
@@ -162,7 +167,7 @@ def validation_jobs(settings: FitSettings,
             renders[method, spp] = _job(
                 settings, cluster, f"{method}-{spp}spp", frames,
                 settings.render_pattern(method, spp),
-                ["--mode", settings.mode, "--alpha", alpha, "--spp", str(spp),
+                [*emitted, "--mode", settings.mode, "--alpha", alpha, "--spp", str(spp),
                  "--seed", str(settings.validation_seed)], log_dir)
     return truth, heldout, renders
 

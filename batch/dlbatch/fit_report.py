@@ -9,8 +9,10 @@ strategy, and a conclusion that states each, whichever way it comes out; as JSON
    pixels and channels of the squared error; over frames, their mean), relMSE (each squared
    error over ref^2 + 0.01) and the median pixel error (the median over pixels of the
    luminance's squared error; over frames, the mean of the medians). The means are dominated by
-   a few pixels whose noise is the camera's jitter (footprints straddling edges and luminaires
-   seen directly), the same for every alpha; the median says what the typical pixel does.
+   a few pixels whose noise is the camera's jitter (footprints straddling edges, shadow
+   boundaries and, with --with-emitted, luminaires seen directly), the same for every alpha; the
+   median says what the typical pixel does. The images hold the reflected direct light alone
+   (dlrender --no-emitted) unless --with-emitted is given.
 3. **Time**: dlrender's render time per frame, t_m.
 
 With E_m one of the image errors of method m, at each spp:
@@ -287,8 +289,8 @@ def conclusion(report: dict[str, Any]) -> str:
                                      else [])
             text += (f" The measures disagree because the {_names(means)} "
                      f"{'is' if len(means) == 1 else 'are'} dominated by a few pixels whose "
-                     f"noise is the camera's jitter (footprints straddling edges and luminaires "
-                     f"seen directly), the same for every alpha; the median pixel error shows "
+                     f"noise is the camera's jitter (footprints straddling edges, shadow "
+                     f"boundaries and, with --with-emitted, luminaires seen directly), the same for every alpha; the median pixel error shows "
                      f"the typical pixel, where alpha acts"
                      + ("" if len(means) == 2 else
                         " (relMSE, relative to each pixel's brightness, sides with it)") + ".")
@@ -366,6 +368,7 @@ def build_report(settings: FitSettings, params: dict[str, Any], fit_seconds: flo
             "validation_seed": settings.validation_seed,
             "ground_truth_spp": settings.ground_truth_spp, "spp_list": sorted(settings.spp_list),
             "max_iterations": settings.max_iterations, "objective": settings.objective,
+            "emitted": settings.emitted,
             "chunk": settings.chunk_size,
             "retries": settings.retries, "extra": settings.extra,
             "dlrender": settings.dlrender, "dlfit": settings.dlfit,

@@ -120,8 +120,10 @@ Film render(const Scene& scene, const RenderOptions& options, RenderStats* stats
           const glm::vec3 dir = camera.direction(static_cast<float>(x) + jitter.x,
                                                  static_cast<float>(y) + jitter.y);
           glm::vec3 radiance(0.0f);
-          if (auto hit = scene.intersect(Ray{camera.origin, dir}))
-            radiance = scene.emitted(*hit, dir) + direct.estimate(shading_point(*hit, dir), rng, rays);
+          if (auto hit = scene.intersect(Ray{camera.origin, dir})) {
+            radiance = direct.estimate(shading_point(*hit, dir), rng, rays);
+            if (options.emitted) radiance += scene.emitted(*hit, dir);
+          }
           const glm::dvec3 v(radiance);
           const glm::dvec3 delta = v - mean;
           mean += delta / static_cast<double>(k + 1);

@@ -94,7 +94,7 @@ int main(int argc, char** argv) {
   std::string mode = "union", alpha = "estimate", shadow_rays_text = "1";
   std::string variance_out, stats_json, ocio_config, display, view;
   std::string reference_out, reference_pixels_text = "4096", reference_samples_text = "64";
-  bool no_guard = false, quiet = false, half = false, skip_existing = false;
+  bool no_guard = false, quiet = false, half = false, skip_existing = false, no_emitted = false;
 
   app.add_option("scene", scene_file, "Scene file (.json, .obj, .gltf, .glb)")->required();
   app.add_option("-o,--output", output,
@@ -118,6 +118,8 @@ int main(int argc, char** argv) {
       ->capture_default_str();
   app.add_flag("--no-false-zero-guard", no_guard,
                "Let alpha be 0 for luminaires that can contribute (biased: shows Figure 10)");
+  app.add_flag("--no-emitted", no_emitted,
+               "Leave out luminaires seen directly: reflected direct light only (what alpha changes)");
   app.add_option("--shadow-rays", shadow_rays_text, "Shadow rays per viewing ray, 1 to 1024")
       ->capture_default_str();
   app.add_option("--triangle-sampling", triangle_sampling,
@@ -191,6 +193,7 @@ int main(int argc, char** argv) {
       fail("--alpha: 'fitted' needs its parameters file: --alpha fitted:params.json", 2);
   }
   estimator.false_zero_guard = !no_guard;
+  options.emitted = !no_emitted;
   estimator.shadow_rays = parse_number("--shadow-rays", shadow_rays_text, 1, 1024);
 
   std::optional<glm::ivec2> resolution;
@@ -345,6 +348,7 @@ int main(int argc, char** argv) {
                         {"dl:mode", std::string(dl::to_string(estimator.mode))},
                         {"dl:alpha", alpha},
                         {"dl:falseZeroGuard", estimator.false_zero_guard ? "on" : "off"},
+                        {"dl:emitted", options.emitted ? "on" : "off"},
                         {"dl:triangleSampling", std::string(dl::to_string(sampling.triangles))},
                         {"dl:sphereSampling", std::string(dl::to_string(sampling.spheres))},
                         {"dl:scene", scene_file},

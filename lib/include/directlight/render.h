@@ -20,6 +20,10 @@ struct RenderOptions {
   std::uint64_t seed = 0;        // the same seed gives the same image at any thread count
   int threads = 0;               // 0: all cores
   EstimatorOptions estimator;    // mode, alpha strategy, shadow rays per viewing ray
+  // Add the radiance of luminaires seen directly. Without it the film holds the reflected direct
+  // light alone: the part the estimators change, with none of the camera-jitter noise of lamp
+  // edges (what `dlbatch fit` compares).
+  bool emitted = true;
   // Called now and then from the rendering threads with the fraction done, in [0, 1].
   std::function<void(double)> progress;
 };
