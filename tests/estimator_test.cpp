@@ -2,7 +2,10 @@
 // films and at single shading points:
 //   1. union and sun+union, with every alpha strategy and the false-zero guard, agree with
 //      per-light on every paper scene: the image mean and 20 probe pixels, per channel; so does
-//      union with K = 4 shadow rays (and, on cornell2, per-light with K = 4 against K = 1);
+//      union with K = 4 shadow rays (and, on cornell2, per-light with K = 4 against K = 1); so do
+//      union and sun+union with the `fitted` strategy for two non-trivial parameter sets, one of
+//      them extreme with the smallest floor (and on sunroom, unguarded `center` fails the same
+//      comparisons at the same samples: they can tell a biased estimator);
 //   2. Figure 10 (scenes/figure10.json): without the guard, `center` and `estimate` lose the light
 //      of a luminaire whose centre (or random point) is behind the tangent plane; with it they
 //      agree with per-light;
@@ -27,8 +30,9 @@
 #include <directlight/scene.h>
 #include <directlight/scene_loader.h>
 
+#include "test_support.h"
+
 #include <gtest/gtest.h>
-#include <boost/math/distributions/normal.hpp>
 
 #include <algorithm>
 #include <cmath>
@@ -45,6 +49,9 @@
 namespace {
 
 namespace fs = std::filesystem;
+using dltest::paper_scene;
+using dltest::scene_file;
+using dltest::surface_points;
 using dl::AlphaStrategy;
 using dl::EstimatorMode;
 using dl::EstimatorOptions;
@@ -56,25 +63,27 @@ using glm::vec3;
 // An upper bound on the comparisons made by all tests together; each test checks that it stays
 // within its share (the kShare* constants below), so the bound cannot silently go stale.
 // 3 channels x (image mean + 20 pixels) per pair of films; at most 9 pairs per paper scene
-// (sunroom: 4 union, 4 sun+union, union with K = 4).
+// (sunroom: 4 union, 4 sun+union, union with K = 4). With `fitted`, at most 2 more pairs per
+// scene for the moderate parameters (sunroom: union and sun+union), and for the extreme ones the
+// image means alone (3 channels, 2 films; see kFittedResolution).
 constexpr int kShareAgreementPerScene = 9 * 3 * 21;
+constexpr int kShareFittedModerate = 2 * 3 * 21;
+constexpr int kShareFittedExtreme = 2 * 3;
+constexpr int kShareFittedPerScene = kShareFittedModerate + kShareFittedExtreme;
 constexpr int kShareFigure10Films = 2 * 3 * 21;
 constexpr int kShareFigure10Point = 40;
 constexpr int kShareSunroom = 3 * 21 + 30;
 constexpr int kShareZeroEmission = 3 * 21;
 constexpr int kShareOnALuminaire = 30;
 constexpr int kShareVariance = 2 * 3;
-constexpr int kComparisons = 5 * kShareAgreementPerScene + kShareFigure10Films +
-                             kShareFigure10Point + kShareSunroom + kShareZeroEmission +
-                             kShareOnALuminaire + kShareVariance;
+constexpr int kComparisons = 5 * (kShareAgreementPerScene + kShareFittedPerScene) +
+                             kShareFigure10Films + kShareFigure10Point + kShareSunroom +
+                             kShareZeroEmission + kShareOnALuminaire + kShareVariance;
 constexpr double kFamilySignificance = 1e-3;
 
 // The two-sided normal quantile for the per-comparison significance 1 - (1 - 0.001)^(1/n).
 double z_bound() {
-  static const double z = [] {
-    const double per = -std::expm1(std::log1p(-kFamilySignificance) / kComparisons);
-    return boost::math::quantile(boost::math::complement(boost::math::normal(), 0.5 * per));
-  }();
+  static const double z = dltest::sidak_z(kComparisons, kFamilySignificance);
   return z;
 }
 
@@ -187,16 +196,6 @@ void expect_finite(const dl::Film& f, const std::string& what) {
   EXPECT_EQ(bad, 0u) << what << ": pixels that are negative, NaN or infinite";
 }
 
-fs::path scene_file(const std::string& name) {
-  return fs::path(DL_SOURCE_DIR) / "scenes" / name;
-}
-
-dl::SceneDescription paper_scene(const std::string& name, glm::ivec2 resolution) {
-  dl::SceneDescription d = dl::load_scene(scene_file(name));
-  d.camera.resolution = resolution;
-  return d;
-}
-
 EstimatorOptions estimator(EstimatorMode mode, AlphaStrategy alpha = AlphaStrategy::Estimate,
                            bool guard = true, int shadow_rays = 1) {
   EstimatorOptions e;
@@ -250,10 +249,36 @@ dl::Film pooled(const dl::Scene& scene, const EstimatorOptions& e, int spp, std:
   return f;
 }
 
+// Parameters of the `fitted` strategy that are far from `estimate` (theta in kParameterNames'
+// order: the six exponents, the sun's log-bias, the floor). The second pushes every exponent to
+// where a luminaire whose features are small or zero at a point (its random point behind the
+// tangent plane, its centre seen edge-on) keeps only floor / N_c, and its floor is the smallest
+// allowed: the false-zero rule is all that keeps it unbiased.
+struct FittedModel {
+  const char* name;
+  dl::AlphaModel model;
+};
+const FittedModel kFittedModels[] = {{"moderate", {{0.6, 0.4, -1.5, 0.8, 1.2, 0.5, 2.0, 0.02}}},
+                                     {"extreme", {{3, -2, 4, 2, -3, 2, -5, dl::kMinFloor}}}};
+
+EstimatorOptions fitted(EstimatorMode mode, const FittedModel& m) {
+  EstimatorOptions e;
+  e.mode = mode;
+  e.alpha = AlphaStrategy::Fitted;
+  e.model = m.model;
+  return e;
+}
+
 std::string label(const EstimatorOptions& e) {
   std::ostringstream s;
   s << dl::to_string(e.mode);
   if (e.mode != EstimatorMode::PerLight) s << "/" << dl::to_string(e.alpha);
+  if (e.mode != EstimatorMode::PerLight && e.alpha == AlphaStrategy::Fitted) {
+    const auto m =
+        std::find_if(std::begin(kFittedModels), std::end(kFittedModels),
+                     [&](const FittedModel& f) { return f.model.theta == e.model.theta; });
+    s << ":" << (m != std::end(kFittedModels) ? m->name : "custom");
+  }
   if (!e.false_zero_guard) s << "/no-guard";
   s << "/K=" << e.shadow_rays;
   return s.str();
@@ -349,7 +374,24 @@ struct PaperScene {
   int sun_plus_union_spp;  // of sun+union (scenes with a sun)
   int reference_spp;       // of per-light
   bool per_light_k4;       // also per-light with K = 4 (once: it costs K N rays per sample)
+  // `fitted`, on films of kFittedResolution:
+  int fitted_reference_spp;  // of per-light
+  int fitted_spp[2];         // of union and sun+union, per model (kFittedModels' order)
+  bool center_is_biased;     // unguarded `center` fails the same comparisons at fitted_spp[0]
 };
+
+// `fitted` spreads the probability by features that know nothing of visibility, so a pixel's
+// estimate is carried by rare samples more than with the guard's floor of 0.1: the fitted films
+// are 5 x 4 pixels (each a probe pixel) with many samples each. The extreme parameters leave a
+// luminaire whose features are small at a point (its random point near or behind the tangent
+// plane, cubed) with 0.001 / N_c, and a sample of it then weighs 1000 N_c times its share: the
+// pixel estimates are so heavy-tailed that their sample variances are unreliable below some
+// 10^5 samples per pixel (cornell-box, whose lamp is two triangles: a pixel 6.3 sigma off at
+// 32768 spp, and consistent at 262144), so for them only the image means are compared, which
+// pool every pixel's samples. Over 32 seeds (DL_ESTIMATOR_TEST_SEED) the largest deviation of any
+// fitted comparison was 3.9 sigma (bound 5.15), and unguarded `center` on sunroom was at least
+// 28 sigma off.
+constexpr glm::ivec2 kFittedResolution{5, 4};
 
 // The samples go where a pixel's estimate is carried by rare samples:
 //   cornell2, `center`: the tall box's front is a Figure 10 case (lamp_cool's centroid is behind
@@ -361,16 +403,53 @@ struct PaperScene {
 //     `uniform` gives the sun 1/17, which in a pixel that the thin sunlit stripe crosses is
 //     seldom where it counts. sun+union samples the sun every time and has none of this.
 const PaperScene kPaperScenes[] = {
-    {"cornell2.json", {12, 12}, {kSpp, kSpp, kSpp, 4 * kSpp}, 0, kReferenceSpp, true},
-    {"cornell32.json", {12, 12}, {4 * kSpp, kSpp, kSpp, 2 * kSpp}, 0, kReferenceSpp / 2, false},
-    {"spheres.json", {12, 9}, {kSpp, kSpp, kSpp, kSpp}, 0, kReferenceSpp, false},
+    {"cornell2.json",
+     {12, 12},
+     {kSpp, kSpp, kSpp, 4 * kSpp},
+     0,
+     kReferenceSpp,
+     true,
+     16 * kReferenceSpp,
+     {16 * kSpp, 8 * kSpp},
+     false},
+    {"cornell32.json",
+     {12, 12},
+     {4 * kSpp, kSpp, kSpp, 2 * kSpp},
+     0,
+     kReferenceSpp / 2,
+     false,
+     4 * kReferenceSpp,
+     {8 * kSpp, 8 * kSpp},
+     false},
+    {"spheres.json",
+     {12, 9},
+     {kSpp, kSpp, kSpp, kSpp},
+     0,
+     kReferenceSpp,
+     false,
+     8 * kReferenceSpp,
+     {16 * kSpp, 8 * kSpp},
+     false},
+    // Sunroom's ceiling lights: where a triangle's centroid is behind a point's tangent plane,
+    // unguarded `center` loses its light (a Figure 10 case).
     {"sunroom.json",
      {8, 6},
      {16 * kSpp, 4 * kSpp, 4 * kSpp, 4 * kSpp},
      2 * kSpp,
      kReferenceSpp,
-     false},
-    {"cornell-box.json", {12, 12}, {kSpp, kSpp, kSpp, kSpp}, 0, kReferenceSpp, false}};
+     false,
+     4 * kReferenceSpp,
+     {8 * kSpp, 8 * kSpp},
+     true},
+    {"cornell-box.json",
+     {12, 12},
+     {kSpp, kSpp, kSpp, kSpp},
+     0,
+     kReferenceSpp,
+     false,
+     8 * kReferenceSpp,
+     {16 * kSpp, 8 * kSpp},
+     false}};
 
 // How GoogleTest (and so CTest's test names) shows a parameter: the scene's file.
 void PrintTo(const PaperScene& p, std::ostream* os) {
@@ -417,6 +496,73 @@ TEST_P(EstimatorAgreement, UnionAndSunPlusUnionMatchPerLight) {
     const dl::Film p4 = pooled(scene, per_light4, kSpp, 201);
     expect_finite(p4, label(per_light4));
     agree.films(label(per_light4) + " vs per-light/K=1", p4, reference);
+  }
+}
+
+// The largest |a - b| / sigma over the comparisons Agreement::films makes: an estimator that
+// these comparisons would flag has one above z_bound().
+double largest_deviation(const dl::Film& a, const dl::Film& b) {
+  double worst = 0;
+  auto at = [&](const dvec3& x, const dvec3& vx, const dvec3& y, const dvec3& vy) {
+    for (int c = 0; c < 3; ++c)
+      if (vx[c] + vy[c] > 0)
+        worst = std::max(worst, std::abs(x[c] - y[c]) / std::sqrt(vx[c] + vy[c]));
+  };
+  const ImageMean ma = image_mean(a), mb = image_mean(b);
+  at(ma.mean, ma.variance, mb.mean, mb.variance);
+  for (const glm::ivec2& q : probe_pixels(a.width, a.height)) {
+    const std::size_t p = std::size_t(q.y) * a.width + q.x;
+    at(dvec3(a.mean[p]), dvec3(a.mean_variance[p]), dvec3(b.mean[p]), dvec3(b.mean_variance[p]));
+  }
+  return worst;
+}
+
+// `fitted` keeps a floor of its own, so it is unbiased for any parameters: union and sun+union
+// with two parameter sets far from the default agree with per-light.
+TEST_P(EstimatorAgreement, FittedUnionAndSunPlusUnionMatchPerLight) {
+  const PaperScene& param = GetParam();
+  const dl::SceneDescription d = paper_scene(param.file, kFittedResolution);
+  const dl::Scene scene(d);
+  Agreement moderate(kShareFittedModerate), extreme(kShareFittedExtreme);
+  const dl::Film reference = pooled(scene, kPerLight, param.fitted_reference_spp, 301);
+  expect_finite(reference, "per-light");
+  const ImageMean reference_mean = image_mean(reference);
+  std::uint64_t seed = 310;
+  for (int m = 0; m < 2; ++m) {
+    const EstimatorOptions u = fitted(EstimatorMode::Union, kFittedModels[m]);
+    const EstimatorOptions s = fitted(EstimatorMode::SunPlusUnion, kFittedModels[m]);
+    auto compare = [&](const EstimatorOptions& e, const dl::Film& f) {
+      expect_finite(f, label(e));
+      if (m == 0) {
+        moderate.films(label(e) + " vs per-light", f, reference);
+      } else {
+        const ImageMean mf = image_mean(f);
+        extreme.check(label(e) + " vs per-light, image mean", mf.mean, mf.variance,
+                      reference_mean.mean, reference_mean.variance);
+      }
+    };
+    compare(u, pooled(scene, u, param.fitted_spp[m], ++seed));
+    if (d.sun) {
+      compare(s, pooled(scene, s, param.fitted_spp[m], ++seed));
+    } else {
+      const dl::Film a = render(scene, u, 16, seed), b = render(scene, s, 16, seed);
+      EXPECT_TRUE(a.mean == b.mean && a.mean_variance == b.mean_variance)
+          << label(s) << " differs from union on a scene without a sun";
+    }
+    // The false-zero guard and its floor are not `fitted`'s: turning them off changes nothing.
+    EstimatorOptions off = u;
+    off.false_zero_guard = false;
+    off.alpha_floor = 0.5f;
+    EXPECT_TRUE(render(scene, u, 4, seed).mean == render(scene, off, 4, seed).mean) << label(off);
+  }
+  if (param.center_is_biased) {
+    const EstimatorOptions center = estimator(EstimatorMode::Union, AlphaStrategy::Center, false);
+    const dl::Film biased = pooled(scene, center, param.fitted_spp[0], 320);
+    const double worst = largest_deviation(biased, reference);
+    std::printf("  %s vs per-light at %d spp: largest deviation %.1f sigma (bound %.2f)\n",
+                label(center).c_str(), param.fitted_spp[0], worst, z_bound());
+    EXPECT_GT(worst, 2 * z_bound()) << label(center) << " would pass: the comparisons are too weak";
+    // (Its image mean alone is off by a few sigma only: the light is lost in a few pixels.)
   }
 }
 
@@ -685,12 +831,15 @@ dl::TriangleMesh quad(const vec3& c, const vec3& e1, const vec3& e2, int materia
   return m;
 }
 
-// Every mode, alpha strategy and guard setting.
+// Every mode, alpha strategy and guard setting, and `fitted` with each of kFittedModels.
 std::vector<EstimatorOptions> every_estimator() {
   std::vector<EstimatorOptions> all = {kPerLight};
-  for (EstimatorMode mode : kUnionModes)
+  for (EstimatorMode mode : kUnionModes) {
     for (AlphaStrategy alpha : kAlphas)
       for (bool guard : {true, false}) all.push_back(estimator(mode, alpha, guard));
+    for (const FittedModel& m : kFittedModels)
+      all.push_back(fitted(mode, m));  // no guard to turn off
+  }
   return all;
 }
 
@@ -936,32 +1085,6 @@ TEST(EstimatorDegenerate, ShadingPointOnALuminaire) {
                   u.mean, u.variance, per_light.mean, per_light.variance);
     }
   }
-}
-
-// The camera's first hits in a scene (pixel centres), with the normal towards the camera, and
-// the same points with a random normal (so that some see no luminaire at all).
-std::vector<std::pair<vec3, vec3>> surface_points(const dl::Scene& scene, std::uint64_t seed) {
-  const dl::Camera& c = scene.camera();
-  const vec3 forward = glm::normalize(c.look_at - c.position);
-  const vec3 right = glm::normalize(glm::cross(forward, c.up));
-  const vec3 up = glm::cross(right, forward);
-  const float t = std::tan(glm::radians(0.5f * c.fov_y));
-  const float aspect = float(c.resolution.x) / float(c.resolution.y);
-  std::vector<std::pair<vec3, vec3>> points;
-  dl::Rng rng(seed, 0);
-  for (int y = 0; y < c.resolution.y; ++y)
-    for (int x = 0; x < c.resolution.x; ++x) {
-      const float sx = (2.0f * (x + 0.5f) / float(c.resolution.x) - 1.0f) * t * aspect;
-      const float sy = (1.0f - 2.0f * (y + 0.5f) / float(c.resolution.y)) * t;
-      const vec3 dir = glm::normalize(forward + sx * right + sy * up);
-      const auto hit = scene.intersect({c.position, dir});
-      if (!hit) continue;
-      points.push_back({hit->point, glm::dot(hit->normal, dir) <= 0 ? hit->normal : -hit->normal});
-      const float z = 1.0f - 2.0f * rng.uniform(), phi = 6.2831853f * rng.uniform();
-      const float r = std::sqrt(std::max(0.0f, 1.0f - z * z));
-      points.push_back({hit->point, {r * std::cos(phi), z, r * std::sin(phi)}});
-    }
-  return points;
 }
 
 TEST(AlphaDistribution, SumToOneAndRespectTheGuard) {

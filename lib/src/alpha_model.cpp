@@ -4,6 +4,7 @@
 #include <nlohmann/json.hpp>
 
 #include <fstream>
+#include <ios>
 
 namespace dl {
 
@@ -15,16 +16,18 @@ void log_features(std::span<const LuminaireFeatures> f, std::span<LogFeatures> g
     for (int k = 0; k < kFeatureCount; ++k)
       if (l.value[k] >= 0.0f) mean[k] += static_cast<double>(l.value[k]), ++defined[k];
   }
-  std::array<float, kFeatureCount> inv_mean{};
+  // In double: the mean of tiny features (below float's least normal) has no float inverse.
+  std::array<double, kFeatureCount> inv_mean{};
   for (int k = 0; k < kFeatureCount; ++k)
-    inv_mean[k] = defined[k] > 0 && mean[k] > 0.0 ? static_cast<float>(defined[k] / mean[k]) : 0.0f;
+    inv_mean[k] = defined[k] > 0 && mean[k] > 0.0 ? defined[k] / mean[k] : 0.0;
   for (std::size_t i = 0; i < f.size(); ++i) {
     g[i].fill(0.0f);
     if (!f[i].contributes) continue;
     for (int k = 0; k < kFeatureCount; ++k) {
       const float v = f[i].value[k];
-      if (v >= 0.0f && inv_mean[k] > 0.0f)
-        g[i][k] = std::log(std::max(v * inv_mean[k], static_cast<float>(kFeatureClamp)));
+      if (v >= 0.0f && inv_mean[k] > 0.0)
+        g[i][k] = static_cast<float>(
+            std::log(std::max(static_cast<double>(v) * inv_mean[k], kFeatureClamp)));
     }
   }
 }
@@ -35,8 +38,10 @@ AlphaModel load_alpha_model(const std::string& path) {
   nlohmann::json j;
   try {
     j = nlohmann::json::parse(in);
-  } catch (const nlohmann::json::parse_error& e) {
+  } catch (const nlohmann::json::exception& e) {  // syntax, or a number out of range (1e999)
     throw Error(path + ": not valid JSON: " + e.what());
+  } catch (const std::ios_base::failure&) {  // a folder, say
+    throw Error(path + ": cannot read the alpha parameters");
   }
   if (!j.is_object() || !j.contains("parameters") || !j["parameters"].is_object())
     throw Error(path + ": no \"parameters\" object (a params.json written by dlfit has one)");

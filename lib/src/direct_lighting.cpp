@@ -70,6 +70,10 @@ DirectLighting::DirectLighting(const Scene& scene, EstimatorOptions options)
     : scene_(&scene), options_(options) {
   options_.shadow_rays = std::max(1, options_.shadow_rays);
   options_.alpha_floor = std::clamp(options_.alpha_floor, 1e-6f, 1.0f);
+  // `fitted` keeps its own floor; clamped as load_alpha_model would refuse it, so that a model
+  // set in code cannot break the false-zero rule (floor 0) or the distribution (floor > 1).
+  double& floor = options_.model.theta[kParameterFloor];
+  floor = std::isfinite(floor) ? std::clamp(floor, kMinFloor, 1.0) : 1.0;
   for (int k = 0; k < kFeatureCount; ++k)
     if (options_.model.theta[k] != 0.0) fitted_features_ |= 1u << k;
   const LightSet& lights = scene.lights();

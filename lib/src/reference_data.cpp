@@ -84,7 +84,12 @@ void write_reference_data(const std::string& path, const ReferenceData& data) {
 ReferenceData read_reference_data(const std::string& path) {
   std::ifstream f(path, std::ios::binary);
   if (!f) throw Error(path + ": cannot open reference data");
-  const std::string bytes((std::istreambuf_iterator<char>(f)), std::istreambuf_iterator<char>());
+  std::string bytes;
+  try {
+    bytes.assign(std::istreambuf_iterator<char>(f), std::istreambuf_iterator<char>());
+  } catch (const std::ios_base::failure&) {  // a folder, say
+    throw Error(path + ": cannot read reference data");
+  }
   if (f.bad()) throw Error(path + ": cannot read reference data");
   auto fail = [&](const std::string& what) -> Error { return Error(path + ": " + what); };
 

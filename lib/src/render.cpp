@@ -171,14 +171,17 @@ ReferenceData gather_reference(const Scene& scene, const ReferenceOptions& optio
     std::vector<LuminaireFeatures>& f = features.local();
     for (int p = p0; p != p1; ++p) {
       Rng rng = Rng::for_sample(options.seed, static_cast<std::uint64_t>(p), stream);
-      const auto pixel = std::min<std::uint64_t>(
-          static_cast<std::uint64_t>(rng.uniform() * static_cast<float>(camera.width * camera.height)),
-          std::uint64_t(camera.width) * camera.height - 1);
+      // 32 random bits, so that every pixel of a large image can be drawn (a float has 24).
+      const std::uint64_t pixel =
+          (static_cast<std::uint64_t>(rng.next_u32()) * (std::uint64_t(camera.width) * camera.height)) >> 32;
       const int x = static_cast<int>(pixel % camera.width), y = static_cast<int>(pixel / camera.width);
       const glm::vec2 jitter = rng.uniform2();
       const glm::vec3 dir = camera.direction(x + jitter.x, y + jitter.y);
       const auto hit = scene.intersect(Ray{camera.origin, dir});
-      if (!hit) continue;
+      if (!hit) {
+        progress.add(1);
+        continue;
+      }
       const ShadingPoint sp = shading_point(*hit, dir);
       direct.features(sp, rng, f);
       for (std::size_t i = 0; i < lights; ++i) {

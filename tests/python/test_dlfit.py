@@ -18,6 +18,8 @@ from pathlib import Path
 
 import pytest
 
+import cli_checks
+
 REPO_ROOT = Path(__file__).resolve().parents[2]
 PARAMETERS = ["estimate", "power", "distance", "cos_receiver", "cos_luminaire", "solid_angle",
               "sun", "floor"]
@@ -142,17 +144,7 @@ def ok(result: subprocess.CompletedProcess) -> subprocess.CompletedProcess:
 
 
 def error_line(result: subprocess.CompletedProcess, *names, exit_code: int) -> str:
-    """Asserts a refusal: the exit status, exactly one line on stderr starting "dlfit: error: "
-    and naming every one of `names`, nothing on stdout."""
-    assert result.returncode == exit_code, (
-        f"exit status {result.returncode}, expected {exit_code}; stderr: {result.stderr!r}")
-    lines = result.stderr.splitlines()
-    assert len(lines) == 1, f"expected one line on stderr, got {lines!r}"
-    assert lines[0].startswith("dlfit: error: "), lines[0]
-    for name in names:
-        assert str(name) in lines[0], f"the error does not name {str(name)!r}: {lines[0]!r}"
-    assert result.stdout == "", f"unexpected stdout: {result.stdout!r}"
-    return lines[0]
+    return cli_checks.error_line(result, *names, exit_code=exit_code, program="dlfit")
 
 
 def params_file(path: Path, theta: dict[str, float]) -> Path:

@@ -59,26 +59,6 @@ def ok(result: subprocess.CompletedProcess) -> subprocess.CompletedProcess:
     return result
 
 
-def error_line(result: subprocess.CompletedProcess, *names, exit_code: int | None = 2) -> str:
-    """Asserts a refusal: the exit status (any non-zero one if None), exactly one line on stderr
-    starting "dlrender: error: " and naming every one of `names`, nothing on stdout."""
-    if exit_code is None:
-        assert result.returncode != 0, f"exit status 0; stderr: {result.stderr!r}"
-    else:
-        assert result.returncode == exit_code, (
-            f"exit status {result.returncode}, expected {exit_code}; stderr: {result.stderr!r}")
-    lines = result.stderr.splitlines()
-    assert len(lines) == 1, f"expected one line on stderr, got {lines!r}"
-    assert lines[0].startswith("dlrender: error: "), lines[0]
-    for name in names:
-        assert str(name) in lines[0], f"the error does not name {str(name)!r}: {lines[0]!r}"
-    assert result.stdout == "", f"unexpected stdout: {result.stdout!r}"
-    return lines[0]
-
-
-def files_in(folder: Path) -> list[str]:
-    return sorted(p.name for p in folder.iterdir())
-
 
 def temp_leftovers(folder: Path) -> list[str]:
     """Temporary files of dlrender's write-then-rename (".NAME.tmp-PID-N.EXT")."""
@@ -89,6 +69,7 @@ def temp_leftovers(folder: Path) -> list[str]:
 # Reading images back
 
 
+from cli_checks import error_line, files_in  # noqa: E402
 from oiio_images import Image, read_images  # noqa: E402
 
 

@@ -179,6 +179,7 @@ int main(int argc, char** argv) {
   dl::EstimatorOptions& estimator = options.estimator;
   estimator.mode = strategy("--mode", mode, dl::parse_estimator_mode);
   const std::string fitted_prefix = "fitted:";
+  if (alpha == fitted_prefix) fail("--alpha: 'fitted:' names no parameters file (fitted:params.json)", 2);
   if (alpha.starts_with(fitted_prefix)) {
     const std::string params = alpha.substr(fitted_prefix.size());
     estimator.alpha = dl::AlphaStrategy::Fitted;
