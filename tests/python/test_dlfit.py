@@ -406,12 +406,13 @@ def test_quiet_prints_nothing(dlfit, valid, tmp_path):
 # dlrender's reference data: the fit must beat its start on held-out data
 
 
-HELD_OUT_SCENES = ["cornell32", "sunroom"]
+HELD_OUT_SCENES = ["cornell2", "cornell32", "spheres", "sunroom", "figure10", "cornell-box"]
 
 
 @pytest.fixture(scope="module")
 def held_out(dlrender, dlfit, tmp_path_factory) -> dict[str, dict]:
-    """For each scene: reference data at seeds 1 and 2 (48x36, 1500 pixels), the fit on seed 1,
+    """For each scene of the paper (and the Cornell box): reference data at seeds 1 and 2 (48x36,
+    1500 pixels), the fit on seed 1,
     and seed 2's evaluation of the fitted parameters and of the start. Each phase runs the
     scenes' commands concurrently, one thread each."""
     if "--reference-data" not in run(dlrender, "--help").stdout:
