@@ -412,9 +412,8 @@ HELD_OUT_SCENES = ["cornell2", "cornell32", "spheres", "sunroom", "figure10", "c
 @pytest.fixture(scope="module")
 def held_out(dlrender, dlfit, tmp_path_factory) -> dict[str, dict]:
     """For each scene of the paper (and the Cornell box): reference data at seeds 1 and 2 (48x36,
-    1500 pixels), the fit on seed 1,
-    and seed 2's evaluation of the fitted parameters and of the start. Each phase runs the
-    scenes' commands concurrently, one thread each."""
+    1500 pixels), the fit on seed 1, and seed 2's evaluation of the fitted parameters and of the
+    start. Each phase runs the scenes' commands concurrently, one thread each."""
     if "--reference-data" not in run(dlrender, "--help").stdout:
         pytest.fail(f"{dlrender} has no --reference-data", pytrace=False)
     folder = tmp_path_factory.mktemp("held_out")
