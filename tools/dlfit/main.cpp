@@ -4,6 +4,7 @@
 //   dlfit held_out/*.dlref --evaluate params.json
 
 #include "fit.h"
+#include "command_line.h"
 
 #include <directlight/alpha_model.h>
 #include <directlight/error.h>
@@ -13,7 +14,6 @@
 #include <nlohmann/json.hpp>
 
 #include <algorithm>
-#include <charconv>
 #include <cmath>
 #include <cstdio>
 #include <filesystem>
@@ -26,37 +26,9 @@
 namespace {
 
 namespace fs = std::filesystem;
-
-[[noreturn]] void fail(const std::string& message, int status = 1) {
-  std::fprintf(stderr, "dlfit: error: %s\n", message.c_str());
-  std::exit(status);
-}
-
-// A number flag in plain decimal (CLI11 would also take hex, octal and wrapped negatives).
-template <typename T>
-T parse_number(const std::string& flag, const std::string& text, T lo, T hi) {
-  T value{};
-  const char* end = text.data() + text.size();
-  const auto [ptr, ec] = std::from_chars(text.data(), end, value);
-  if (ec == std::errc::result_out_of_range) fail(flag + ": '" + text + "' is out of range", 2);
-  if (ec != std::errc() || ptr != end || text.empty())
-    fail(flag + ": '" + text + "' is not a decimal number", 2);
-  if (value < lo || value > hi)
-    fail(flag + ": " + text + " is outside [" + std::to_string(lo) + ", " + std::to_string(hi) + "]", 2);
-  return value;
-}
-
-// The folder a file will be written to must exist and be writable before any work is done.
-void check_output_folder(const char* flag, const fs::path& file) {
-  const fs::path folder = file.parent_path().empty() ? fs::path(".") : file.parent_path();
-  std::error_code ec;
-  if (!fs::is_directory(folder, ec))
-    fail(std::string(flag) + ": " + file.string() + ": output folder '" + folder.string() +
-         "' does not exist", 2);
-  if (::access(folder.c_str(), W_OK) != 0)
-    fail(std::string(flag) + ": " + file.string() + ": output folder '" + folder.string() +
-         "' is not writable", 2);
-}
+using dltools::check_output_folder;
+using dltools::fail;
+using dltools::parse_number;
 
 // Written beside the destination and renamed into place: a failure leaves no partial file.
 void write_json(const fs::path& file, const nlohmann::json& j) {
@@ -99,6 +71,7 @@ void check_evaluation(const dlfit::Evaluation& e) {
 }  // namespace
 
 int main(int argc, char** argv) {
+  dltools::program = "dlfit";
   CLI::App app{"Fits the `fitted` alpha strategy's parameters to dlrender --reference-data files "
                "(Ceres, Levenberg-Marquardt), or evaluates parameters on them.",
                "dlfit"};

@@ -4,6 +4,7 @@
 //   dlrender scenes/cornell2_anim.json --frames 1-24x2 -o out/anim.####.exr
 
 #include "frame_range.h"
+#include "command_line.h"
 
 #include <directlight/directlight.h>
 
@@ -11,7 +12,6 @@
 #include <nlohmann/json.hpp>
 
 #include <algorithm>
-#include <charconv>
 #include <chrono>
 #include <cmath>
 #include <cstdio>
@@ -20,32 +20,13 @@
 #include <limits>
 #include <optional>
 #include <string>
-#include <unistd.h>
 
 namespace {
 
 namespace fs = std::filesystem;
-
-[[noreturn]] void fail(const std::string& message, int status = 1) {
-  std::fprintf(stderr, "dlrender: error: %s\n", message.c_str());
-  std::exit(status);
-}
-
-// A number flag in plain decimal (CLI11 would also take hex, octal and wrapped negatives).
-template <typename T>
-T parse_number(const std::string& flag, const std::string& text, T lo, T hi) {
-  T value{};
-  const char* end = text.data() + text.size();
-  const auto [ptr, ec] = std::from_chars(text.data(), end, value);
-  if (ec == std::errc::result_out_of_range) fail(flag + ": '" + text + "' is out of range", 2);
-  if (ec != std::errc() || ptr != end || text.empty())
-    fail(flag + ": '" + text + "' is not a decimal number", 2);
-  if constexpr (std::is_floating_point_v<T>)
-    if (!std::isfinite(value)) fail(flag + ": '" + text + "' is not a finite number", 2);
-  if (value < lo || value > hi)
-    fail(flag + ": " + text + " is outside [" + std::to_string(lo) + ", " + std::to_string(hi) + "]", 2);
-  return value;
-}
+using dltools::check_output_folder;
+using dltools::fail;
+using dltools::parse_number;
 
 // A strategy name: the library's factory lists the valid names in its error.
 template <typename Parse>
@@ -63,21 +44,10 @@ std::string seconds_text(double s) {
   return buf;
 }
 
-// The folder a file will be written to must exist and be writable before any work is done.
-void check_output_folder(const char* flag, const fs::path& file) {
-  const fs::path folder = file.parent_path().empty() ? fs::path(".") : file.parent_path();
-  std::error_code ec;
-  if (!fs::is_directory(folder, ec))
-    fail(std::string(flag) + ": " + file.string() + ": output folder '" + folder.string() +
-         "' does not exist", 2);
-  if (::access(folder.c_str(), W_OK) != 0)
-    fail(std::string(flag) + ": " + file.string() + ": output folder '" + folder.string() +
-         "' is not writable", 2);
-}
-
 }  // namespace
 
 int main(int argc, char** argv) {
+  dltools::program = "dlrender";
   CLI::App app{"Renders the direct lighting of a libdirectlight scene (Shirley & Wang 1991).",
                "dlrender"};
   app.footer(
