@@ -610,6 +610,38 @@ TEST(AlphaFeatures, MatchClosedFormsOnAHandMadeScene) {
 }
 
 // In sun+union the sun is left out of the union: no features, no probability.
+// With many luminaires the fitted floor is raised to N x 2^-20, so that no contributing share
+// rounds away in the union's float CDF, whatever the parameters say.
+TEST(FittedAlphasOnTheScenes, ManyLuminairesKeepEveryShareAboveTheCdfsResolution) {
+  dl::SceneDescription d;
+  constexpr int kSide = 48;  // 2 x 48 x 48 = 4608 small triangles facing down at y = 1
+  for (int i = 0; i < kSide; ++i)
+    for (int j = 0; j < kSide; ++j) {
+      const float x = -1.0f + 2.0f * i / kSide, z = -1.0f + 2.0f * j / kSide, e = 2.0f / kSide;
+      d.meshes.push_back(triangle({x, 1, z}, {x + e, 1, z}, {x, 1, z + e}, vec3(1.0f)));
+      d.meshes.push_back(triangle({x + e, 1, z}, {x + e, 1, z + e}, {x, 1, z + e}, vec3(1.0f)));
+    }
+  d.camera.position = {0, 2, 3};
+  d.camera.look_at = {0, 0, 0};
+  const dl::Scene scene(d);
+  const std::size_t n = scene.lights().size();
+  ASSERT_GT(n, 4096u);
+  dl::EstimatorOptions o = options(EstimatorMode::Union, AlphaStrategy::Fitted);
+  o.model.theta = {10, 0, -10, 10, 0, 0, 0, dl::kMinFloor};  // concentrated
+  const dl::DirectLighting direct(scene, o);
+  const dl::Material white{"white", vec3(0.7f), vec3(0.0f), 1.0f};
+  std::vector<float> alpha(n);
+  dl::Rng rng(5, 5);
+  for (const vec3 x : {vec3(0.0f), vec3(0.9f, 0.0f, -0.7f)}) {
+    direct.alphas(shading_point(x, {0, 1, 0}, x + vec3(0, 1, 1), white), rng, alpha);
+    const float least = *std::min_element(alpha.begin(), alpha.end());
+    const float most = *std::max_element(alpha.begin(), alpha.end());
+    EXPECT_GE(least, 0x1p-20f * 0.999f) << "a share the float CDF could lose";
+    EXPECT_GT(most, 20.0f / static_cast<float>(n))
+        << "the parameters should concentrate alpha well above the uniform share";
+  }
+}
+
 TEST(AlphaFeatures, TheSunIsNotInTheUnionOfSunPlusUnion) {
   const HandMade h;
   const dl::DirectLighting direct(h.scene,
@@ -701,6 +733,19 @@ TEST(LoadAlphaModel, EveryErrorNamesTheFileAndTheParameter) {
           "cos_luminaire": 0, "solid_angle": 0, "sun": 0, "floor": )" +
                                  std::string(floor) + "}"),
                      {"floor", "0.001"}});
+  // Each exponent and the sun's bias just outside dlfit's bounds.
+  for (std::size_t k = 0; k < dl::kParameterFloor; ++k) {
+    const double bound = k == dl::kParameterSun ? dl::kMaxSunBias : dl::kMaxExponent;
+    for (const double v : {bound * 1.001, -bound * 1.001}) {
+      std::string p = "{";
+      for (std::size_t j = 0; j < dl::kParameterCount; ++j)
+        p += (j ? ", \"" : "\"") + std::string(dl::kParameterNames[j]) +
+             "\": " + (j == k ? std::to_string(v) : j == dl::kParameterFloor ? "0.1" : "0");
+      cases.push_back({"range-" + std::string(dl::kParameterNames[k]) + (v > 0 ? "+" : "-"),
+                       params_json(p + "}"),
+                       {"'" + std::string(dl::kParameterNames[k]) + "'", "outside"}});
+    }
+  }
   // Each name missing in turn.
   for (std::string_view missing : dl::kParameterNames) {
     std::string p = "{";

@@ -60,6 +60,14 @@ AlphaModel load_alpha_model(const std::string& path) {
     if (!std::isfinite(v)) throw Error(path + ": parameters: '" + name + "' is not finite");
     model.theta[k] = v;
   }
+  for (std::size_t k = 0; k < kParameterCount; ++k) {
+    if (k == kParameterFloor) continue;
+    const double bound = k == kParameterSun ? kMaxSunBias : kMaxExponent;
+    if (std::abs(model.theta[k]) > bound)
+      throw Error(path + ": parameters: '" + std::string(kParameterNames[k]) + "' is " +
+                  std::to_string(model.theta[k]) + ", outside [-" + std::to_string(int(bound)) +
+                  ", " + std::to_string(int(bound)) + "]");
+  }
   const double floor = model.theta[kParameterFloor];
   if (!(floor >= kMinFloor && floor <= 1.0))
     throw Error(path + ": parameters: 'floor' is " + std::to_string(floor) +

@@ -74,6 +74,10 @@ DirectLighting::DirectLighting(const Scene& scene, EstimatorOptions options)
   // set in code cannot break the false-zero rule (floor 0) or the distribution (floor > 1).
   double& floor = options_.model.theta[kParameterFloor];
   floor = std::isfinite(floor) ? std::clamp(floor, kMinFloor, 1.0) : 1.0;
+  // The union picks from a float CDF with a 24-bit number: a share floor / N_c below ~2^-24
+  // could round away and never be picked (bias). Keep it at least 2^-20 (16 steps) per
+  // luminaire; this changes nothing below 1049 luminaires, where kMinFloor is larger.
+  floor = std::max(floor, std::min(1.0, static_cast<double>(scene.lights().size()) * 0x1p-20));
   for (int k = 0; k < kFeatureCount; ++k)
     if (options_.model.theta[k] != 0.0) fitted_features_ |= 1u << k;
   const LightSet& lights = scene.lights();

@@ -157,7 +157,6 @@ ReferenceData gather_reference(const Scene& scene, const ReferenceOptions& optio
   std::vector<ReferencePoint> points(n);
   std::vector<ReferenceEntry> entries(std::size_t(n) * lights);
   std::vector<char> hit_any(n, 0);
-  std::vector<LuminaireFeatures> no_features;
   tbb::enumerable_thread_specific<std::uint64_t> shadow_rays(0);
   tbb::enumerable_thread_specific<std::vector<LuminaireFeatures>> features(lights);
   Progress progress(options.progress, n);

@@ -183,6 +183,7 @@ BAD_COMMAND_LINES = {
     "hold-unknown-parameter": (["{data}", "-o", "{out}", "--hold", "estimate,bogus"],
                                ["--hold", "bogus"]),
     "hold-empty-name": (["{data}", "-o", "{out}", "--hold", "power,"], ["--hold", "''"]),
+    "output-is-a-folder": (["{data}", "-o", "{folder}"], ["-o", "folder"]),
     "objective-unknown": (["{data}", "-o", "{out}", "--objective", "rms"], ["--objective", "rms"]),
     "hold-with-evaluate": (["{data}", "--evaluate", "{out}", "--hold", "power"],
                            ["--hold", "--evaluate"]),
@@ -197,7 +198,7 @@ def bad_command_lines(dlfit, tmp_path_factory) -> dict[str, tuple[subprocess.Com
     for case, (args, _) in BAD_COMMAND_LINES.items():
         folder = folders[case] = tmp_path_factory.mktemp(case)
         fill = {"data": folder / "absent.dlref", "out": folder / "params.json",
-                "missing": folder / "no_such_folder"}
+                "missing": folder / "no_such_folder", "folder": folder}
         commands.append([dlfit, *[a.format(**fill) for a in args]])
     return {case: (result, folders[case])
             for case, result in zip(BAD_COMMAND_LINES, run_many(commands))}
@@ -215,6 +216,14 @@ def test_output_may_not_overwrite_the_data(dlfit, valid, tmp_path):
     data.write_bytes(valid[0].read_bytes())
     error_line(run(dlfit, data, "-o", data), "-o", "DATA", exit_code=2)
     assert data.read_bytes() == valid[0].read_bytes()
+
+
+def test_evaluation_may_not_overwrite_the_parameters(dlfit, valid, tmp_path):
+    params = params_file(tmp_path / "params.json", START)
+    before = params.read_bytes()
+    error_line(run(dlfit, valid[0], "--evaluate", params, "-o", params), "-o", "--evaluate",
+               exit_code=2)
+    assert params.read_bytes() == before
 
 
 def test_version_and_help(dlfit):

@@ -368,6 +368,9 @@ class Refusal:
 
 
 REFUSALS = [
+    Refusal("variance-without-image",
+            ["--reference-data", "{dir}/ref.dlref", "--variance-out", "{dir}/var.exr"],
+            ["--variance-out", "-o"]),
     Refusal("fitted-without-file", ["-o", "{dir}/out.exr", "--alpha", "fitted"],
             ["--alpha", "fitted"]),
     Refusal("fitted-empty-path", ["-o", "{dir}/out.exr", "--alpha", "fitted:"], ["--alpha"]),

@@ -142,18 +142,19 @@ std::array<bool, dl::kParameterCount> held_parameters(const Pool& p) {
 
 void set_bounds(ceres::Problem& problem, double* theta) {
   for (int k = 0; k < dl::kFeatureCount; ++k) {
-    problem.SetParameterLowerBound(theta, k, -10.0);
-    problem.SetParameterUpperBound(theta, k, 10.0);
+    problem.SetParameterLowerBound(theta, k, -dl::kMaxExponent);
+    problem.SetParameterUpperBound(theta, k, dl::kMaxExponent);
   }
-  problem.SetParameterLowerBound(theta, dl::kParameterSun, -20.0);
-  problem.SetParameterUpperBound(theta, dl::kParameterSun, 20.0);
+  problem.SetParameterLowerBound(theta, dl::kParameterSun, -dl::kMaxSunBias);
+  problem.SetParameterUpperBound(theta, dl::kParameterSun, dl::kMaxSunBias);
   problem.SetParameterLowerBound(theta, dl::kParameterFloor, dl::kMinFloor);
   problem.SetParameterUpperBound(theta, dl::kParameterFloor, 1.0);
 }
 
 void clamp_to_bounds(std::array<double, dl::kParameterCount>& theta) {
-  for (int k = 0; k < dl::kFeatureCount; ++k) theta[k] = std::clamp(theta[k], -10.0, 10.0);
-  theta[dl::kParameterSun] = std::clamp(theta[dl::kParameterSun], -20.0, 20.0);
+  for (int k = 0; k < dl::kFeatureCount; ++k)
+    theta[k] = std::clamp(theta[k], -dl::kMaxExponent, dl::kMaxExponent);
+  theta[dl::kParameterSun] = std::clamp(theta[dl::kParameterSun], -dl::kMaxSunBias, dl::kMaxSunBias);
   theta[dl::kParameterFloor] = std::clamp(theta[dl::kParameterFloor], dl::kMinFloor, 1.0);
 }
 

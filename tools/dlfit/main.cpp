@@ -36,7 +36,8 @@ void write_json(const fs::path& file, const nlohmann::json& j) {
       file.parent_path() / ("." + file.filename().string() + ".tmp-" + std::to_string(::getpid()));
   {
     std::ofstream out(tmp);
-    out << j.dump(2) << "\n";
+    // Paths need not be UTF-8: replace what JSON cannot hold rather than throw.
+    out << j.dump(2, ' ', false, nlohmann::json::error_handler_t::replace) << "\n";
     out.close();
     if (!out) {
       std::error_code ec;
@@ -149,6 +150,9 @@ int main(int argc, char** argv) {
   if (!output.empty()) {
     check_output_folder("-o", output);
     std::error_code ec;
+    if (fs::is_directory(output, ec)) fail("-o: " + output + " is a folder", 2);
+    if (evaluating && fs::equivalent(evaluate_file, output, ec))
+      fail("-o: " + output + " is the --evaluate parameters file; it would be overwritten", 2);
     for (const std::string& f : files)
       if (fs::equivalent(f, output, ec))
         fail("-o: " + output + " is also a DATA file; it would be overwritten", 2);
@@ -192,7 +196,7 @@ int main(int argc, char** argv) {
                               {"parameters_file", evaluate_file},
                               {"files", files}};
     if (output.empty()) {
-      std::printf("%s\n", j.dump(2).c_str());
+      std::printf("%s\n", j.dump(2, ' ', false, nlohmann::json::error_handler_t::replace).c_str());
     } else {
       write_json(output, j);
       if (!quiet) std::fprintf(stderr, "dlfit: wrote %s\n", output.c_str());

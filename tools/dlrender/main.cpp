@@ -205,6 +205,7 @@ int main(int argc, char** argv) {
     check_output_folder("--reference-data", dlrender::expand_frame_pattern(reference_out, 0));
   }
   if (!variance_out.empty()) {
+    if (output.empty()) fail("--variance-out: only with an image (-o)", 2);
     if (fs::path(variance_out).extension() != ".exr")
       fail("--variance-out: " + variance_out + ": the variance is written as .exr", 2);
     if (frames.size() > 1 && !dlrender::has_frame_placeholder(variance_out))
@@ -386,7 +387,7 @@ int main(int argc, char** argv) {
 
   if (!stats_json.empty()) {
     std::ofstream f(stats_json);
-    f << stats_all.dump(2) << "\n";
+    f << stats_all.dump(2, ' ', false, nlohmann::json::error_handler_t::replace) << "\n";
     if (!f.flush()) fail("--stats-json: cannot write " + stats_json);
   }
   if (frames.size() > 1 && !quiet) {

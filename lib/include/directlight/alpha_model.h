@@ -59,6 +59,8 @@ inline constexpr std::size_t kParameterCount = kFeatureCount + 2;
 inline constexpr std::array<std::string_view, kParameterCount> kParameterNames = {
     "estimate", "power", "distance", "cos_receiver", "cos_luminaire", "solid_angle", "sun", "floor"};
 inline constexpr double kMinFloor = 1e-3;  // floor is in [kMinFloor, 1]
+inline constexpr double kMaxExponent = 10.0;  // each feature's exponent is in [-10, 10]
+inline constexpr double kMaxSunBias = 20.0;   // the sun's bias is in [-20, 20]
 
 struct AlphaModel {
   // The start of every fit: `estimate` with the default false-zero floor of 0.1.
@@ -66,7 +68,7 @@ struct AlphaModel {
 };
 
 // Reads the "parameters" object of a params.json written by dlfit: every name of kParameterNames,
-// finite, floor in [kMinFloor, 1]. Throws dl::Error naming the file and what is wrong.
+// finite and within the bounds above. Throws dl::Error naming the file and what is wrong.
 AlphaModel load_alpha_model(const std::string& path);
 
 // g_ik = log(max(f_ik / mean_k, kFeatureClamp)) of the family above for one shading point's
