@@ -345,6 +345,7 @@ def test_fit_of_a_synthetic_file(dlfit, valid, tmp_path):
                 "successful"):
         assert key in solver, key
     assert solver["successful"] is True
+    assert isinstance(solver["at_bound"], list)
     assert solver["final_cost"] <= solver["initial_cost"]
     lo = {"floor": 1e-3, "sun": -20.0}
     hi = {"floor": 1.0, "sun": 20.0}
@@ -455,3 +456,9 @@ def test_fit_beats_the_start_on_held_out_data(held_out, scene):
         f"{scene}: the fit does not carry over to seed 2: {fitted['objective']:.6g} (fitted) vs "
         f"{start['objective']:.6g} (start); parameters {params['parameters']}")
     assert fitted["predicted_variance"] < start["predicted_variance"]
+    # solver.at_bound names exactly the free parameters that ended on a bound.
+    bounds = {"floor": (1e-3, 1.0), "sun": (-20.0, 20.0)}
+    held = set(params["solver"]["held_constant"])
+    on_bound = {name for name, v in params["parameters"].items() if name not in held and
+                any(abs(v - b) <= 1e-9 * max(1.0, abs(b)) for b in bounds.get(name, (-10.0, 10.0)))}
+    assert set(params["solver"]["at_bound"]) == on_bound

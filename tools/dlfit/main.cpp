@@ -214,6 +214,17 @@ int main(int argc, char** argv) {
   nlohmann::json held = nlohmann::json::array();
   for (std::size_t k = 0; k < dl::kParameterCount; ++k)
     if (r.held[k]) held.push_back(std::string(dl::kParameterNames[k]));
+  // Fitted parameters that ended on a bound: the family may be too narrow for the data there.
+  auto on_bound = [&](std::size_t k) {
+    const double v = r.model.theta[k];
+    if (r.held[k]) return false;
+    if (k == dl::kParameterFloor) return v <= dl::kMinFloor * (1 + 1e-9) || v >= 1.0 - 1e-9;
+    const double bound = k == dl::kParameterSun ? dl::kMaxSunBias : dl::kMaxExponent;
+    return std::abs(v) >= bound * (1 - 1e-9);
+  };
+  nlohmann::json at_bound = nlohmann::json::array();
+  for (std::size_t k = 0; k < dl::kParameterCount; ++k)
+    if (on_bound(k)) at_bound.push_back(std::string(dl::kParameterNames[k]));
   const nlohmann::json j = {
       {"format", "directlight-alpha-model"},
       {"version", 1},
@@ -242,6 +253,7 @@ int main(int argc, char** argv) {
         {"final_cost", r.final_cost},
         {"cost_scale", r.cost_scale},
         {"held_constant", held},
+        {"at_bound", at_bound},
         {"successful", r.successful}}}};
   write_json(output, j);
 
@@ -257,7 +269,7 @@ int main(int argc, char** argv) {
     for (std::size_t k = 0; k < dl::kParameterCount; ++k) {
       char buf[64];
       std::snprintf(buf, sizeof buf, "%s%s %.4g%s", k ? ", " : "", std::string(dl::kParameterNames[k]).c_str(),
-                    r.model.theta[k], r.held[k] ? " (held)" : "");
+                    r.model.theta[k], r.held[k] ? " (held)" : on_bound(k) ? " (at its bound)" : "");
       line += buf;
     }
     std::fprintf(stderr, "dlfit: %s\n", line.c_str());
