@@ -775,7 +775,7 @@ TEST(LoadAlphaModel, EveryErrorNamesTheFileAndTheParameter) {
 
 // Offsets of docs/alpha_fitting.md.
 constexpr std::size_t kHeader = 32, kRecordHeader = 16, kEntry = 48;
-constexpr std::size_t kOffVersion = 8, kOffFeatures = 12, kOffLights = 16, kOffReserved = 20,
+constexpr std::size_t kOffVersion = 8, kOffFeatures = 12, kOffLights = 16, kOffSettings = 20,
                       kOffSamples = 24;
 constexpr std::size_t kEntryFlags = 0, kEntryFeatures = 4, kEntryReserved = 28, kEntryM1 = 32,
                       kEntryM2 = 40;
@@ -785,6 +785,8 @@ dl::ReferenceData hand_built() {
   dl::ReferenceData d;
   d.lights = 3;
   d.samples = 64;
+  d.settings = dl::ReferenceSettings{EstimatorMode::SunPlusUnion, dl::TriangleSampling::UnitTriangle,
+                                     dl::SphereSampling::Visible};
   d.points = {{7, 3, 5}, {-2, 0, 0}, {7, 1919, 1079}};
   for (int r = 0; r < 3; ++r)
     for (int i = 0; i < 3; ++i) {
@@ -826,6 +828,10 @@ std::size_t entry_offset(std::uint32_t lights, std::size_t record, std::size_t l
 void expect_same(const dl::ReferenceData& a, const dl::ReferenceData& b) {
   ASSERT_EQ(a.lights, b.lights);
   ASSERT_EQ(a.samples, b.samples);
+  EXPECT_EQ(a.settings.has_value(), b.settings.has_value());
+  if (a.settings && b.settings) {
+    EXPECT_TRUE(*a.settings == *b.settings);
+  }
   ASSERT_EQ(a.points.size(), b.points.size());
   ASSERT_EQ(a.entries.size(), b.entries.size());
   for (std::size_t r = 0; r < a.points.size(); ++r) {
@@ -861,7 +867,7 @@ TEST(ReferenceFile, RoundTripsBitForBit) {
   EXPECT_EQ(u[0], 1u);
   EXPECT_EQ(u[1], 6u);
   EXPECT_EQ(u[2], 3u);
-  EXPECT_EQ(u[3], 0u);
+  EXPECT_EQ(u[3], 3u | 2u << 8 | 2u << 16);  // sun+union, unit-triangle, visible: each + 1
   EXPECT_EQ(samples, 64u);
   // The second record's third entry, field by field at the documented offsets.
   const std::size_t e = entry_offset(3, 1, 2);
@@ -950,9 +956,15 @@ TEST(ReferenceFile, TheReaderRefusesEveryDefectNamingTheFileAndWhatIsWrong) {
       {"lights-disagree-with-size",
        [](std::string& b) { poke<std::uint32_t>(b, kOffLights, 2); },
        {"whole number"}},
-      {"header-reserved",
-       [](std::string& b) { poke<std::uint32_t>(b, kOffReserved, 1); },
-       {"reserved"}},
+      {"header-settings-mode",
+       [](std::string& b) { poke<std::uint32_t>(b, kOffSettings, 0x030304u); },
+       {"settings"}},
+      {"header-settings-partial",
+       [](std::string& b) { poke<std::uint32_t>(b, kOffSettings, 0x000002u); },
+       {"settings"}},
+      {"header-settings-high-byte",
+       [](std::string& b) { poke<std::uint32_t>(b, kOffSettings, 0x01030302u); },
+       {"settings"}},
       {"no-samples", [](std::string& b) { poke<std::uint64_t>(b, kOffSamples, 0); }, {"0 samples"}},
       {"truncated", [](std::string& b) { b.resize(b.size() - 7); }, {"truncated", "whole number"}},
       {"truncated-record",

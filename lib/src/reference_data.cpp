@@ -37,7 +37,34 @@ T get(const char*& p) {
 
 std::size_t record_bytes(std::uint32_t lights) { return kRecordHeaderBytes + lights * kEntryBytes; }
 
+// The settings word at offset 20: bytes 0-2 the mode, triangle and sphere density, each its
+// enumerator + 1; all 0: not recorded.
+constexpr int kModes = 3, kTriangleDensities = 3, kSphereDensities = 3;
+
+std::uint32_t encode(const std::optional<ReferenceSettings>& s) {
+  if (!s) return 0;
+  return (static_cast<std::uint32_t>(s->mode) + 1) |
+         (static_cast<std::uint32_t>(s->triangles) + 1) << 8 |
+         (static_cast<std::uint32_t>(s->spheres) + 1) << 16;
+}
+
+std::optional<ReferenceSettings> decode(std::uint32_t word, const std::string& path) {
+  if (word == 0) return std::nullopt;
+  const std::uint32_t m = word & 0xff, t = word >> 8 & 0xff, s = word >> 16 & 0xff;
+  if (word >> 24 != 0 || m < 1 || m > kModes || t < 1 || t > kTriangleDensities || s < 1 ||
+      s > kSphereDensities)
+    throw Error(path + ": the header's settings word " + std::to_string(word) +
+                " is not a mode, a triangle density and a sphere density");
+  return ReferenceSettings{static_cast<EstimatorMode>(m - 1), static_cast<TriangleSampling>(t - 1),
+                           static_cast<SphereSampling>(s - 1)};
+}
+
 }  // namespace
+
+std::string to_string(const ReferenceSettings& s) {
+  return std::string(to_string(s.mode)) + ", " + std::string(to_string(s.triangles)) + ", " +
+         std::string(to_string(s.spheres));
+}
 
 void write_reference_data(const std::string& path, const ReferenceData& data) {
   if (data.lights == 0) throw Error(path + ": reference data with no luminaires");
@@ -50,7 +77,7 @@ void write_reference_data(const std::string& path, const ReferenceData& data) {
   put(out, kVersion);
   put(out, static_cast<std::uint32_t>(kFeatureCount));
   put(out, data.lights);
-  put(out, std::uint32_t{0});
+  put(out, encode(data.settings));
   put(out, data.samples);
   for (std::size_t r = 0; r < data.size(); ++r) {
     const ReferencePoint& pt = data.points[r];
@@ -100,7 +127,7 @@ ReferenceData read_reference_data(const std::string& path) {
   const auto features = get<std::uint32_t>(p);
   ReferenceData data;
   data.lights = get<std::uint32_t>(p);
-  const auto reserved = get<std::uint32_t>(p);
+  const auto settings = get<std::uint32_t>(p);
   data.samples = get<std::uint64_t>(p);
   if (version != kVersion)
     throw fail("version " + std::to_string(version) + ", this build reads version 1");
@@ -108,7 +135,7 @@ ReferenceData read_reference_data(const std::string& path) {
     throw fail(std::to_string(features) + " features per luminaire, version 1 has " +
                std::to_string(kFeatureCount));
   if (data.lights == 0) throw fail("0 luminaires per record");
-  if (reserved != 0) throw fail("the header's reserved field is not 0");
+  data.settings = decode(settings, path);
   if (data.samples == 0) throw fail("0 samples behind the moments");
   const std::size_t body = bytes.size() - kHeaderBytes, record = record_bytes(data.lights);
   if (body % record != 0)

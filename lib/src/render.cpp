@@ -205,6 +205,8 @@ ReferenceData gather_reference(const Scene& scene, const ReferenceOptions& optio
   ReferenceData data;
   data.lights = static_cast<std::uint32_t>(lights);
   data.samples = static_cast<std::uint64_t>(samples);
+  data.settings = ReferenceSettings{options.estimator.mode, scene.lights().options().triangles,
+                                    scene.lights().options().spheres};
   for (int p = 0; p < n; ++p) {
     if (!hit_any[p]) continue;
     data.points.push_back(points[p]);

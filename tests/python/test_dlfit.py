@@ -31,7 +31,7 @@ CONTRIBUTES, IS_SUN = 1, 2
 # ------------------------------------------------------------------------------------------------
 # The .dlref layout (docs/alpha_fitting.md, version 1), little-endian without padding
 
-HEADER = struct.Struct("<8sIIIIQ")   # magic, version, features, lights, reserved, samples: 32
+HEADER = struct.Struct("<8sIIIIQ")   # magic, version, features, lights, settings, samples: 32
 RECORD = struct.Struct("<iiiI")      # frame, x, y, reserved: 16
 ENTRY = struct.Struct("<I6fIdd")     # flags, features, reserved, m1, m2: 48
 assert (HEADER.size, RECORD.size, ENTRY.size) == (32, 16, 48)
@@ -41,8 +41,9 @@ Entry = tuple[int, list[float], float, float]
 
 
 def dlref_bytes(records: list[list[Entry]], lights: int, samples: int = 64,
-                magic: bytes = b"DLREFDAT") -> bytes:
-    out = bytearray(HEADER.pack(magic, 1, 6, lights, 0, samples))
+                magic: bytes = b"DLREFDAT", settings: int = 0) -> bytes:
+    """settings: the header's word of mode and densities, each enumerator + 1; 0 unrecorded."""
+    out = bytearray(HEADER.pack(magic, 1, 6, lights, settings, samples))
     for r, record in enumerate(records):
         assert len(record) == lights
         out += RECORD.pack(1, r % 48, r // 48, 0)
@@ -391,6 +392,22 @@ def test_relative_objective(dlfit, valid, tmp_path):
     assert evaluation["objective"] == pytest.approx(params["objective_after"], rel=1e-12)
     absolute = json.loads(ok(run(dlfit, data, "--evaluate", out)).stdout)
     assert absolute["objective"] == pytest.approx(objective(records, params["parameters"]), rel=1e-5)
+
+
+def test_data_of_different_settings_is_refused(dlfit, valid, tmp_path):
+    records = valid[1]
+    union = write_dlref(tmp_path / "union.dlref", records, 5, settings=0x030302)
+    sun = write_dlref(tmp_path / "sun.dlref", records, 5, settings=0x030303)
+    unrecorded = write_dlref(tmp_path / "hand.dlref", records, 5)
+    error_line(run(dlfit, union, sun, "-o", tmp_path / "p.json"), "sun.dlref", "union.dlref",
+               "sun+union", exit_code=1)
+    assert not (tmp_path / "p.json").exists()
+    # Unrecorded data pools with any; the recorded settings go into params.json.
+    ok(run(dlfit, union, unrecorded, "-o", tmp_path / "p.json", "-q"))
+    assert json.loads((tmp_path / "p.json").read_text())["data"]["gathered_with"] == {
+        "mode": "union", "triangle_sampling": "spherical", "sphere_sampling": "solid-angle"}
+    ok(run(dlfit, unrecorded, "-o", tmp_path / "q.json", "-q"))
+    assert json.loads((tmp_path / "q.json").read_text())["data"]["gathered_with"] is None
 
 
 def test_files_of_different_light_counts_pool(dlfit, valid, tmp_path):

@@ -52,7 +52,10 @@ def ok(result: subprocess.CompletedProcess) -> subprocess.CompletedProcess:
 # ------------------------------------------------------------------------------------------------
 # The .dlref file, read at the offsets of docs/alpha_fitting.md
 
-HEADER = struct.Struct("<8sIIIIQ")  # magic, version, features, lights, reserved, samples
+HEADER = struct.Struct("<8sIIIIQ")  # magic, version, features, lights, settings, samples
+# The settings word of dlrender's default densities (spherical, solid-angle), by mode: each byte
+# is the enumerator + 1 (docs/alpha_fitting.md).
+DEFAULT_SETTINGS = {"union": 0x030302, "sun+union": 0x030303}
 RECORD = struct.Struct("<iiiI")  # frame, x, y, reserved
 ENTRY = struct.Struct("<I6fIdd")  # flags, features, reserved, m1, m2
 assert (HEADER.size, RECORD.size, ENTRY.size) == (32, 16, 48)
@@ -127,8 +130,9 @@ def check_dlref(ref: Dlref, *, lights: int, samples: int, width: int, height: in
                 frame: int | None = None, sun: int | None = None,
                 sun_in_union: bool = True) -> None:
     """Everything docs/alpha_fitting.md promises of one frame's file."""
+    settings = DEFAULT_SETTINGS["union" if sun_in_union else "sun+union"]
     assert (ref.version, ref.features, ref.lights, ref.reserved, ref.samples) == (
-        1, 6, lights, 0, samples)
+        1, 6, lights, settings, samples)
     assert ref.records, "no records"
     for r in ref.records:
         if frame is not None:
@@ -462,3 +466,26 @@ def test_skip_existing_with_a_folder_in_the_way_fails_the_frame(dlrender, tiny_s
     assert result.returncode == 1, f"exit status {result.returncode}: {result.stderr!r}"
     assert f"{folder / 'ref.dlref'}" in result.stderr and "error" in result.stderr, result.stderr
     assert [p for p in files_in(folder) if p != "ref.dlref"] == [], "a temporary file was left"
+
+
+def test_settings_word_and_the_warning_on_a_mismatch(dlrender, dlfit, tmp_path):
+    """The header records the mode and densities; dlfit carries them into params.json, and
+    dlrender warns, once, when it renders with parameters fitted to other settings."""
+    scene = REPO_ROOT / "scenes" / "cornell2.json"
+    data = tmp_path / "area.dlref"
+    ok(run(dlrender, scene, "--resolution", "16x12", "--reference-data", data, "--reference-pixels",
+           300, "--triangle-sampling", "area", "--sphere-sampling", "visible", "-q"))
+    assert read_dlref(data).reserved == 2 | 1 << 8 | 2 << 16  # union, area, visible
+    params = tmp_path / "params.json"
+    ok(run(dlfit, data, "-o", params, "-q"))
+    assert json.loads(params.read_text())["data"]["gathered_with"] == {
+        "mode": "union", "triangle_sampling": "area", "sphere_sampling": "visible"}
+    same = ok(run(dlrender, scene, "--resolution", "16x12", "--spp", 1, "--alpha",
+                  f"fitted:{params}", "--triangle-sampling", "area", "--sphere-sampling",
+                  "visible", "-o", tmp_path / "same.exr"))
+    assert "warning" not in same.stderr
+    other = ok(run(dlrender, scene, "--resolution", "16x12", "--spp", 1, "--alpha",
+                   f"fitted:{params}", "-o", tmp_path / "other.exr"))
+    warnings = [line for line in other.stderr.splitlines() if "warning" in line]
+    assert len(warnings) == 1 and "union, area, visible" in warnings[0] and \
+        "union, spherical, solid-angle" in warnings[0], other.stderr

@@ -18,6 +18,7 @@
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
+#include <optional>
 #include <string>
 #include <system_error>
 #include <unistd.h>
@@ -59,6 +60,14 @@ nlohmann::json parameters_json(const dl::AlphaModel& model) {
   for (std::size_t k = 0; k < dl::kParameterCount; ++k)
     p[std::string(dl::kParameterNames[k])] = model.theta[k];
   return p;
+}
+
+// What dlrender compares with its own flags before it renders with these parameters.
+nlohmann::json settings_json(const std::optional<dl::ReferenceSettings>& s) {
+  if (!s) return nullptr;
+  return {{"mode", dl::to_string(s->mode)},
+          {"triangle_sampling", dl::to_string(s->triangles)},
+          {"sphere_sampling", dl::to_string(s->spheres)}};
 }
 
 // The same refusals for a fit and an evaluation: there must be something to weigh.
@@ -172,6 +181,9 @@ int main(int argc, char** argv) {
   data.reserve(files.size());
   std::uintmax_t bytes = 0;
   std::uint32_t lights = 0;
+  // The settings the data was gathered with: the files must agree (unrecorded ones aside).
+  std::optional<dl::ReferenceSettings> gathered_with;
+  std::string gathered_by;
   for (const std::string& f : files) {
     try {
       data.push_back(dl::read_reference_data(f));
@@ -182,6 +194,13 @@ int main(int argc, char** argv) {
     const std::uintmax_t size = fs::file_size(f, ec);
     if (!ec) bytes += size;
     lights = std::max(lights, data.back().lights);
+    if (const auto& s = data.back().settings) {
+      if (gathered_with && !(*gathered_with == *s))
+        fail(f + ": gathered with " + dl::to_string(*s) + ", but " + gathered_by + " with " +
+             dl::to_string(*gathered_with) + ": a fit is for one mode and one pair of densities");
+      gathered_with = s;
+      gathered_by = f;
+    }
   }
 
   if (evaluating) {
@@ -242,7 +261,8 @@ int main(int argc, char** argv) {
         {"fitted_records", r.before.fitted_records},
         {"terms", r.before.terms},
         {"bytes", bytes},
-        {"lights", lights}}},
+        {"lights", lights},
+        {"gathered_with", settings_json(gathered_with)}}},
       {"solver",
        {{"summary", r.summary},
         {"termination", r.termination},

@@ -158,6 +158,30 @@ int main(int argc, char** argv) {
     } catch (const dl::Error& e) {
       fail(std::string("--alpha: ") + e.what(), 2);
     }
+    // Parameters fitted to data of another mode or other densities are still unbiased, only
+    // not fitted to this render: say so once.
+    try {
+      std::ifstream in(params);
+      const auto j = nlohmann::json::parse(in, nullptr, false);
+      const auto* g = j.is_object() && j.contains("data") && j["data"].is_object() &&
+                              j["data"].contains("gathered_with") && j["data"]["gathered_with"].is_object()
+                          ? &j["data"]["gathered_with"]
+                          : nullptr;
+      const std::string here = std::string(dl::to_string(estimator.mode)) + ", " +
+                               std::string(dl::to_string(sampling.triangles)) + ", " +
+                               std::string(dl::to_string(sampling.spheres));
+      if (g && !quiet) {
+        const std::string there = g->value("mode", "?") + ", " + g->value("triangle_sampling", "?") +
+                                  ", " + g->value("sphere_sampling", "?");
+        if (there != here)
+          std::fprintf(stderr,
+                       "dlrender: warning: --alpha: %s was fitted to data gathered with %s; this "
+                       "render uses %s\n",
+                       params.c_str(), there.c_str(), here.c_str());
+      }
+    } catch (const nlohmann::json::exception&) {
+      // load_alpha_model has read the file; a "data" object it does not need may be anything
+    }
   } else {
     estimator.alpha = strategy("--alpha", alpha, dl::parse_alpha_strategy);
     if (estimator.alpha == dl::AlphaStrategy::Fitted)

@@ -10,8 +10,11 @@
 // variance that minus (sum_i m1_i)^2: the quantity dlfit minimizes over alpha's parameters.
 
 #include <directlight/alpha_model.h>
+#include <directlight/direct_lighting.h>
+#include <directlight/luminaire.h>
 
 #include <cstdint>
+#include <optional>
 #include <span>
 #include <string>
 #include <vector>
@@ -29,9 +32,20 @@ struct ReferencePoint {
   std::int32_t x = 0, y = 0;  // the pixel, row 0 at the top
 };
 
+// How the data was gathered: the estimator mode (whether the sun is in the union) and the
+// densities behind the moments. A fit is only right for renders with the same.
+struct ReferenceSettings {
+  EstimatorMode mode = EstimatorMode::Union;
+  TriangleSampling triangles = TriangleSampling::Spherical;
+  SphereSampling spheres = SphereSampling::SolidAngle;
+  bool operator==(const ReferenceSettings&) const = default;
+};
+std::string to_string(const ReferenceSettings& s);  // "union, spherical, solid-angle"
+
 struct ReferenceData {
   std::uint32_t lights = 0;          // luminaires per record
   std::uint64_t samples = 0;         // samples behind each moment
+  std::optional<ReferenceSettings> settings;  // none: not recorded (data made by hand)
   std::vector<ReferencePoint> points;
   std::vector<ReferenceEntry> entries;  // points.size() * lights, record-major
 
