@@ -3,12 +3,15 @@
 // exit status 2 for a bad command line and 1 for anything else, number flags in plain decimal,
 // and output folders checked before any work.
 
+#include <CLI/CLI.hpp>
+
 #include <cerrno>
 #include <charconv>
 #include <cmath>
 #include <cstdio>
 #include <cstdlib>
 #include <filesystem>
+#include <optional>
 #include <string>
 #include <system_error>
 #include <type_traits>
@@ -22,6 +25,24 @@ inline const char* program = "dl";
 [[noreturn]] inline void fail(const std::string& message, int status = 1) {
   std::fprintf(stderr, "%s: error: %s\n", program, message.c_str());
   std::exit(status);
+}
+
+// Parses argv; an exit status when main should return at once: 0 after --help or --version,
+// 2 after one error line for a command line CLI11 cannot parse.
+inline std::optional<int> parse_command_line(CLI::App& app, int argc, char** argv) {
+  try {
+    app.parse(argc, argv);
+  } catch (const CLI::CallForHelp& e) {
+    return app.exit(e);
+  } catch (const CLI::CallForAllHelp& e) {
+    return app.exit(e);
+  } catch (const CLI::CallForVersion& e) {
+    return app.exit(e);
+  } catch (const CLI::ParseError& e) {
+    std::fprintf(stderr, "%s: error: %s (see %s --help)\n", program, e.what(), program);
+    return 2;
+  }
+  return std::nullopt;
 }
 
 // A number flag in plain decimal (CLI11 would also take hex, octal and wrapped negatives).

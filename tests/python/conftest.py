@@ -12,21 +12,26 @@ REPO_ROOT = Path(__file__).resolve().parents[2]
 DEFAULT_DLRENDER = REPO_ROOT / "build" / "release" / "tools" / "dlrender"
 
 
-@pytest.fixture(scope="session")
-def dlrender() -> Path:
-    """The dlrender binary: $DLRENDER if set, else the release build's. Fails, never skips,
-    when it is missing."""
-    from_env = os.environ.get("DLRENDER")
-    binary = Path(from_env) if from_env else DEFAULT_DLRENDER
+def _binary(name: str, variable: str, default: Path, where: str) -> Path:
+    """A tool's binary: $VARIABLE if set, else `default` (`where` says what that is). Fails,
+    never skips, when it is missing."""
+    from_env = os.environ.get(variable)
+    binary = Path(from_env) if from_env else default
     if not binary.is_file() or not os.access(binary, os.X_OK):
-        origin = "$DLRENDER" if from_env else "the default path"
+        origin = f"${variable}" if from_env else where
         pytest.fail(
-            f"dlrender binary not found at {binary} ({origin}); build it with "
-            "'cmake --preset release && cmake --build --preset release --target dlrender' "
-            "or point DLRENDER at an existing binary",
+            f"{name} binary not found at {binary} ({origin}); build it with "
+            f"'cmake --preset release && cmake --build --preset release --target {name}' "
+            f"or point {variable} at an existing binary",
             pytrace=False,
         )
     return binary.resolve()
+
+
+@pytest.fixture(scope="session")
+def dlrender() -> Path:
+    """The dlrender binary: $DLRENDER if set, else the release build's."""
+    return _binary("dlrender", "DLRENDER", DEFAULT_DLRENDER, "the default path")
 
 
 def tiny_scene_description() -> dict:
@@ -67,16 +72,5 @@ def tiny_scene(tmp_path: Path) -> Path:
 
 @pytest.fixture(scope="session")
 def dlfit(dlrender: Path) -> Path:
-    """The dlfit binary: $DLFIT if set, else the one beside dlrender. Fails, never skips, when
-    it is missing."""
-    from_env = os.environ.get("DLFIT")
-    binary = Path(from_env) if from_env else dlrender.parent / "dlfit"
-    if not binary.is_file() or not os.access(binary, os.X_OK):
-        origin = "$DLFIT" if from_env else "beside dlrender"
-        pytest.fail(
-            f"dlfit binary not found at {binary} ({origin}); build it with "
-            "'cmake --build --preset release --target dlfit' or point DLFIT at an existing "
-            "binary",
-            pytrace=False,
-        )
-    return binary.resolve()
+    """The dlfit binary: $DLFIT if set, else the one beside dlrender."""
+    return _binary("dlfit", "DLFIT", dlrender.parent / "dlfit", "beside dlrender")

@@ -122,18 +122,7 @@ int main(int argc, char** argv) {
   app.add_flag("-q,--quiet", quiet, "Print nothing but errors");
   app.set_version_flag("--version", "dlrender 0.1.0");
 
-  try {
-    app.parse(argc, argv);
-  } catch (const CLI::CallForHelp& e) {
-    return app.exit(e);
-  } catch (const CLI::CallForAllHelp& e) {
-    return app.exit(e);
-  } catch (const CLI::CallForVersion& e) {
-    return app.exit(e);
-  } catch (const CLI::ParseError& e) {
-    std::fprintf(stderr, "dlrender: error: %s (see dlrender --help)\n", e.what());
-    return 2;
-  }
+  if (const auto status = dltools::parse_command_line(app, argc, argv)) return *status;
 
   // --- Everything the command line says is checked before any work ---
   dl::RenderOptions options;
