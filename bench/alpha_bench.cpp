@@ -59,7 +59,7 @@ void bench_alphas(benchmark::State& state, const Points& p, dl::EstimatorOptions
   dl::Rng rng(7, 3);
   std::size_t k = 0;
   for (auto _ : state) {
-    direct.alphas(p.points[k++ & 4095], rng, alpha);
+    direct.alphas(p.points[k++ & 4095], alpha);
     benchmark::DoNotOptimize(alpha.data());
   }
 }

@@ -1,11 +1,14 @@
 add_library(directlight
   src/alpha_model.cpp
   src/animation.cpp
+  src/brdf.cpp
   src/direct_lighting.cpp
   src/display_transform.cpp
   src/image_io.cpp
   src/import_gltf.cpp
   src/import_obj.cpp
+  src/light_samplers.cpp
+  src/light_tree.cpp
   src/luminaire.cpp
   src/reference_data.cpp
   src/render.cpp

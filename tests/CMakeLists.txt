@@ -2,7 +2,8 @@ find_package(GTest CONFIG REQUIRED)
 include(GoogleTest)
 
 # One GoogleTest binary per subject, named after it.
-set(DL_TESTS alpha_model_test animation_test direct_lighting_test estimator_test import_test luminaire_sampling_test
+set(DL_TESTS alpha_model_test animation_test direct_lighting_test estimator_test import_test light_sampler_test
+  luminaire_sampling_test
   render_test scene_loader_test scene_test)
 foreach(name IN LISTS DL_TESTS)
   if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/${name}.cpp)

@@ -389,9 +389,9 @@ TEST(FittedAlphasOnTheScenes, TheDefaultModelIsTheEstimateStrategy) {
         const auto& [x, n] = points[k];
         const dl::ShadingPoint sp = shading_point(x, n, x + n, white);
         dl::Rng r1(7, k), r2(7, k), r3(7, k);
-        fit.alphas(sp, r1, a);
-        est.alphas(sp, r2, b);
-        fit.features(sp, r3, f);
+        fit.alphas(sp, a);
+        est.alphas(sp, b);
+        fit.features(sp, f);
         // The same random numbers consumed: what follows in `estimate` is the same too.
         const std::uint32_t n1 = r1.next_u32(), n2 = r2.next_u32(), n3 = r3.next_u32();
         ASSERT_EQ(n1, n2) << what;
@@ -444,8 +444,8 @@ TEST(FittedAlphasOnTheScenes, TheRenderersAlphasAreTheFamilyOfTheFeatures) {
           const auto& [x, n] = points[k];
           const dl::ShadingPoint sp = shading_point(x, n, x + n, white);
           dl::Rng r1(11, k), r2(11, k);
-          direct.alphas(sp, r1, alpha);
-          direct.features(sp, r2, f);
+          direct.alphas(sp, alpha);
+          direct.features(sp, f);
           ASSERT_EQ(r1.next_u32(), r2.next_u32()) << file;
           dl::fitted_alphas<double>(f, theta.data(), expected);
           for (std::size_t i = 0; i < n_lights; ++i)
@@ -539,8 +539,7 @@ TEST(AlphaFeatures, MatchClosedFormsOnAHandMadeScene) {
            {{0.2f, 0.3f, 0.1f}, glm::normalize(vec3(-1.0f, -0.1f, -0.2f))}}) {
     const dl::ShadingPoint sp = shading_point(x, n, {0, 2, 3}, h.grey);
     std::vector<LuminaireFeatures> f(lights.size());
-    dl::Rng rng(3, checked), replay(3, checked);
-    direct.features(sp, rng, f);
+    direct.features(sp, f);
     const std::string at = "at (" + std::to_string(x.x) + ", " + std::to_string(x.y) + ", " +
                            std::to_string(x.z) + ")";
     const dvec3 xd(sp.point), nd(sp.normal);
@@ -554,8 +553,8 @@ TEST(AlphaFeatures, MatchClosedFormsOnAHandMadeScene) {
         continue;
       }
       ++checked;
-      // The estimate: Eq. 3 without visibility at the next random point (sample_for_estimate).
-      const dl::LightSample s = lights.sample_for_estimate(i, sp.point, replay.uniform2());
+      // The estimate: Eq. 3 without visibility at the luminaire's hashed point (estimate_u).
+      const dl::LightSample s = lights.sample_for_estimate(i, sp.point, dl::estimate_u(sp.point, i));
       const float cos_theta = glm::dot(sp.normal, s.wi);
       const double estimate = s.pdf > 0 && cos_theta > 0
                                   ? luminance(dl::eval_brdf(h.grey, sp.normal, s.wi, sp.wo) * s.Le *
@@ -601,8 +600,6 @@ TEST(AlphaFeatures, MatchClosedFormsOnAHandMadeScene) {
       EXPECT_TRUE(near(l.value[dl::kFeatureSolidAngle], solid_angle))
           << what << ": " << l.value[dl::kFeatureSolidAngle] << " vs " << solid_angle;
     }
-    // One pair per contributing luminaire and nothing else.
-    EXPECT_EQ(rng.next_u32(), replay.next_u32()) << at;
   }
   EXPECT_GE(checked, 14);
   EXPECT_GT(front, 0) << "the two-sided triangle was never seen from its front";
@@ -633,7 +630,7 @@ TEST(FittedAlphasOnTheScenes, ManyLuminairesKeepEveryShareAboveTheCdfsResolution
   std::vector<float> alpha(n);
   dl::Rng rng(5, 5);
   for (const vec3 x : {vec3(0.0f), vec3(0.9f, 0.0f, -0.7f)}) {
-    direct.alphas(shading_point(x, {0, 1, 0}, x + vec3(0, 1, 1), white), rng, alpha);
+    direct.alphas(shading_point(x, {0, 1, 0}, x + vec3(0, 1, 1), white), alpha);
     const float least = *std::min_element(alpha.begin(), alpha.end());
     const float most = *std::max_element(alpha.begin(), alpha.end());
     EXPECT_GE(least, 0x1p-20f * 0.999f) << "a share the float CDF could lose";
@@ -651,11 +648,11 @@ TEST(AlphaFeatures, TheSunIsNotInTheUnionOfSunPlusUnion) {
   std::vector<LuminaireFeatures> f(5);
   std::vector<float> alpha(5);
   dl::Rng rng(1, 1);
-  direct.features(sp, rng, f);
+  direct.features(sp, f);
   EXPECT_TRUE(f[4].is_sun);
   EXPECT_FALSE(f[4].contributes);
   for (float v : f[4].value) EXPECT_EQ(v, 0.0f);
-  direct.alphas(sp, rng, alpha);
+  direct.alphas(sp, alpha);
   EXPECT_EQ(alpha[4], 0.0f);
   EXPECT_NEAR(alpha[0] + alpha[1] + alpha[2] + alpha[3], 1.0, 1e-6);
 }

@@ -62,11 +62,11 @@ using glm::vec3;
 
 // An upper bound on the comparisons made by all tests together; each test checks that it stays
 // within its share (the kShare* constants below), so the bound cannot silently go stale.
-// 3 channels x (image mean + 20 pixels) per pair of films; at most 9 pairs per paper scene
-// (sunroom: 4 union, 4 sun+union, union with K = 4). With `fitted`, at most 2 more pairs per
+// 3 channels x (image mean + 20 pixels) per pair of films; at most 11 pairs per paper scene
+// (sunroom: 5 union, 5 sun+union, union with K = 4). With `fitted`, at most 2 more pairs per
 // scene for the moderate parameters (sunroom: union and sun+union), and for the extreme ones the
 // image means alone (3 channels, 2 films; see kFittedResolution).
-constexpr int kShareAgreementPerScene = 9 * 3 * 21;
+constexpr int kShareAgreementPerScene = 11 * 3 * 21;
 constexpr int kShareFittedModerate = 2 * 3 * 21;
 constexpr int kShareFittedExtreme = 2 * 3;
 constexpr int kShareFittedPerScene = kShareFittedModerate + kShareFittedExtreme;
@@ -285,7 +285,9 @@ std::string label(const EstimatorOptions& e) {
 }
 
 constexpr AlphaStrategy kAlphas[] = {AlphaStrategy::Uniform, AlphaStrategy::Power,
-                                     AlphaStrategy::Estimate, AlphaStrategy::Center};
+                                     AlphaStrategy::Estimate, AlphaStrategy::Center,
+                                     AlphaStrategy::Tree};
+constexpr int kAlphaCount = static_cast<int>(std::size(kAlphas));
 constexpr EstimatorMode kUnionModes[] = {EstimatorMode::Union, EstimatorMode::SunPlusUnion};
 
 // Samples per pixel. The comparisons rest on the normal approximation of a pixel's mean, which
@@ -370,7 +372,7 @@ double area_fraction_in_front(const dl::TriangleLuminaire& t, const dvec3& x, co
 struct PaperScene {
   const char* file;
   glm::ivec2 resolution;
-  int spp[4];              // of union, per alpha strategy (kAlphas' order)
+  int spp[5];              // of union, per alpha strategy (kAlphas' order)
   int sun_plus_union_spp;  // of sun+union (scenes with a sun)
   int reference_spp;       // of per-light
   bool per_light_k4;       // also per-light with K = 4 (once: it costs K N rays per sample)
@@ -405,7 +407,7 @@ constexpr glm::ivec2 kFittedResolution{5, 4};
 const PaperScene kPaperScenes[] = {
     {"cornell2.json",
      {12, 12},
-     {kSpp, kSpp, kSpp, 4 * kSpp},
+     {kSpp, kSpp, kSpp, 4 * kSpp, kSpp},
      0,
      kReferenceSpp,
      true,
@@ -414,7 +416,7 @@ const PaperScene kPaperScenes[] = {
      false},
     {"cornell32.json",
      {12, 12},
-     {4 * kSpp, kSpp, kSpp, 2 * kSpp},
+     {4 * kSpp, kSpp, kSpp, 2 * kSpp, kSpp},
      0,
      kReferenceSpp / 2,
      false,
@@ -423,7 +425,7 @@ const PaperScene kPaperScenes[] = {
      false},
     {"spheres.json",
      {12, 9},
-     {kSpp, kSpp, kSpp, kSpp},
+     {kSpp, kSpp, kSpp, kSpp, kSpp},
      0,
      kReferenceSpp,
      false,
@@ -434,7 +436,7 @@ const PaperScene kPaperScenes[] = {
     // unguarded `center` loses its light (a Figure 10 case).
     {"sunroom.json",
      {8, 6},
-     {16 * kSpp, 4 * kSpp, 4 * kSpp, 4 * kSpp},
+     {16 * kSpp, 4 * kSpp, 4 * kSpp, 4 * kSpp, 4 * kSpp},
      2 * kSpp,
      kReferenceSpp,
      false,
@@ -443,7 +445,7 @@ const PaperScene kPaperScenes[] = {
      true},
     {"cornell-box.json",
      {12, 12},
-     {kSpp, kSpp, kSpp, kSpp},
+     {kSpp, kSpp, kSpp, kSpp, kSpp},
      0,
      kReferenceSpp,
      false,
@@ -467,7 +469,7 @@ TEST_P(EstimatorAgreement, UnionAndSunPlusUnionMatchPerLight) {
   const dl::Film reference = pooled(scene, kPerLight, param.reference_spp, 1);
   expect_finite(reference, "per-light");
   std::uint64_t seed = 100;
-  for (int k = 0; k < 4; ++k) {
+  for (int k = 0; k < kAlphaCount; ++k) {
     const EstimatorOptions u = estimator(EstimatorMode::Union, kAlphas[k]);
     const EstimatorOptions s = estimator(EstimatorMode::SunPlusUnion, kAlphas[k]);
     const dl::Film f = pooled(scene, u, param.spp[k], ++seed);
@@ -646,8 +648,7 @@ TEST(Figure10, TheSceneHasTheFlaw) {
   // Without the guard, the centre estimate gives the straddling panel nothing there.
   dl::DirectLighting center(f.scene, estimator(EstimatorMode::Union, AlphaStrategy::Center, false));
   std::vector<float> alpha(f.scene.lights().size());
-  dl::Rng rng = point_rng(1, 0);
-  center.alphas(sp, rng, alpha);
+  center.alphas(sp, alpha);
   for (std::size_t i : f.straddle) EXPECT_EQ(alpha[i], 0.0f);
   for (std::size_t i : f.front) EXPECT_GT(alpha[i], 0.0f);
 }
@@ -704,6 +705,19 @@ TEST(Figure10, CenterWithoutTheGuardIsBiasedAndWithItIsNot) {
   agree.films(label(est_guard) + " vs per-light", est_guarded, reference);
 }
 
+// The point sp moved by at most 5e-5 within its tangent plane: the same point as far as these
+// tests can tell, with a new hash. The estimate's point on each luminaire is a hash of the
+// shading point (light_sampler.h), so its chance of a zero alpha shows over many points, not at
+// one.
+dl::ShadingPoint rehashed(dl::ShadingPoint sp, dl::Rng& rng) {
+  const vec3 t = glm::normalize(glm::cross(sp.normal, std::abs(sp.normal.x) < 0.9f ? vec3(1, 0, 0)
+                                                                                   : vec3(0, 1, 0)));
+  const vec3 b = glm::cross(sp.normal, t);
+  const glm::vec2 u = rng.uniform2() - 0.5f;
+  sp.point += 1e-4f * (u.x * t + u.y * b);
+  return sp;
+}
+
 // At a partition point the unguarded union's expectation is sum_i P(alpha_i > 0) I_i, with I_i
 // luminaire i's contribution: the centre estimate drops the panel (P = 0), the random-point
 // estimate keeps each of its triangles with the probability that a uniform point of it is in front
@@ -748,7 +762,7 @@ TEST(Figure10, UnguardedExpectationIsTheContributionsWeightedByTheChanceOfANonze
     std::vector<float> alpha(count);
     for (int k = 0; k < n; ++k) {
       dl::Rng rng = point_rng(3, k);
-      est.alphas(sp, rng, alpha);
+      est.alphas(rehashed(sp, rng), alpha);
       for (std::size_t i = 0; i < count; ++i) nonzero[i] += alpha[i] > 0.0f;
     }
     for (std::size_t i : f.straddle) {
@@ -757,8 +771,11 @@ TEST(Figure10, UnguardedExpectationIsTheContributionsWeightedByTheChanceOfANonze
                   p * (1 - p) / n);
     }
 
-    const PointEstimate e = point_estimate(
-        f.scene, estimator(EstimatorMode::Union, AlphaStrategy::Estimate, false), sp, n, 2);
+    std::uint64_t rays = 0;
+    const PointEstimate e = point_estimate(n, 2, [&](dl::Rng& rng) {
+      const dl::ShadingPoint moved = rehashed(sp, rng);
+      return est.estimate(moved, rng, rays);
+    });
     const PointEstimate c = point_estimate(
         f.scene, estimator(EstimatorMode::Union, AlphaStrategy::Center, false), sp, n, 3);
     agree.check(at + "estimate without the guard vs sum_i P(alpha_i > 0) I_i", e.mean, e.variance,
@@ -883,7 +900,7 @@ TEST(EstimatorDegenerate, NoLuminairesGiveABlackImage) {
     std::uint64_t rays = 0;
     EXPECT_EQ(direct.estimate(sp, rng, rays), vec3(0.0f)) << label(e);
     EXPECT_EQ(rays, 0u) << label(e);
-    direct.alphas(sp, rng, std::span<float>());  // nothing to fill; must not touch anything
+    direct.alphas(sp, std::span<float>());  // nothing to fill; must not touch anything
   }
 }
 
@@ -931,8 +948,12 @@ TEST(EstimatorDegenerate, LuminairesThatCannotContributeGiveZero) {
     for (int k = 0; k < 16; ++k) {
       dl::Rng rng(5, k);
       EXPECT_EQ(direct.estimate(sp, rng, rays), vec3(0.0f)) << label(e);
-      if (e.mode == EstimatorMode::PerLight) continue;
-      direct.alphas(sp, rng, alpha);
+      // Only the table strategies know at once that nothing can contribute; the O(1) ones choose
+      // a luminaire that then gives 0 without a ray.
+      if (e.mode == EstimatorMode::PerLight || e.alpha == AlphaStrategy::Uniform ||
+          e.alpha == AlphaStrategy::Power)
+        continue;
+      direct.alphas(sp, alpha);
       for (float a : alpha) EXPECT_EQ(a, 0.0f) << label(e);
     }
   }
@@ -1088,6 +1109,11 @@ TEST(EstimatorDegenerate, ShadingPointOnALuminaire) {
 }
 
 TEST(AlphaDistribution, SumToOneAndRespectTheGuard) {
+  // What each strategy promises (light_sampler.h): the table strategies (estimate, center) give
+  // 0 exactly to the luminaires that cannot contribute and at least floor / N_c to those that
+  // can; uniform and power are O(1) and give every luminaire of the union its share wherever it
+  // is; the tree gives every luminaire that can contribute a positive share. All of them sum to
+  // 1 wherever some luminaire can contribute.
   const dl::Material white{"white", vec3(0.73f), vec3(0.2f), 20.0f};
   for (const char* file : {"cornell32.json", "sunroom.json", "spheres.json", "figure10.json"}) {
     const dl::Scene scene(paper_scene(file, {16, 12}));
@@ -1104,46 +1130,60 @@ TEST(AlphaDistribution, SumToOneAndRespectTheGuard) {
           const dl::DirectLighting direct(scene, o);
           const std::string what =
               std::string(file) + ", " + label(o) + ", floor " + std::to_string(floor);
+          const bool table = strategy == AlphaStrategy::Estimate || strategy == AlphaStrategy::Center;
+          auto in_union = [&](std::size_t i) {
+            return !(std::holds_alternative<dl::SunLuminaire>(lights[i]) &&
+                     mode == EstimatorMode::SunPlusUnion);
+          };
+          int members = 0;
+          for (std::size_t i = 0; i < lights.size(); ++i) members += in_union(i);
           for (std::size_t k = 0; k < points.size(); ++k) {
             const auto& [x, n] = points[k];
             const dl::ShadingPoint sp = shading_point(x, n, x + n, white);
-            dl::Rng rng(7, k);
-            direct.alphas(sp, rng, alpha);
+            direct.alphas(sp, alpha);
             int contributing = 0;
             double sum = 0;
             for (std::size_t i = 0; i < lights.size(); ++i) {
-              const bool sun = std::holds_alternative<dl::SunLuminaire>(lights[i]);
-              const bool can =
-                  lights.can_contribute(i, x, n) && !(sun && mode == EstimatorMode::SunPlusUnion);
+              const bool can = lights.can_contribute(i, x, n) && in_union(i);
               contributing += can;
               sum += double(alpha[i]);
               ASSERT_TRUE(std::isfinite(alpha[i]) && alpha[i] >= 0.0f && alpha[i] <= 1.0f)
                   << what << ": alpha " << alpha[i];
-              if (!can) {
+              if (!in_union(i) || (table && !can)) {
                 ASSERT_EQ(alpha[i], 0.0f) << what << ": luminaire " << i << " cannot contribute";
               }
-            }
-            const float share = o.alpha_floor / static_cast<float>(std::max(contributing, 1));
-            for (std::size_t i = 0; i < lights.size() && floor > 0; ++i) {
-              if (lights.can_contribute(i, x, n) &&
-                  !(std::holds_alternative<dl::SunLuminaire>(lights[i]) &&
-                    mode == EstimatorMode::SunPlusUnion)) {
-                ASSERT_GE(alpha[i], share) << what << ": luminaire " << i << " below the floor";
+              if (can && (floor > 0 || !table)) {
+                ASSERT_GT(alpha[i], 0.0f) << what << ": luminaire " << i << " can contribute";
               }
             }
+            if (table && floor > 0) {
+              const float share = o.alpha_floor / static_cast<float>(std::max(contributing, 1));
+              for (std::size_t i = 0; i < lights.size(); ++i)
+                if (lights.can_contribute(i, x, n) && in_union(i)) {
+                  ASSERT_GE(alpha[i], share) << what << ": luminaire " << i << " below the floor";
+                }
+            }
+            if (strategy == AlphaStrategy::Uniform)
+              for (std::size_t i = 0; i < lights.size(); ++i)
+                if (in_union(i)) {
+                  ASSERT_NEAR(alpha[i], 1.0 / members, 1e-6) << what;
+                }
+            if (strategy == AlphaStrategy::Power && floor > 0)
+              for (std::size_t i = 0; i < lights.size(); ++i)
+                if (in_union(i)) {
+                  ASSERT_GE(alpha[i], 0.999f * o.alpha_floor / members) << what;
+                }
             if (contributing == 0) {
-              ASSERT_EQ(sum, 0.0) << what;
               ++none;
+              if (table) {
+                ASSERT_EQ(sum, 0.0) << what;
+              }
+              if (strategy == AlphaStrategy::Uniform || strategy == AlphaStrategy::Power) {
+                ASSERT_NEAR(sum, 1.0, 1e-5) << what;
+              }
             } else if (floor > 0 || sum > 0) {
               // Unguarded, everything may be estimated 0; otherwise the alphas are a distribution.
               ASSERT_NEAR(sum, 1.0, 1e-5) << what;
-            }
-            if (strategy == AlphaStrategy::Uniform && contributing > 0) {
-              for (float a : alpha) {
-                if (a > 0) {
-                  ASSERT_NEAR(a, 1.0 / contributing, 1e-6) << what;
-                }
-              }
             }
           }
         }

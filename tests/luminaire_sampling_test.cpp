@@ -14,10 +14,10 @@
 #include <directlight/rng.h>
 
 #include "sphere_sampling.h"
+#include "test_support.h"
 #include "triangle_sampling.h"
 
 #include <gtest/gtest.h>
-#include <boost/math/special_functions/gamma.hpp>
 
 #include <algorithm>
 #include <cmath>
@@ -45,6 +45,7 @@ void PrintTo(SphereSampling s, std::ostream* os) {
 namespace {
 
 using dl::LightSet;
+using dltest::chi_square_p_value;
 using glm::dvec3;
 using glm::vec3;
 
@@ -253,41 +254,6 @@ double sum(const std::vector<double>& v) {
   double s = 0;
   for (double e : v) s += e;
   return s;
-}
-
-// Pools bins (sorted by expected count) until each pool expects at least 5, and returns the
-// p-value of Pearson's statistic with (pools - 1) degrees of freedom.
-double chi_square_p_value(const std::vector<double>& observed, const std::vector<double>& expected,
-                          double* statistic = nullptr, int* dof = nullptr) {
-  std::vector<std::size_t> order(expected.size());
-  for (std::size_t k = 0; k < order.size(); ++k) order[k] = k;
-  std::sort(order.begin(), order.end(),
-            [&](std::size_t a, std::size_t b) { return expected[a] < expected[b]; });
-  std::vector<std::pair<double, double>> pools;  // (observed, expected)
-  double po = 0, pe = 0;
-  for (std::size_t k : order) {
-    po += observed[k];
-    pe += expected[k];
-    if (pe >= 5.0) {
-      pools.emplace_back(po, pe);
-      po = pe = 0;
-    }
-  }
-  if (pe > 0 || po > 0) {
-    if (pools.empty()) {
-      pools.emplace_back(po, pe);
-    } else {
-      pools.back().first += po;
-      pools.back().second += pe;
-    }
-  }
-  double chi2 = 0;
-  for (const auto& [o, e] : pools) chi2 += e > 0 ? (o - e) * (o - e) / e : (o > 0 ? 1e30 : 0.0);
-  const int k = static_cast<int>(pools.size()) - 1;
-  if (statistic) *statistic = chi2;
-  if (dof) *dof = k;
-  if (k < 1) return 1.0;
-  return boost::math::gamma_q(0.5 * k, 0.5 * chi2);
 }
 
 std::string table(const std::vector<double>& v, const char* title) {

@@ -1,12 +1,14 @@
 #pragma once
 // What the statistical test suites share (estimator_test, alpha_model_test): the paper scenes at
-// a chosen resolution, surface points from them, and the Sidak-corrected bound of a suite.
+// a chosen resolution, surface points from them, the Sidak-corrected bound of a suite, and
+// Pearson's chi-square test.
 
 #include <directlight/rng.h>
 #include <directlight/scene.h>
 #include <directlight/scene_loader.h>
 
 #include <boost/math/distributions/normal.hpp>
+#include <boost/math/special_functions/gamma.hpp>
 
 #include <glm/glm.hpp>
 
@@ -61,6 +63,41 @@ inline std::vector<std::pair<glm::vec3, glm::vec3>> surface_points(const dl::Sce
 inline double sidak_z(int comparisons, double family) {
   const double per = -std::expm1(std::log1p(-family) / comparisons);
   return boost::math::quantile(boost::math::complement(boost::math::normal(), 0.5 * per));
+}
+
+// Pools bins (sorted by expected count) until each pool expects at least 5, and returns the
+// p-value of Pearson's statistic with (pools - 1) degrees of freedom.
+inline double chi_square_p_value(const std::vector<double>& observed, const std::vector<double>& expected,
+                          double* statistic = nullptr, int* dof = nullptr) {
+  std::vector<std::size_t> order(expected.size());
+  for (std::size_t k = 0; k < order.size(); ++k) order[k] = k;
+  std::sort(order.begin(), order.end(),
+            [&](std::size_t a, std::size_t b) { return expected[a] < expected[b]; });
+  std::vector<std::pair<double, double>> pools;  // (observed, expected)
+  double po = 0, pe = 0;
+  for (std::size_t k : order) {
+    po += observed[k];
+    pe += expected[k];
+    if (pe >= 5.0) {
+      pools.emplace_back(po, pe);
+      po = pe = 0;
+    }
+  }
+  if (pe > 0 || po > 0) {
+    if (pools.empty()) {
+      pools.emplace_back(po, pe);
+    } else {
+      pools.back().first += po;
+      pools.back().second += pe;
+    }
+  }
+  double chi2 = 0;
+  for (const auto& [o, e] : pools) chi2 += e > 0 ? (o - e) * (o - e) / e : (o > 0 ? 1e30 : 0.0);
+  const int k = static_cast<int>(pools.size()) - 1;
+  if (statistic) *statistic = chi2;
+  if (dof) *dof = k;
+  if (k < 1) return 1.0;
+  return boost::math::gamma_q(0.5 * k, 0.5 * chi2);
 }
 
 }  // namespace dltest

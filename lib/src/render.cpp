@@ -182,7 +182,7 @@ ReferenceData gather_reference(const Scene& scene, const ReferenceOptions& optio
         continue;
       }
       const ShadingPoint sp = shading_point(*hit, dir);
-      direct.features(sp, rng, f);
+      direct.features(sp, f);
       for (std::size_t i = 0; i < lights; ++i) {
         ReferenceEntry& e = entries[std::size_t(p) * lights + i];
         e.features = f[i];
@@ -205,7 +205,7 @@ ReferenceData gather_reference(const Scene& scene, const ReferenceOptions& optio
   ReferenceData data;
   data.lights = static_cast<std::uint32_t>(lights);
   data.samples = static_cast<std::uint64_t>(samples);
-  data.settings = ReferenceSettings{options.estimator.mode, scene.lights().options().triangles,
+  data.settings = ReferenceSettings{direct.options().mode, scene.lights().options().triangles,
                                     scene.lights().options().spheres};
   for (int p = 0; p < n; ++p) {
     if (!hit_any[p]) continue;

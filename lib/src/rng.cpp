@@ -3,16 +3,11 @@
 
 #include <directlight/rng.h>
 
+#include "sampling_math.h"
+
 namespace dl {
-namespace {
 
-std::uint64_t mix64(std::uint64_t z) {
-  z = (z ^ (z >> 30)) * 0xbf58476d1ce4e5b9ull;
-  z = (z ^ (z >> 27)) * 0x94d049bb133111ebull;
-  return z ^ (z >> 31);
-}
-
-}  // namespace
+using detail::mix64;
 
 // Both inputs pass through the mixer: PCG's own seeding keeps nearby seeds and consecutive
 // streams correlated for the first outputs, which statistical tests with Rng(seed, i) would see.

@@ -4,11 +4,19 @@
 #include <glm/glm.hpp>
 
 #include <cmath>
+#include <cstdint>
 #include <numbers>
 
 namespace dl::detail {
 
 inline constexpr float kPi = std::numbers::pi_v<float>;
+
+// The SplitMix64 finalizer: a bijective 64-bit mix, for seeding and for hashing to random numbers.
+inline std::uint64_t mix64(std::uint64_t z) {
+  z = (z ^ (z >> 30)) * 0xbf58476d1ce4e5b9ull;
+  z = (z ^ (z >> 27)) * 0x94d049bb133111ebull;
+  return z ^ (z >> 31);
+}
 
 // Rec. 709 luminance of linear RGB: the scalar the alpha strategies and the fit weigh by.
 inline float luminance(const glm::vec3& c) { return 0.2126f * c.x + 0.7152f * c.y + 0.0722f * c.z; }

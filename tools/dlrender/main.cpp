@@ -61,7 +61,7 @@ int main(int argc, char** argv) {
   std::string spp_text = "16", seed_text = "0", threads_text = "0", frame_text, frames_text;
   std::string fps_text = "24", resolution_text, exposure_text = "0";
   std::string triangle_sampling = "spherical", sphere_sampling = "solid-angle";
-  std::string mode = "union", alpha = "estimate", shadow_rays_text = "1";
+  std::string mode = "auto", alpha = "estimate", shadow_rays_text = "1", tree_leaf_size_text = "8";
   std::string variance_out, stats_json, ocio_config, display, view;
   std::string reference_out, reference_pixels_text = "4096", reference_samples_text = "64";
   bool no_guard = false, quiet = false, half = false, skip_existing = false, no_emitted = false;
@@ -81,10 +81,17 @@ int main(int argc, char** argv) {
   app.add_option("--fps", fps_text, "Frames per second, for glTF animation time")
       ->capture_default_str();
   app.add_option("--resolution", resolution_text, "Image size WxH (overrides the scene's), each 1 to 16384");
-  app.add_option("--mode", mode, "Estimator: per-light, union, sun+union")->capture_default_str();
+  app.add_option("--mode", mode,
+                 "Estimator: per-light, union, sun+union, or auto (sun+union if the scene has a "
+                 "sun, else union)")
+      ->capture_default_str();
   app.add_option("--alpha", alpha,
-                 "Luminaire selection for the union: uniform, power, estimate, center, or "
-                 "fitted:PARAMS.json (dlfit's parameters)")
+                 "Luminaire selection for the union: uniform, power, estimate, center, tree (a "
+                 "light tree, O(log N): for many luminaires), or fitted:PARAMS.json (dlfit's "
+                 "parameters)")
+      ->capture_default_str();
+  app.add_option("--tree-leaf-size", tree_leaf_size_text,
+                 "--alpha tree: luminaires per cluster chosen by the paper's estimate, 1 to 64")
       ->capture_default_str();
   app.add_flag("--no-false-zero-guard", no_guard,
                "Let alpha be 0 for luminaires that can contribute (biased: shows Figure 10)");
@@ -156,9 +163,13 @@ int main(int argc, char** argv) {
                               j["data"].contains("gathered_with") && j["data"]["gathered_with"].is_object()
                           ? &j["data"]["gathered_with"]
                           : nullptr;
-      const std::string here = std::string(dl::to_string(estimator.mode)) + ", " +
-                               std::string(dl::to_string(sampling.triangles)) + ", " +
-                               std::string(dl::to_string(sampling.spheres));
+      std::string here_mode(dl::to_string(estimator.mode));
+      // The scene is not loaded yet: `auto` is taken to be whichever union mode the fit had.
+      if (g && estimator.mode == dl::EstimatorMode::Auto &&
+          (g->value("mode", "?") == "union" || g->value("mode", "?") == "sun+union"))
+        here_mode = g->value("mode", "?");
+      const std::string here = here_mode + ", " + std::string(dl::to_string(sampling.triangles)) +
+                               ", " + std::string(dl::to_string(sampling.spheres));
       if (g && !quiet) {
         const std::string there = g->value("mode", "?") + ", " + g->value("triangle_sampling", "?") +
                                   ", " + g->value("sphere_sampling", "?");
@@ -176,6 +187,9 @@ int main(int argc, char** argv) {
     if (estimator.alpha == dl::AlphaStrategy::Fitted)
       fail("--alpha: 'fitted' needs its parameters file: --alpha fitted:params.json", 2);
   }
+  estimator.tree_leaf_size = parse_number("--tree-leaf-size", tree_leaf_size_text, 1, 64);
+  if (app.count("--tree-leaf-size") && estimator.alpha != dl::AlphaStrategy::Tree)
+    fail("--tree-leaf-size: only with --alpha tree (--alpha is " + alpha + ")", 2);
   estimator.false_zero_guard = !no_guard;
   options.emitted = !no_emitted;
   estimator.shadow_rays = parse_number("--shadow-rays", shadow_rays_text, 1, 1024);
@@ -261,6 +275,18 @@ int main(int argc, char** argv) {
   }
   if (!quiet)
     for (const auto& w : description.warnings) std::fprintf(stderr, "dlrender: warning: %s\n", w.c_str());
+  if (estimator.alpha == dl::AlphaStrategy::Tree && estimator.mode != dl::EstimatorMode::PerLight) {
+    const bool any = std::any_of(description.meshes.begin(), description.meshes.end(),
+                                 [](const dl::TriangleMesh& m) {
+                                   return m.emission.is_emissive() && !m.indices.empty();
+                                 }) ||
+                     std::any_of(description.spheres.begin(), description.spheres.end(),
+                                 [](const dl::Sphere& s) { return s.emission.is_emissive(); });
+    if (!any)
+      fail("--alpha tree: " + scene_file +
+               " has no emissive triangles or spheres to build a light tree over (use --alpha "
+               "estimate)", 2);
+  }
   if (frames.empty()) {
     try {
       frames.push_back(dl::frame_range(description, fps).first);
@@ -305,6 +331,13 @@ int main(int argc, char** argv) {
       dl::SceneDescription at = dl::at_frame(description, frame, fps);
       if (resolution) at.camera.resolution = *resolution;
       const dl::Scene scene(at, sampling);
+      // `auto` becomes sun+union or union by the scene's luminaires: say which, once.
+      const dl::EstimatorMode resolved = dl::resolve_mode(estimator.mode, scene.lights());
+      const std::string mode_name(dl::to_string(resolved));
+      if (!quiet && estimator.mode == dl::EstimatorMode::Auto && rendered + failed + skipped == 0)
+        std::fprintf(stderr, "dlrender: --mode auto: %s (%s)\n", mode_name.c_str(),
+                     resolved == dl::EstimatorMode::SunPlusUnion ? "the scene has a sun"
+                                                                 : "the scene has no sun");
       // A line every 2 s of a long frame; the "wrote" line closes every phase.
       auto progress_lines = [&](const char* what, double total) {
         const auto start = std::chrono::steady_clock::now();
@@ -330,7 +363,7 @@ int main(int argc, char** argv) {
         dl::ImageMetadata meta;
         meta.ints = {{"dl:spp", options.spp}, {"dl:shadowRays", estimator.shadow_rays}};
         meta.strings = {{"dl:seed", std::to_string(options.seed)},
-                        {"dl:mode", std::string(dl::to_string(estimator.mode))},
+                        {"dl:mode", mode_name},
                         {"dl:alpha", alpha},
                         {"dl:falseZeroGuard", estimator.false_zero_guard ? "on" : "off"},
                         {"dl:emitted", options.emitted ? "on" : "off"},
@@ -339,6 +372,8 @@ int main(int argc, char** argv) {
                         {"dl:scene", scene_file},
                         {"dl:sceneHash", description.source_hash},
                         {"dl:commandLine", command_line}};
+        if (estimator.alpha == dl::AlphaStrategy::Tree)
+          meta.ints.emplace_back("dl:treeLeafSize", estimator.tree_leaf_size);
         meta.floats = {{"dl:frame", static_cast<float>(frame)},
                        {"dl:renderTimeSeconds", static_cast<float>(stats.seconds)}};
         dl::ImageOptions image;
@@ -357,7 +392,7 @@ int main(int argc, char** argv) {
                             {"spp", options.spp},
                             {"width", film.width},
                             {"height", film.height},
-                            {"mode", dl::to_string(estimator.mode)},
+                            {"mode", mode_name},
                             {"alpha", alpha},
                             {"shadow_rays_per_sample", estimator.shadow_rays},
                             {"render_seconds", stats.seconds},

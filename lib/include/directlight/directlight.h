@@ -3,9 +3,11 @@
 
 #include <directlight/alpha_model.h>
 #include <directlight/animation.h>
+#include <directlight/brdf.h>
 #include <directlight/direct_lighting.h>
 #include <directlight/error.h>
 #include <directlight/image_io.h>
+#include <directlight/light_sampler.h>
 #include <directlight/luminaire.h>
 #include <directlight/reference_data.h>
 #include <directlight/render.h>

@@ -1,0 +1,29 @@
+#pragma once
+// What the light samplers share (internal): the paper's per-luminaire estimate at a hashed point,
+// and the guarded alpha table of a set of luminaires.
+
+#include <directlight/light_sampler.h>
+
+#include <cstdint>
+#include <span>
+
+namespace dl::detail {
+
+// Eq. 3 for one sampled point with the visibility left out: f Le cos(theta) / p, with f the
+// context's BRDF (Lambertian of albedo 1 without a material).
+glm::vec3 unoccluded(const LightSample& s, const LightSampleContext& ctx);
+
+// The alpha weights of `estimate` (or of `center`, if that is the strategy) for the luminaires
+// `members` at ctx, made into probabilities by the false-zero guard (light_sampler.h): out[j] for
+// members[j], summing to 1 over the members that can contribute, or all 0 when none can. With
+// `uniform_if_none`, members none of which can contribute share the probability uniformly instead
+// (the tree's clusters: the mass that reached them must go somewhere; they return nothing).
+void guarded_alphas(const LightSet& lights, const LightSamplerOptions& options,
+                    const LightSampleContext& ctx, std::span<const std::uint32_t> members,
+                    std::span<double> out, bool uniform_if_none = false);
+
+// Emitted power (luminance of W) as `power` and the features weigh it: the sun's irradiance times
+// the scene's cross-section.
+float weighed_power(const LightSet& lights, const LightSamplerOptions& options, std::size_t i);
+
+}  // namespace dl::detail
