@@ -23,3 +23,8 @@ target_link_libraries(ray_rate PRIVATE directlight::directlight dl_warnings)
 add_executable(alpha_bench alpha_bench.cpp)
 target_link_libraries(alpha_bench PRIVATE directlight::directlight benchmark::benchmark dl_warnings)
 target_compile_definitions(alpha_bench PRIVATE DL_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+
+# light_sampler_bench: Google Benchmark of LightSampler::sample per strategy from 64 to 65,536
+# luminaires (ns per choice), and of the light tree's build up to 2^20 triangles.
+add_executable(light_sampler_bench light_sampler_bench.cpp)
+target_link_libraries(light_sampler_bench PRIVATE directlight::directlight benchmark::benchmark dl_warnings)

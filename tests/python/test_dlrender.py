@@ -378,6 +378,14 @@ def _invalid_json(scene, folder, description):
     return [bad, "-o", out], out, [bad]
 
 
+def _no_luminaires(scene, folder, description):
+    """--alpha tree on a scene whose only lamp has lost its emission: nothing to build over."""
+    del description["shapes"][1]["emission"]
+    dark = write_scene(folder / "dark.json", description)
+    out = folder / "out.exr"
+    return [dark, "-o", out, "--alpha", "tree"], out, ["--alpha tree", dark, "no emissive"]
+
+
 def _output_case(name: str, relative: str) -> ErrorCase:
     def setup(scene, folder, description):
         (folder / "plain-file").write_text("")
@@ -403,6 +411,17 @@ ERROR_CASES = [
     _flag_case("threads-hex", "--threads", "0x2"),
     _flag_case("unknown-triangle-sampling", "--triangle-sampling", "uniform"),
     _flag_case("unknown-sphere-sampling", "--sphere-sampling", "cone"),
+    _flag_case("unknown-mode", "--mode", "automatic"),
+    _flag_case("unknown-alpha", "--alpha", "trees"),
+    _flag_case("tree-leaf-size-zero", "--alpha", "tree", "--tree-leaf-size", "0",
+               names=["--tree-leaf-size", "0"]),
+    _flag_case("tree-leaf-size-too-large", "--alpha", "tree", "--tree-leaf-size", "65",
+               names=["--tree-leaf-size", "65"]),
+    _flag_case("tree-leaf-size-not-a-number", "--alpha", "tree", "--tree-leaf-size", "eight",
+               names=["--tree-leaf-size", "eight"]),
+    _flag_case("tree-leaf-size-without-tree", "--tree-leaf-size", "4",
+               names=["--tree-leaf-size", "--alpha tree"]),
+    ErrorCase("tree-without-luminaires", 2, lambda s, f, d: _no_luminaires(s, f, d)),
     ErrorCase("no-output-flag", 2, lambda s, f, d: ([s, "--spp", 1], None, ["--output"])),
     ErrorCase("no-scene", 2, lambda s, f, d: (["-o", f / "out.exr"], f / "out.exr", ["scene"])),
     ErrorCase("two-scenes", 2, lambda s, f, d: ([s, s, "-o", f / "out.exr"], f / "out.exr", [])),
@@ -525,3 +544,44 @@ def test_every_density_renders_the_same_light(dlrender, tiny_scene, tmp_path, fl
     means = [float(image.pixels.mean()) for image in images]
     # Unbiased densities of one integral: the image means agree (each is ~50k samples).
     assert max(means) - min(means) < 0.03 * max(means), means
+
+
+# ------------------------------------------------------------------------------------------------
+# The light tree and the automatic mode
+
+
+def test_tree_renders_the_same_light_and_is_deterministic(dlrender, cornell32x32, tmp_path):
+    outs = {name: tmp_path / f"{name}.exr" for name in ("tree1", "tree2", "leaf1", "estimate")}
+    # Reflected light only: the lamps seen directly would add the same jitter noise to all.
+    common = ("--spp", 16, "--seed", 3, "--no-emitted")
+    render_many(dlrender, [
+        (cornell32x32, outs["tree1"], "--alpha", "tree", "--threads", 1, *common),
+        (cornell32x32, outs["tree2"], "--alpha", "tree", "--threads", 2, *common),
+        (cornell32x32, outs["leaf1"], "--alpha", "tree", "--tree-leaf-size", 1, *common),
+        (cornell32x32, outs["estimate"], *common)])
+    assert identical(outs["tree1"], outs["tree2"]), "--alpha tree depends on --threads"
+    tree, leaf1, estimate = read_images(outs["tree1"], outs["leaf1"], outs["estimate"])
+    assert tree.meta["dl:alpha"] == "tree" and tree.meta["dl:treeLeafSize"] == 8
+    assert leaf1.meta["dl:treeLeafSize"] == 1
+    assert "dl:treeLeafSize" not in estimate.meta
+    # Three unbiased estimates of one image: their means agree roughly (the estimator tests
+    # compare them pixel by pixel with confidence bounds).
+    for other in (leaf1, estimate):
+        assert abs(tree.pixels.mean() - other.pixels.mean()) < 0.05 * other.pixels.mean()
+
+
+def test_auto_mode_says_what_it_chose(dlrender, tiny_description, tmp_path):
+    with_sun = tiny_description()
+    with_sun["sun"] = {"direction": [0.2, 1, 0.1], "irradiance": [2, 2, 2]}
+    sunny = write_scene(tmp_path / "sunny.json", with_sun)
+    plain = write_scene(tmp_path / "plain.json", tiny_description())
+    a, b, c = tmp_path / "a.exr", tmp_path / "b.exr", tmp_path / "c.exr"
+    ra, rb, rc = run_many([[dlrender, sunny, "-o", a, "--spp", 1],
+                           [dlrender, plain, "-o", b, "--spp", 1],
+                           [dlrender, sunny, "-o", c, "--spp", 1, "--mode", "union"]])
+    assert "--mode auto: sun+union (the scene has a sun)" in ra.stderr, ra.stderr
+    assert "--mode auto: union (the scene has no sun)" in rb.stderr, rb.stderr
+    assert "--mode auto" not in rc.stderr, rc.stderr
+    ia, ib, ic = read_images(a, b, c)
+    assert (ia.meta["dl:mode"], ib.meta["dl:mode"], ic.meta["dl:mode"]) == (
+        "sun+union", "union", "union")
