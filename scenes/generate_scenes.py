@@ -2,8 +2,10 @@
 """Generate the example scenes of libdirectlight (SCENE_FORMAT.md, version 1).
 
 Writes cornell2.json, cornell2_anim.json, cornell32.json, spheres.json, sunroom.json,
-cornell-box.json (which imports cornell-box-original/CornellBox-Original.obj) and figure10.json
-beside this file.
+cornell-box.json (which imports cornell-box-original/CornellBox-Original.obj), figure10.json and
+manylights.json (which imports meshes/torus_light.obj, also written here) beside this file.
+`write_manylights_series` writes the same many-light room with any number of ceiling luminaires
+into another folder; bench/light_scaling.py imports it.
 Standard library only and deterministic: running it twice gives identical files.
 
     python3 scenes/generate_scenes.py
@@ -363,6 +365,242 @@ def figure10() -> Json:
             "materials": CORNELL_MATERIALS, "shapes": shapes}
 
 
+# --- manylights.json and the light-scaling series: thousands of small ceiling luminaires ------
+#
+# The Cornell-style box with a black ceiling that holds a grid of small emissive triangles at
+# LAMP_Y, a shelf and the two classic boxes as occluders and, in manylights.json, an emissive torus
+# read from an OBJ. A fixed fraction of the grid faces up, towards the black ceiling: those
+# luminaires light nothing but the black ceiling and the black cornice strip at the top of the
+# walls, so they contribute exactly nothing to the image (a test of light-tree culling).
+
+ML_HALF = 0.9            # the grid covers x and z in [-0.9, 0.9]
+ML_FILL = 0.5            # each lamp quad is this fraction of its grid cell along x and along z
+ML_CORNICE_Y = 1.96      # the walls are black from here to the ceiling
+ML_POWER = 20.0          # W: the grid's total emitted power (mean over channels), for every N
+ML_AWAY = 0.25           # fraction of the grid's luminaires that face up, and of its power
+ML_LEVELS = 8            # brightness levels 30^(j/7), j = 0..7 (before the normalisation)
+ML_TINTS: dict[str, Vec3] = {"neutral": (1.0, 1.0, 1.0), "warm": (1.0, 0.75, 0.5),
+                             "cool": (0.6, 0.8, 1.0)}
+ML_TORUS_FILE = "meshes/torus_light.obj"
+ML_TORUS_MTL = "torus_light.mtl"
+ML_TORUS_KE: Vec3 = (8.0, 3.0, 1.0)
+ML_TORUS_MAJOR, ML_TORUS_MINOR = 1.0, 0.3   # in the OBJ; the scene scales it by ML_TORUS_SCALE
+ML_TORUS_SEGMENTS = (24, 10)                # around the ring, around the tube: 480 triangles
+ML_TORUS_SCALE = 0.15
+ML_TORUS_CENTER: Vec3 = (0.335, 0.8, 0.37)  # above the short box (top at y = 0.6)
+ML_TORUS_TILT = 20.0                        # degrees about +x
+
+
+def mix(k: int, salt: int) -> int:
+    """A fixed 64-bit integer hash (splitmix64's finaliser) of k and salt: deterministic
+    pseudo-random choices without the random module's version-dependent streams."""
+    z = (k * 0x9E3779B97F4A7C15 + salt * 0xD1B54A32D192ED03 + 0x632BE59BD9B4E019) & (2**64 - 1)
+    z = ((z ^ (z >> 30)) * 0xBF58476D1CE4E5B9) & (2**64 - 1)
+    z = ((z ^ (z >> 27)) * 0x94D049BB133111EB) & (2**64 - 1)
+    return z ^ (z >> 31)
+
+
+def grid_shape(n_triangles: int) -> tuple[int, int]:
+    """(columns along x, rows along z) of a grid of n_triangles / 2 quads, as near 2 : 1 as the
+    divisors allow (the perspective shortens the rows). N = 4 r^2 gives exactly 2r x r."""
+    if n_triangles < 2 or n_triangles % 2:
+        raise ValueError(f"the ceiling grid needs an even number of triangles >= 2, got {n_triangles}")
+    quads = n_triangles // 2
+    target = math.sqrt(quads / 2)
+    rows = min((r for r in range(1, quads + 1) if quads % r == 0),
+               key=lambda r: (abs(math.log(r / target)), r))
+    return quads // rows, rows
+
+
+def round_sig(x: float, digits: int = 5) -> float:
+    return float(f"{x:.{digits}g}")
+
+
+def ceiling_grid(n_triangles: int, power: float = ML_POWER, away: float = ML_AWAY,
+                 ) -> tuple[list[Json], dict[str, Any]]:
+    """The grid's shapes and a summary (counts, powers, the facing-away set).
+
+    Each grid cell holds one quad of ML_FILL^2 of the cell's area, split into two luminaire
+    triangles, so the grid's total luminaire area is the same for every N. Quad k (row-major,
+    rows from the back wall) gets the brightness level 30^(j/7) with j = mix(k, 1) mod 8 and the
+    tint mix(k, 2) mod 3. round(away * quads) quads face up: those of the block of columns
+    < C/2 and rows < R/4 (back left), then the others with the smallest mix(k, 3) until the count
+    is reached. The down-facing set is scaled to (1 - away) * power and the up-facing set to
+    away * power (mean over channels), so power-proportional selection spends exactly `away` of
+    its samples on luminaires that light nothing, whatever N. Triangles of the same level, tint
+    and facing form one "triangles" shape (every triangle is its own luminaire).
+    """
+    cols, rows = grid_shape(n_triangles)
+    quads = cols * rows
+    dx, dz = 2 * ML_HALF / cols, 2 * ML_HALF / rows
+    sx, sz = ML_FILL * dx, ML_FILL * dz
+    tri_area = sx * sz / 2
+    tint_names = list(ML_TINTS)
+    n_away = round(away * quads)
+    block = [r * cols + c for r in range(rows // 4) for c in range(cols // 2)][:n_away]
+    in_block = set(block)
+    rest = sorted((k for k in range(quads) if k not in in_block), key=lambda k: mix(k, 3))
+    up = in_block | set(rest[:n_away - len(block)])
+    assert len(up) == n_away
+
+    level = [30.0 ** ((mix(k, 1) % ML_LEVELS) / (ML_LEVELS - 1)) for k in range(quads)]
+    tint = [tint_names[mix(k, 2) % 3] for k in range(quads)]
+
+    def scale(facing_up: bool, share: float) -> float:
+        weight = sum(level[k] * sum(ML_TINTS[tint[k]]) / 3 for k in range(quads)
+                     if (k in up) == facing_up)
+        return share * power / (math.pi * 2 * tri_area * weight) if weight > 0 else 0.0
+
+    s_up, s_down = scale(True, away), scale(False, 1 - away)
+    groups: dict[tuple[str, int, str], Json] = {}
+    totals = {"down": [0.0, 0.0, 0.0], "up": [0.0, 0.0, 0.0]}
+    for k in range(quads):
+        r, c = divmod(k, cols)
+        facing = "up" if k in up else "down"
+        j = mix(k, 1) % ML_LEVELS
+        key = (facing, j, tint[k])
+        if key not in groups:
+            s = s_up if facing == "up" else s_down
+            le = tuple(round_sig(s * level[k] * t) for t in ML_TINTS[tint[k]])
+            groups[key] = {"type": "triangles", "name": f"lamps_{facing}_l{j}_{tint[k]}",
+                           "positions": [], "indices": [], "material": "black",
+                           "emission": v(*le)}
+        g = groups[key]
+        cx, cz = -ML_HALF + (c + 0.5) * dx, -ML_HALF + (r + 0.5) * dz
+        x0, z0 = cx - sx / 2, cz - sz / 2
+        base = len(g["positions"])
+        corners: list[Vec3] = [(x0, LAMP_Y, z0), (x0 + sx, LAMP_Y, z0),
+                               (x0 + sx, LAMP_Y, z0 + sz), (x0, LAMP_Y, z0 + sz)]
+        g["positions"] += [v(*p) for p in corners]
+        # (x0,z0) -> +x -> +x+z: (v1 - v0) x (v2 - v0) = +x cross +z = -y, facing down.
+        tris = [[0, 1, 2], [0, 2, 3]] if facing == "down" else [[0, 2, 1], [0, 3, 2]]
+        for t in tris:
+            n = cross(sub(corners[t[1]], corners[t[0]]), sub(corners[t[2]], corners[t[0]]))
+            assert (n[1] < 0) == (facing == "down") and n[1] != 0
+            g["indices"].append([base + i for i in t])
+        for ch in range(3):
+            totals[facing][ch] += 2 * math.pi * tri_area * g["emission"][ch]
+    shapes = [groups[key] for key in sorted(groups)]
+    summary = {"triangles": 2 * quads, "grid": [cols, rows], "facing_up": 2 * n_away,
+               "triangle_area": tri_area,
+               "power_down": [round(x, 4) for x in totals["down"]],
+               "power_up": [round(x, 4) for x in totals["up"]],
+               "power": [round(a + b, 4) for a, b in zip(totals["down"], totals["up"])]}
+    return shapes, summary
+
+
+def torus_obj() -> tuple[str, str, dict[str, Any]]:
+    """A low-poly torus about +y (ring radius ML_TORUS_MAJOR, tube ML_TORUS_MINOR) as OBJ and MTL
+    text, every face wound to face outwards; and a summary (triangles, area)."""
+    nu, nv = ML_TORUS_SEGMENTS
+    big, small = ML_TORUS_MAJOR, ML_TORUS_MINOR
+    lines = ["# An emissive low-poly torus for scenes/manylights.json, written by",
+             "# scenes/generate_scenes.py (edit the script, not this file).",
+             f"mtllib {ML_TORUS_MTL}"]
+    pts: list[Vec3] = []
+    for i in range(nu):
+        u = 2 * math.pi * i / nu
+        for j in range(nv):
+            w = 2 * math.pi * j / nv
+            pts.append(((big + small * math.cos(w)) * math.cos(u), small * math.sin(w),
+                        (big + small * math.cos(w)) * math.sin(u)))
+    lines += [f"v {p[0]:.6f} {p[1]:.6f} {p[2]:.6f}" for p in pts]
+    lines.append("usemtl torus_glow")
+    area = 0.0
+    for i in range(nu):
+        for j in range(nv):
+            a, b = i * nv + j, ((i + 1) % nu) * nv + j
+            c, d = ((i + 1) % nu) * nv + (j + 1) % nv, i * nv + (j + 1) % nv
+            for tri in ((a, b, c), (a, c, d)):
+                p0, p1, p2 = (pts[t] for t in tri)
+                n = cross(sub(p1, p0), sub(p2, p0))
+                centroid = tuple((p0[k] + p1[k] + p2[k]) / 3 for k in range(3))
+                ring = math.hypot(centroid[0], centroid[2])
+                axis_point = (centroid[0] * big / ring, 0.0, centroid[2] * big / ring)
+                out = sub(centroid, axis_point)  # type: ignore[arg-type]
+                if n[0] * out[0] + n[1] * out[1] + n[2] * out[2] < 0:
+                    tri = (tri[0], tri[2], tri[1])
+                    n = (-n[0], -n[1], -n[2])
+                area += length(n) / 2
+                lines.append("f " + " ".join(str(t + 1) for t in tri))
+    mtl = ("# The torus's material: black (albedo 0), emitting Ke (radiance, W sr^-1 m^-2).\n"
+           "newmtl torus_glow\n"
+           "Kd 0 0 0\n"
+           f"Ke {' '.join(str(clean(x)) for x in ML_TORUS_KE)}\n")
+    return "\n".join(lines) + "\n", mtl, {"triangles": 2 * nu * nv, "area": area}
+
+
+def manylights_walls() -> list[Json]:
+    """cornell_walls with a black ceiling and a black cornice y in [ML_CORNICE_Y, 2] on the three
+    walls, so the luminaires facing up (and everything above LAMP_Y) light only black surfaces."""
+    h, top = ML_CORNICE_Y, 2.0 - ML_CORNICE_Y
+    return [
+        quad("floor", (-1, 0, -1), (0, 0, 2), (2, 0, 0), "white"),
+        quad("ceiling", (-1, 2, -1), (2, 0, 0), (0, 0, 2), "black"),
+        quad("back_wall", (-1, 0, -1), (2, 0, 0), (0, h, 0), "white"),
+        quad("left_wall", (-1, 0, -1), (0, h, 0), (0, 0, 2), "red"),
+        quad("right_wall", (1, 0, -1), (0, 0, 2), (0, h, 0), "green"),
+        quad("back_cornice", (-1, h, -1), (2, 0, 0), (0, top, 0), "black"),
+        quad("left_cornice", (-1, h, -1), (0, top, 0), (0, 0, 2), "black"),
+        quad("right_cornice", (1, h, -1), (0, 0, 2), (0, top, 0), "black"),
+    ]
+
+
+def manylights_room(n_triangles: int = 4096, mesh_light: str | None = ML_TORUS_FILE,
+                    resolution: tuple[int, int] = (128, 128), power: float = ML_POWER,
+                    away: float = ML_AWAY) -> tuple[Json, dict[str, Any]]:
+    """The many-light room with n_triangles ceiling luminaires and, unless mesh_light is None,
+    the torus OBJ at that path (relative to the scene file). Returns the scene and a summary."""
+    grid, summary = ceiling_grid(n_triangles, power, away)
+    occluders = (cornell_boxes()
+                 # A thin shelf at y = 1.5 on the right, under the back right of the grid.
+                 + [quad("shelf", (0.2, 1.5, -0.8), (0.75, 0, 0), (0, 0, 0.9), "white")])
+    shapes = manylights_walls() + occluders + grid
+    if mesh_light is not None:
+        shapes.append({"type": "obj", "name": "torus_light", "file": mesh_light,
+                       "transform": {"translate": v(*ML_TORUS_CENTER),
+                                     "rotate": [1, 0, 0, ML_TORUS_TILT],
+                                     "scale": ML_TORUS_SCALE}})
+    scene = {"directlight": 1,
+             "camera": dict(CORNELL_CAMERA, resolution=list(resolution)),
+             "materials": CORNELL_MATERIALS, "shapes": shapes}
+    return scene, summary
+
+
+def write_torus(folder: Path) -> Path:
+    """Write meshes/torus_light.obj and .mtl under folder; returns the OBJ's path."""
+    obj, mtl, _ = torus_obj()
+    path = folder / ML_TORUS_FILE
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text(obj, encoding="utf-8")
+    (path.parent / ML_TORUS_MTL).write_text(mtl, encoding="utf-8")
+    return path
+
+
+def write_manylights_series(folder: Path, counts: list[int], mesh_light: bool = False,
+                            resolution: tuple[int, int] = (128, 128), power: float = ML_POWER,
+                            away: float = ML_AWAY) -> dict[int, tuple[Path, dict[str, Any]]]:
+    """The light-scaling series: manylights_N.json for each N in counts, in folder (created),
+    each the same room with N ceiling triangles of the same total power (and, with mesh_light,
+    the torus, written beside them). Returns {N: (path, summary)}."""
+    folder.mkdir(parents=True, exist_ok=True)
+    if mesh_light:
+        write_torus(folder)
+    out: dict[int, tuple[Path, dict[str, Any]]] = {}
+    for n in counts:
+        scene, summary = manylights_room(n, ML_TORUS_FILE if mesh_light else None, resolution,
+                                         power, away)
+        path = folder / f"manylights_{n}.json"
+        # Compact: the large series files are never read by people.
+        path.write_text(json.dumps(scene, separators=(",", ":")) + "\n", encoding="utf-8")
+        out[n] = (path, summary)
+    return out
+
+
+def manylights() -> Json:
+    return manylights_room()[0]
+
+
 # --- Output -----------------------------------------------------------------------------------
 
 
@@ -393,6 +631,7 @@ SCENES = {
     "sunroom.json": sunroom,
     "cornell-box.json": cornell_box,
     "figure10.json": figure10,
+    "manylights.json": manylights,
 }
 
 
@@ -402,6 +641,7 @@ def main() -> None:
         json.loads(text)  # always valid JSON
         (HERE / filename).write_text(text, encoding="utf-8")
         print(f"wrote {HERE / filename}")
+    print(f"wrote {write_torus(HERE)}")
 
 
 if __name__ == "__main__":
