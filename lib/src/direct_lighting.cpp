@@ -119,7 +119,7 @@ glm::vec3 DirectLighting::estimate(const ShadingPoint& sp, Rng& rng, std::uint64
       u_select[j] = rng.uniform();
       u_point[j] = rng.uniform2();
     }
-    sampler_->sample(ctx, std::span<const float>(u_select, m), std::span<SampledLight>(chosen, m));
+    sampler_->sample_many(ctx, std::span<const float>(u_select, m), std::span<SampledLight>(chosen, m));
     for (int j = 0; j < m; ++j)
       if (chosen[j].p > 0.0f)
         sum += light_estimate(chosen[j].index, sp, u_point[j], rays) * (inv_k / chosen[j].p);

@@ -85,7 +85,7 @@ class PowerSampler final : public LightSampler {
       total += (w[j] = std::isfinite(p) ? std::max(0.0f, p) : 0.0f);
     }
     // The guard's floor keeps every luminaire above 0 however faint (and all-dark sets uniform).
-    const double floor = total > 0 ? (options.false_zero_guard ? options.floor : 0.0) : 1.0;
+    const double floor = total > 0 ? (options.false_zero_guard ? double(options.floor) : 0.0) : 1.0;
     for (std::size_t j = 0; j < n; ++j) {
       w[j] = (total > 0 ? (1.0 - floor) * w[j] / total : 0.0) + floor / static_cast<double>(n);
       pmf_[members_[j]] = static_cast<float>(w[j]);
@@ -154,13 +154,13 @@ class TableSampler final : public LightSampler {
 
   std::optional<SampledLight> sample(const LightSampleContext& ctx, float u) const override {
     SampledLight out;
-    sample(ctx, std::span<const float>(&u, 1), std::span<SampledLight>(&out, 1));
+    sample_many(ctx, std::span<const float>(&u, 1), std::span<SampledLight>(&out, 1));
     if (!(out.p > 0.0f)) return std::nullopt;
     return out;
   }
 
-  void sample(const LightSampleContext& ctx, std::span<const float> u,
-              std::span<SampledLight> out) const override {
+  void sample_many(const LightSampleContext& ctx, std::span<const float> u,
+                   std::span<SampledLight> out) const override {
     // The CDF in double: float's 2^-24 steps near 1 would misstate the shares of faint
     // luminaires among thousands.
     std::vector<double>& cdf = scratch<double>(lights_->size());
@@ -222,8 +222,8 @@ AlphaStrategy parse_alpha_strategy(std::string_view name) {
 }
 std::string_view to_string(AlphaStrategy a) { return detail::name_of(kAlphaNames, a); }
 
-void LightSampler::sample(const LightSampleContext& ctx, std::span<const float> u,
-                          std::span<SampledLight> out) const {
+void LightSampler::sample_many(const LightSampleContext& ctx, std::span<const float> u,
+                               std::span<SampledLight> out) const {
   for (std::size_t j = 0; j < u.size(); ++j) out[j] = sample(ctx, u[j]).value_or(SampledLight{});
 }
 
@@ -329,7 +329,7 @@ void guarded_alphas(const LightSet& lights, const LightSamplerOptions& options,
   }
   // The false-zero guard mixes in a uniform floor over the luminaires that can contribute; with
   // nothing estimated (total 0) the choice is uniform over them.
-  const double floor = options.false_zero_guard ? (total > 0 ? options.floor : 1.0) : 0.0;
+  const double floor = options.false_zero_guard ? (total > 0 ? double(options.floor) : 1.0) : 0.0;
   const double share = floor / contributing;
   const double scale = total > 0 ? (1.0 - floor) / total : 0.0;
   for (double& a : out) a = a < 0 ? 0.0 : a * scale + share;

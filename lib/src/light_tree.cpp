@@ -50,7 +50,8 @@ struct Prim {
 };
 
 struct Node {
-  glm::vec3 lo, hi;          // box of the luminaires' points
+  glm::vec3 centre, half;    // box of the luminaires' points: its centre and half extent
+  float radius;              // of the box's bounding sphere, |half|
   glm::vec3 axis;            // unit axis of the normal cone
   float cos_spread;          // cosine of the cone's half angle: -1 is every direction
   float sin_spread;
@@ -96,7 +97,7 @@ void bound(const std::vector<Prim>& prims, std::size_t b, std::size_t e, Node& n
     const Prim& p = prims[k];
     lo = glm::min(lo, p.lo);
     hi = glm::max(hi, p.hi);
-    intensity += p.intensity;
+    intensity += double(p.intensity);
     exponent = std::min(exponent, p.exponent);
     if (p.kind == Prim::Sphere) {
       omni = true;
@@ -107,8 +108,9 @@ void bound(const std::vector<Prim>& prims, std::size_t b, std::size_t e, Node& n
     // A two-sided normal counts on the side of the first normal (the cone is tested with |cos|).
     sum += p.kind == Prim::TwoSided && glm::dot(p.normal, reference) < 0 ? -p.normal : p.normal;
   }
-  node.lo = lo;
-  node.hi = hi;
+  node.half = 0.5f * (hi - lo);
+  node.centre = lo + node.half;
+  node.radius = glm::length(node.half);
   node.intensity = static_cast<float>(std::min<double>(intensity, std::numeric_limits<float>::max()));
   node.exponent = exponent;
   node.two_sided = two_sided;
@@ -139,7 +141,7 @@ struct Bin {
   void add(const Prim& p) {
     lo = glm::min(lo, p.lo);
     hi = glm::max(hi, p.hi);
-    intensity += p.intensity;
+    intensity += double(p.intensity);
     ++count;
     omni |= p.kind != Prim::OneSided;
     normals += p.normal;
@@ -206,9 +208,10 @@ class TreeSampler final : public LightSampler {
   std::optional<SampledLight> sample(const LightSampleContext& ctx, float u_in) const override {
     const Shading sh(ctx);
     double u = u_in;
-    const double p_sun = sun_share(ctx, sh);
+    const float root = nodes_.empty() ? -1.0f : importance(nodes_[0], ctx, sh);
+    const double p_sun = sun_share(ctx, sh, root);
     if (u < p_sun) return SampledLight{static_cast<std::uint32_t>(sun_), static_cast<float>(p_sun)};
-    if (nodes_.empty() || p_sun >= 1.0 || importance(nodes_[0], ctx, sh) < 0) return std::nullopt;
+    if (root < 0 || p_sun >= 1.0) return std::nullopt;
     u = std::min((u - p_sun) / (1.0 - p_sun), kOneBelow);
     double p = 1.0 - p_sun;
     std::uint32_t n = 0;
@@ -242,10 +245,11 @@ class TreeSampler final : public LightSampler {
 
   float pmf(const LightSampleContext& ctx, std::size_t i) const override {
     const Shading sh(ctx);
-    const double p_sun = sun_share(ctx, sh);
+    const float root = nodes_.empty() ? -1.0f : importance(nodes_[0], ctx, sh);
+    const double p_sun = sun_share(ctx, sh, root);
     if (static_cast<std::ptrdiff_t>(i) == sun_) return static_cast<float>(p_sun);
     const std::uint32_t n = leaf_of_[i];
-    if (n == kNone || p_sun >= 1.0 || importance(nodes_[0], ctx, sh) < 0) return 0.0f;
+    if (n == kNone || root < 0 || p_sun >= 1.0) return 0.0f;
     // The path's choices, multiplied root first as sample() does (the same rounding).
     std::array<double, 128> path;
     int depth = 0;
@@ -295,13 +299,12 @@ class TreeSampler final : public LightSampler {
   // The node's importance at ctx, >= 0, or -1 where its bounds prove that none of its
   // luminaires can contribute.
   static float importance(const Node& node, const LightSampleContext& ctx, const Shading& sh) {
-    const glm::vec3 half = 0.5f * (node.hi - node.lo), centre = node.lo + half;
-    const glm::vec3 d = centre - ctx.p;
-    const float d2 = glm::dot(d, d), r2 = glm::dot(half, half);
-    const float distance = std::sqrt(d2), radius = std::sqrt(r2);
+    const glm::vec3 d = node.centre - ctx.p;
+    const float d2 = glm::dot(d, d), radius = node.radius, r2 = radius * radius;
+    const float distance = std::sqrt(d2);
     // Receiver: the highest point of the box over the tangent plane (exact for a box). The margin
     // keeps rounding from ever refusing what can_contribute() would accept.
-    const float highest = glm::dot(d, ctx.n) + glm::dot(half, glm::abs(ctx.n));
+    const float highest = glm::dot(d, ctx.n) + glm::dot(node.half, glm::abs(ctx.n));
     if (highest < -1e-5f * (distance + radius)) return -1.0f;
     if (d2 <= r2 || distance <= 0.0f)  // x inside the node's bounding sphere: no angle bounds
       return bounded(node.intensity * sh.bound(ctx.n, -1.0f, 0.0f) / std::max(d2, r2));
@@ -342,11 +345,10 @@ class TreeSampler final : public LightSampler {
   }
 
   // The sun's share of the union (0 without a sun in it): its irradiance at the receiver's best
-  // cosine against the tree's root.
-  double sun_share(const LightSampleContext& ctx, const Shading& sh) const {
+  // cosine against the tree's root, of importance `tree`.
+  double sun_share(const LightSampleContext& ctx, const Shading& sh, float tree) const {
     if (sun_ < 0) return 0.0;
     const auto i = static_cast<std::size_t>(sun_);
-    const float tree = nodes_.empty() ? -1.0f : importance(nodes_[0], ctx, sh);
     if (!lights_->can_contribute(i, ctx.p, ctx.n)) return 0.0;
     const auto& sun = std::get<SunLuminaire>((*lights_)[i]);
     const float cos_h = sun.cos_half_angle;
@@ -396,7 +398,7 @@ class TreeSampler final : public LightSampler {
       lo = glm::min(lo, prims[k].centroid);
       hi = glm::max(hi, prims[k].centroid);
     }
-    const glm::vec3 extent = hi - lo, box = node.hi - node.lo;
+    const glm::vec3 extent = hi - lo, box = 2.0f * node.half;
     const float widest = std::max(box.x, std::max(box.y, box.z));
     int best_axis = -1, best_split = 0;
     double best_cost = std::numeric_limits<double>::infinity();
@@ -412,7 +414,7 @@ class TreeSampler final : public LightSampler {
       Bin acc;
       for (int s = 0; s < kBins - 1; ++s) acc.add(bins[s]), below[s] = acc.cost();
       acc = Bin{};
-      const double thin = box[axis] > 0.0f ? widest / box[axis] : 1.0;
+      const double thin = box[axis] > 0.0f ? double(widest / box[axis]) : 1.0;
       for (int s = kBins - 1; s > 0; --s) {
         acc.add(bins[s]);
         const double cost = (below[s - 1] + acc.cost()) * thin;

@@ -185,7 +185,8 @@ def test_repo_scene_renders(repo_renders, scene, ext):
         assert image.meta["compression"] == "zip"
         assert image.meta["dl:spp"] == SPP
         assert image.meta["dl:seed"] == "7"
-        assert image.meta["dl:mode"] == "union"
+        has_sun = "sun" in json.loads((REPO_ROOT / "scenes" / scene).read_text())
+        assert image.meta["dl:mode"] == ("sun+union" if has_sun else "union")  # --mode auto
         assert image.meta["dl:alpha"] == "estimate"
         assert image.meta["dl:shadowRays"] == 1
         assert isinstance(image.meta["dl:frame"], (int, float))
@@ -579,9 +580,9 @@ def test_auto_mode_says_what_it_chose(dlrender, tiny_description, tmp_path):
     ra, rb, rc = run_many([[dlrender, sunny, "-o", a, "--spp", 1],
                            [dlrender, plain, "-o", b, "--spp", 1],
                            [dlrender, sunny, "-o", c, "--spp", 1, "--mode", "union"]])
-    assert "--mode auto: sun+union (the scene has a sun)" in ra.stderr, ra.stderr
-    assert "--mode auto: union (the scene has no sun)" in rb.stderr, rb.stderr
-    assert "--mode auto" not in rc.stderr, rc.stderr
+    assert ", 1 spp, sun+union (--mode auto), " in ra.stderr, ra.stderr
+    assert ", 1 spp, union (--mode auto), " in rb.stderr, rb.stderr
+    assert ", 1 spp, union, " in rc.stderr and "(--mode auto)" not in rc.stderr, rc.stderr
     ia, ib, ic = read_images(a, b, c)
     assert (ia.meta["dl:mode"], ib.meta["dl:mode"], ic.meta["dl:mode"]) == (
         "sun+union", "union", "union")

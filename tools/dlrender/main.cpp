@@ -331,13 +331,8 @@ int main(int argc, char** argv) {
       dl::SceneDescription at = dl::at_frame(description, frame, fps);
       if (resolution) at.camera.resolution = *resolution;
       const dl::Scene scene(at, sampling);
-      // `auto` becomes sun+union or union by the scene's luminaires: say which, once.
-      const dl::EstimatorMode resolved = dl::resolve_mode(estimator.mode, scene.lights());
-      const std::string mode_name(dl::to_string(resolved));
-      if (!quiet && estimator.mode == dl::EstimatorMode::Auto && rendered + failed + skipped == 0)
-        std::fprintf(stderr, "dlrender: --mode auto: %s (%s)\n", mode_name.c_str(),
-                     resolved == dl::EstimatorMode::SunPlusUnion ? "the scene has a sun"
-                                                                 : "the scene has no sun");
+      // `auto` becomes sun+union or union by the scene's luminaires; the "wrote" line says which.
+      const std::string mode_name(dl::to_string(dl::resolve_mode(estimator.mode, scene.lights())));
       // A line every 2 s of a long frame; the "wrote" line closes every phase.
       auto progress_lines = [&](const char* what, double total) {
         const auto start = std::chrono::steady_clock::now();
@@ -400,9 +395,11 @@ int main(int argc, char** argv) {
                             {"shadow_rays", stats.shadow_rays},
                             {"rays_per_second", rays / std::max(stats.seconds, 1e-9)}});
         if (!quiet)
-          std::fprintf(stderr, "dlrender: wrote %s: %dx%d, %d spp, %.2f s, %.3g rays (%.3g rays/s)\n",
-                       file.c_str(), film.width, film.height, options.spp, stats.seconds, rays,
-                       rays / std::max(stats.seconds, 1e-9));
+          std::fprintf(stderr,
+                       "dlrender: wrote %s: %dx%d, %d spp, %s%s, %.2f s, %.3g rays (%.3g rays/s)\n",
+                       file.c_str(), film.width, film.height, options.spp, mode_name.c_str(),
+                       estimator.mode == dl::EstimatorMode::Auto ? " (--mode auto)" : "",
+                       stats.seconds, rays, rays / std::max(stats.seconds, 1e-9));
       }
 
       if (!reference_file.empty()) {

@@ -81,8 +81,8 @@ class LightSampler {
 
   // sample() for each u[j] into out[j] (p = 0 where nothing is chosen): the strategies that build
   // an O(N) table per point build it once for all of them.
-  virtual void sample(const LightSampleContext& ctx, std::span<const float> u,
-                      std::span<SampledLight> out) const;
+  virtual void sample_many(const LightSampleContext& ctx, std::span<const float> u,
+                           std::span<SampledLight> out) const;
   // pmf() of every luminaire into out (size: the number of luminaires).
   virtual void pmfs(const LightSampleContext& ctx, std::span<float> out) const;
 };
