@@ -187,7 +187,7 @@ def test_repo_scene_renders(repo_renders, scene, ext):
         assert image.meta["dl:seed"] == "7"
         has_sun = "sun" in json.loads((REPO_ROOT / "scenes" / scene).read_text())
         assert image.meta["dl:mode"] == ("sun+union" if has_sun else "union")  # --mode auto
-        assert image.meta["dl:alpha"] == "estimate"
+        assert image.meta["dl:alpha"] == "tree"
         assert image.meta["dl:shadowRays"] == 1
         assert isinstance(image.meta["dl:frame"], (int, float))
         assert image.meta["dl:renderTimeSeconds"] >= 0.0
@@ -420,8 +420,8 @@ ERROR_CASES = [
                names=["--tree-leaf-size", "65"]),
     _flag_case("tree-leaf-size-not-a-number", "--alpha", "tree", "--tree-leaf-size", "eight",
                names=["--tree-leaf-size", "eight"]),
-    _flag_case("tree-leaf-size-without-tree", "--tree-leaf-size", "4",
-               names=["--tree-leaf-size", "--alpha tree"]),
+    _flag_case("tree-leaf-size-without-tree", "--alpha", "estimate", "--tree-leaf-size", "4",
+               names=["--tree-leaf-size", "--alpha tree", "estimate"]),
     ErrorCase("tree-without-luminaires", 2, lambda s, f, d: _no_luminaires(s, f, d)),
     ErrorCase("no-output-flag", 2, lambda s, f, d: ([s, "--spp", 1], None, ["--output"])),
     ErrorCase("no-scene", 2, lambda s, f, d: (["-o", f / "out.exr"], f / "out.exr", ["scene"])),
@@ -552,22 +552,22 @@ def test_every_density_renders_the_same_light(dlrender, tiny_scene, tmp_path, fl
 
 
 def test_tree_renders_the_same_light_and_is_deterministic(dlrender, cornell32x32, tmp_path):
-    outs = {name: tmp_path / f"{name}.exr" for name in ("tree1", "tree2", "leaf1", "estimate")}
+    outs = {name: tmp_path / f"{name}.exr" for name in ("tree1", "tree2", "leaf8", "estimate")}
     # Reflected light only: the lamps seen directly would add the same jitter noise to all.
     common = ("--spp", 16, "--seed", 3, "--no-emitted")
     render_many(dlrender, [
-        (cornell32x32, outs["tree1"], "--alpha", "tree", "--threads", 1, *common),
+        (cornell32x32, outs["tree1"], "--threads", 1, *common),
         (cornell32x32, outs["tree2"], "--alpha", "tree", "--threads", 2, *common),
-        (cornell32x32, outs["leaf1"], "--alpha", "tree", "--tree-leaf-size", 1, *common),
-        (cornell32x32, outs["estimate"], *common)])
+        (cornell32x32, outs["leaf8"], "--alpha", "tree", "--tree-leaf-size", 8, *common),
+        (cornell32x32, outs["estimate"], "--alpha", "estimate", *common)])
     assert identical(outs["tree1"], outs["tree2"]), "--alpha tree depends on --threads"
-    tree, leaf1, estimate = read_images(outs["tree1"], outs["leaf1"], outs["estimate"])
-    assert tree.meta["dl:alpha"] == "tree" and tree.meta["dl:treeLeafSize"] == 8
-    assert leaf1.meta["dl:treeLeafSize"] == 1
+    tree, leaf8, estimate = read_images(outs["tree1"], outs["leaf8"], outs["estimate"])
+    assert tree.meta["dl:alpha"] == "tree" and tree.meta["dl:treeLeafSize"] == 1  # the default
+    assert leaf8.meta["dl:treeLeafSize"] == 8
     assert "dl:treeLeafSize" not in estimate.meta
     # Three unbiased estimates of one image: their means agree roughly (the estimator tests
     # compare them pixel by pixel with confidence bounds).
-    for other in (leaf1, estimate):
+    for other in (leaf8, estimate):
         assert abs(tree.pixels.mean() - other.pixels.mean()) < 0.05 * other.pixels.mean()
 
 
@@ -586,3 +586,18 @@ def test_auto_mode_says_what_it_chose(dlrender, tiny_description, tmp_path):
     ia, ib, ic = read_images(a, b, c)
     assert (ia.meta["dl:mode"], ib.meta["dl:mode"], ic.meta["dl:mode"]) == (
         "sun+union", "union", "union")
+
+
+def test_default_tree_renders_a_scene_without_luminaires(dlrender, tiny_description, tmp_path):
+    """The tree is the default: a scene with nothing to build it over (here: no luminaire at all,
+    and one lit by a sun alone) still renders; only --alpha tree asked by name is refused."""
+    dark = tiny_description()
+    del dark["shapes"][1]["emission"]
+    sunlit = tiny_description()
+    del sunlit["shapes"][1]["emission"]
+    sunlit["sun"] = {"direction": [0.2, 1, 0.1], "irradiance": [2, 2, 2]}
+    a, b = tmp_path / "dark.exr", tmp_path / "sunlit.exr"
+    render_many(dlrender, [(write_scene(tmp_path / "dark.json", dark), a),
+                           (write_scene(tmp_path / "sunlit.json", sunlit), b)])
+    ia, ib = read_images(a, b)
+    assert ia.pixels.max() == 0.0 and ib.pixels.mean() > 0.0

@@ -407,7 +407,7 @@ def test_exr_is_float_zip_with_typed_metadata(farm):
     assert kind == "float" and 0.0 <= seconds < 60.0
     assert attributes["dl:seed"] == ("string", "5")
     assert attributes["dl:mode"] == ("string", "per-light")
-    assert attributes["dl:alpha"] == ("string", "estimate")
+    assert attributes["dl:alpha"] == ("string", "tree")
     assert attributes["dl:colorspace"] == ("string", "scene-linear Rec.709")
     scene = r.args[1]
     assert attributes["dl:scene"] == ("string", str(scene))

@@ -61,7 +61,7 @@ int main(int argc, char** argv) {
   std::string spp_text = "16", seed_text = "0", threads_text = "0", frame_text, frames_text;
   std::string fps_text = "24", resolution_text, exposure_text = "0";
   std::string triangle_sampling = "spherical", sphere_sampling = "solid-angle";
-  std::string mode = "auto", alpha = "estimate", shadow_rays_text = "1", tree_leaf_size_text = "8";
+  std::string mode = "auto", alpha = "tree", shadow_rays_text = "1", tree_leaf_size_text = "1";
   std::string variance_out, stats_json, ocio_config, display, view;
   std::string reference_out, reference_pixels_text = "4096", reference_samples_text = "64";
   bool no_guard = false, quiet = false, half = false, skip_existing = false, no_emitted = false;
@@ -275,7 +275,10 @@ int main(int argc, char** argv) {
   }
   if (!quiet)
     for (const auto& w : description.warnings) std::fprintf(stderr, "dlrender: warning: %s\n", w.c_str());
-  if (estimator.alpha == dl::AlphaStrategy::Tree && estimator.mode != dl::EstimatorMode::PerLight) {
+  // The tree is the default; asked for by name on a scene with nothing to build it over, it is
+  // a mistake worth a word (a sun alone needs no tree).
+  if ((app.count("--alpha") || app.count("--tree-leaf-size")) &&
+      estimator.alpha == dl::AlphaStrategy::Tree && estimator.mode != dl::EstimatorMode::PerLight) {
     const bool any = std::any_of(description.meshes.begin(), description.meshes.end(),
                                  [](const dl::TriangleMesh& m) {
                                    return m.emission.is_emissive() && !m.indices.empty();
@@ -284,8 +287,7 @@ int main(int argc, char** argv) {
                                  [](const dl::Sphere& s) { return s.emission.is_emissive(); });
     if (!any)
       fail("--alpha tree: " + scene_file +
-               " has no emissive triangles or spheres to build a light tree over (use --alpha "
-               "estimate)", 2);
+               " has no emissive triangles or spheres to build a light tree over", 2);
   }
   if (frames.empty()) {
     try {

@@ -40,14 +40,14 @@ EstimatorMode resolve_mode(EstimatorMode m, const LightSet& lights);
 
 struct EstimatorOptions {
   EstimatorMode mode = EstimatorMode::Auto;
-  AlphaStrategy alpha = AlphaStrategy::Estimate;  // the union's luminaire choice (light_sampler.h)
+  AlphaStrategy alpha = AlphaStrategy::Tree;  // the union's luminaire choice (light_sampler.h)
   // The false-zero guard (LightSamplerOptions::false_zero_guard): off, `estimate` and `center`
   // may give a luminaire that does contribute alpha_i = 0, and the estimator is biased (Fig. 10).
   bool false_zero_guard = true;
   float alpha_floor = 0.1f;  // the share of probability spread uniformly, in (0, 1]
   int shadow_rays = 1;       // K >= 1: union samples per estimate (per-light: rays per luminaire)
   AlphaModel model;          // the parameters of `fitted` (load_alpha_model reads dlfit's file)
-  int tree_leaf_size = 8;    // `tree`: luminaires per cluster, in [1, 64]
+  int tree_leaf_size = 1;    // `tree`: luminaires per cluster, in [1, 64] (1: measured best)
 };
 
 class DirectLighting {
