@@ -49,27 +49,26 @@ struct Prim {
   std::uint32_t index;       // in the LightSet
 };
 
-struct Node {
-  glm::vec3 centre, half;    // box of the luminaires' points: its centre and half extent
+// One cache line: a descent reads two sibling nodes per level, stored side by side.
+struct alignas(64) Node {
+  glm::vec3 centre;          // of the box of the luminaires' points
   float radius;              // of the box's bounding sphere, |half|
+  glm::vec3 half;            // the box's half extent
+  float intensity;           // luminance, W sr^-1: summed peak intensities
   glm::vec3 axis;            // unit axis of the normal cone
   float cos_spread;          // cosine of the cone's half angle: -1 is every direction
   float sin_spread;
-  float intensity;           // luminance, W sr^-1: summed peak intensities
   float exponent;            // the smallest cos^m exponent of the node's emission
-  std::uint32_t two_sided;   // 1 if some luminaire emits from both sides
-  std::uint32_t second;      // interior: index of the second child (the first is this + 1)
-  std::uint32_t first;       // leaf: first luminaire in order_
-  std::uint32_t count;       // leaf: number of luminaires; 0 for interior nodes
-  std::uint32_t parent;
+  std::uint32_t index;       // interior: the first of its two children (the second follows);
+                             // leaf: its first luminaire in order_
+  std::uint16_t count;       // leaf: number of luminaires; 0 for interior nodes
+  std::uint16_t two_sided;   // 1 if some luminaire emits from both sides
 };
+static_assert(sizeof(Node) == 64);
 
 // cos(max(0, a - b)) from the cosines and sines of a and b, both in [0, pi].
 inline float cos_sub_clamped(float cos_a, float sin_a, float cos_b, float sin_b) {
   return cos_a >= cos_b ? 1.0f : cos_a * cos_b + sin_a * sin_b;
-}
-inline float sin_sub_clamped(float cos_a, float sin_a, float cos_b, float sin_b) {
-  return cos_a >= cos_b ? 0.0f : sin_a * cos_b - cos_a * sin_b;
 }
 
 // The orientation measure of a cone of half angle theta_o whose normals emit over the
@@ -113,7 +112,7 @@ void bound(const std::vector<Prim>& prims, std::size_t b, std::size_t e, Node& n
   node.radius = glm::length(node.half);
   node.intensity = static_cast<float>(std::min<double>(intensity, std::numeric_limits<float>::max()));
   node.exponent = exponent;
-  node.two_sided = two_sided;
+  node.two_sided = two_sided ? 1 : 0;
   const float length = glm::length(sum);
   node.axis = length > 1e-6f ? sum / length : glm::vec3(0, 0, 1);
   float cos_spread = 1.0f;
@@ -199,7 +198,9 @@ class TreeSampler final : public LightSampler {
     }
     if (!prims.empty()) {
       nodes_.reserve(2 * prims.size() / std::max(1, options.tree_leaf_size) + 1);
-      build(prims, 0, prims.size(), kNone, 0);
+      nodes_.emplace_back();
+      parent_.push_back(kNone);
+      build(prims, 0, prims.size(), 0, 0);
       order_.resize(prims.size());
       for (std::size_t k = 0; k < prims.size(); ++k) order_[k] = prims[k].index;
     }
@@ -220,11 +221,11 @@ class TreeSampler final : public LightSampler {
       if (u < left) {
         u = std::min(u / left, kOneBelow);
         p *= left;
-        n = n + 1;
+        n = nodes_[n].index;
       } else {
         u = std::min((u - left) / (1.0 - left), kOneBelow);
         p *= 1.0 - left;
-        n = nodes_[n].second;
+        n = nodes_[n].index + 1;
       }
     }
     std::array<double, kMaxTreeLeafSize> alpha;
@@ -240,7 +241,7 @@ class TreeSampler final : public LightSampler {
     if (chosen == leaf.count) return std::nullopt;
     p *= alpha[chosen];
     if (!(p > 0)) return std::nullopt;
-    return SampledLight{order_[leaf.first + chosen], static_cast<float>(p)};
+    return SampledLight{order_[leaf.index + chosen], static_cast<float>(p)};
   }
 
   float pmf(const LightSampleContext& ctx, std::size_t i) const override {
@@ -253,10 +254,10 @@ class TreeSampler final : public LightSampler {
     // The path's choices, multiplied root first as sample() does (the same rounding).
     std::array<double, 128> path;
     int depth = 0;
-    for (std::uint32_t c = n; c != 0; c = nodes_[c].parent) {
-      const std::uint32_t parent = nodes_[c].parent;
+    for (std::uint32_t c = n; c != 0; c = parent_[c]) {
+      const std::uint32_t parent = parent_[c];
       const double left = split(parent, ctx, sh);
-      path[depth++] = c == parent + 1 ? left : 1.0 - left;
+      path[depth++] = c == nodes_[parent].index ? left : 1.0 - left;
     }
     double p = 1.0 - p_sun;
     while (depth > 0) p *= path[--depth];
@@ -264,7 +265,7 @@ class TreeSampler final : public LightSampler {
     const Node& leaf = nodes_[n];
     cluster(leaf, ctx, alpha);
     for (std::uint32_t j = 0; j < leaf.count; ++j)
-      if (order_[leaf.first + j] == i) return static_cast<float>(p * alpha[j]);
+      if (order_[leaf.index + j] == i) return static_cast<float>(p * alpha[j]);
     return 0.0f;
   }
 
@@ -301,30 +302,40 @@ class TreeSampler final : public LightSampler {
   static float importance(const Node& node, const LightSampleContext& ctx, const Shading& sh) {
     const glm::vec3 d = node.centre - ctx.p;
     const float d2 = glm::dot(d, d), radius = node.radius, r2 = radius * radius;
-    const float distance = std::sqrt(d2);
     // Receiver: the highest point of the box over the tangent plane (exact for a box). The margin
     // keeps rounding from ever refusing what can_contribute() would accept.
     const float highest = glm::dot(d, ctx.n) + glm::dot(node.half, glm::abs(ctx.n));
-    if (highest < -1e-5f * (distance + radius)) return -1.0f;
-    if (d2 <= r2 || distance <= 0.0f)  // x inside the node's bounding sphere: no angle bounds
+    if (highest < -1e-5f * (std::abs(d.x) + std::abs(d.y) + std::abs(d.z) + radius)) return -1.0f;
+    if (d2 <= r2)  // x inside the node's bounding sphere: no angle bounds
       return bounded(node.intensity * sh.bound(ctx.n, -1.0f, 0.0f) / std::max(d2, r2));
-    // Angles as (cos, sin) pairs: theta_b bounds the node as seen from x.
-    const float sin_b = radius / distance, cos_b = std::sqrt(std::max(0.0f, 1.0f - sin_b * sin_b));
-    const glm::vec3 wi = d / distance;
-    // Emitter: the smallest angle between a normal of the cone and a direction from the node to x.
+    // Angles as (cos, sin) pairs, the sines taken only where a bound needs them: theta_b bounds
+    // the node as seen from x.
+    const float inv_distance = 1.0f / std::sqrt(d2);
+    const float sin_b = radius * inv_distance, cos_b = std::sqrt(1.0f - sin_b * sin_b);
+    const glm::vec3 wi = d * inv_distance;
+    // Emitter: the smallest angle between a normal of the cone and a direction from the node to
+    // x, theta' = max(0, theta_w - theta_o - theta_b).
     float cos_w = -glm::dot(node.axis, wi);
     if (node.two_sided) cos_w = std::abs(cos_w);
-    const float sin_w = std::sqrt(std::max(0.0f, 1.0f - cos_w * cos_w));
-    const float cos_x = cos_sub_clamped(cos_w, sin_w, node.cos_spread, node.sin_spread);
-    const float sin_x = sin_sub_clamped(cos_w, sin_w, node.cos_spread, node.sin_spread);
-    const float cos_e = cos_sub_clamped(cos_x, sin_x, cos_b, sin_b);
-    if (cos_e < -1e-4f) return -1.0f;  // every normal faces away from x
+    float cos_e = 1.0f;
+    if (cos_w < node.cos_spread) {
+      const float sin_w = std::sqrt(std::max(0.0f, 1.0f - cos_w * cos_w));
+      const float cos_x = cos_w * node.cos_spread + sin_w * node.sin_spread;
+      if (cos_x < cos_b) {
+        const float sin_x = sin_w * node.cos_spread - cos_w * node.sin_spread;
+        cos_e = cos_x * cos_b + sin_x * sin_b;
+        if (cos_e < -1e-4f) return -1.0f;  // every normal faces away from x
+      }
+    }
     const float emit = std::max(0.0f, cos_e);
     const float falloff = node.exponent == 0.0f ? emit : std::pow(emit, node.exponent + 1.0f);
     // Receiver cosine at the most favourable direction of the node.
     const float cos_i = glm::dot(ctx.n, wi);
-    const float sin_i = std::sqrt(std::max(0.0f, 1.0f - cos_i * cos_i));
-    const float receive = std::max(0.0f, cos_sub_clamped(cos_i, sin_i, cos_b, sin_b));
+    float receive = 1.0f;
+    if (cos_i < cos_b) {
+      const float sin_i = std::sqrt(std::max(0.0f, 1.0f - cos_i * cos_i));
+      receive = std::max(0.0f, cos_i * cos_b + sin_i * sin_b);
+    }
     return bounded(node.intensity * falloff * receive * sh.bound(wi, cos_b, sin_b) / d2);
   }
   static float bounded(float v) {
@@ -341,7 +352,8 @@ class TreeSampler final : public LightSampler {
     return kDescentFloor / 2 + (1.0 - kDescentFloor) * (double(a) / total);
   }
   double split(std::uint32_t n, const LightSampleContext& ctx, const Shading& sh) const {
-    return choose(importance(nodes_[n + 1], ctx, sh), importance(nodes_[nodes_[n].second], ctx, sh));
+    const Node* children = &nodes_[nodes_[n].index];
+    return choose(importance(children[0], ctx, sh), importance(children[1], ctx, sh));
   }
 
   // The sun's share of the union (0 without a sun in it): its irradiance at the receiver's best
@@ -362,31 +374,38 @@ class TreeSampler final : public LightSampler {
 
   void cluster(const Node& leaf, const LightSampleContext& ctx,
                std::array<double, kMaxTreeLeafSize>& alpha) const {
+    // A cluster of one takes all that reaches it (the guard's rule, with nothing to estimate).
+    if (leaf.count == 1 && options_.false_zero_guard) {
+      alpha[0] = 1.0;
+      return;
+    }
     guarded_alphas(*lights_, options_, ctx,
-                   std::span<const std::uint32_t>(order_.data() + leaf.first, leaf.count),
+                   std::span<const std::uint32_t>(order_.data() + leaf.index, leaf.count),
                    std::span<double>(alpha.data(), leaf.count), /*uniform_if_none=*/true);
   }
 
-  std::uint32_t build(std::vector<Prim>& prims, std::size_t b, std::size_t e, std::uint32_t parent,
-                      int depth) {
-    const auto index = static_cast<std::uint32_t>(nodes_.size());
-    nodes_.emplace_back();
+  // Fills the node at `index` (already allocated) with prims[b, e) and, if they are more than a
+  // cluster, allocates its two children side by side and builds them.
+  void build(std::vector<Prim>& prims, std::size_t b, std::size_t e, std::uint32_t index,
+             int depth) {
     Node node{};
     bound(prims, b, e, node);
-    node.parent = parent;
     const std::size_t n = e - b;
     if (n <= static_cast<std::size_t>(options_.tree_leaf_size)) {
-      node.first = static_cast<std::uint32_t>(b);
-      node.count = static_cast<std::uint32_t>(n);
+      node.index = static_cast<std::uint32_t>(b);
+      node.count = static_cast<std::uint16_t>(n);
       for (std::size_t k = b; k < e; ++k) leaf_of_[prims[k].index] = index;
       nodes_[index] = node;
-      return index;
+      return;
     }
     const std::size_t mid = partition(prims, b, e, node, depth);
+    const auto children = static_cast<std::uint32_t>(nodes_.size());
+    node.index = children;
     nodes_[index] = node;
-    build(prims, b, mid, index, depth + 1);
-    nodes_[index].second = build(prims, mid, e, index, depth + 1);
-    return index;
+    nodes_.resize(nodes_.size() + 2);
+    parent_.resize(nodes_.size(), index);
+    build(prims, b, mid, children, depth + 1);
+    build(prims, mid, e, children + 1, depth + 1);
   }
 
   // Splits prims[b, e) where the binned surface-area-orientation cost is least; returns the
@@ -446,6 +465,7 @@ class TreeSampler final : public LightSampler {
   const LightSet* lights_;
   LightSamplerOptions options_;
   std::vector<Node> nodes_;               // nodes_[0] is the root
+  std::vector<std::uint32_t> parent_;     // per node (pmf's walk up); kNone for the root
   std::vector<std::uint32_t> order_;      // luminaire indices, leaf by leaf
   std::vector<std::uint32_t> leaf_of_;    // per luminaire: its leaf, kNone for the sun
   std::ptrdiff_t sun_ = -1;               // the sun, if in the union
