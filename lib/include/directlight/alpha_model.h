@@ -31,7 +31,7 @@ namespace dl {
 // feature has no meaning for the luminaire.
 enum Feature : int {
   kFeatureEstimate,      // the paper's unoccluded estimate: luminance of Eq. 3 with V = 1 at one
-                         // random point (the `estimate` strategy's weight)
+                         // random point, hashed from x and i (estimate_u; the `estimate` weight)
   kFeaturePower,         // emitted power, luminance of W (the sun: irradiance times the scene's
                          // bounding disc, as `power` does)
   kFeatureDistance,      // m, from x to the luminaire's centre (triangle: centroid); sun: undefined
