@@ -87,7 +87,8 @@ class LightSampler {
   virtual void pmfs(const LightSampleContext& ctx, std::span<float> out) const;
 };
 
-// The strategy `options.strategy` over `lights`. Throws dl::Error for `tree` options out of range.
+// The strategy `options.strategy` over `lights`, which must outlive it (it is read, not copied).
+// Throws dl::Error for `tree` options out of range.
 std::unique_ptr<LightSampler> create_light_sampler(const LightSet& lights,
                                                    const LightSamplerOptions& options);
 
