@@ -64,11 +64,16 @@ LightSampleContext DirectLighting::context(const ShadingPoint& sp) {
 
 glm::vec3 DirectLighting::light_estimate(std::size_t i, const ShadingPoint& sp, glm::vec2 u,
                                          std::uint64_t& rays) const {
-  const LightSample s = scene_->lights().sample(i, sp.point, sp.normal, u);
-  const glm::vec3 value = detail::unoccluded(s, context(sp));
+  return light_estimate(i, context(sp), u, rays);
+}
+
+glm::vec3 DirectLighting::light_estimate(std::size_t i, const LightSampleContext& ctx, glm::vec2 u,
+                                         std::uint64_t& rays) const {
+  const LightSample s = scene_->lights().sample(i, ctx.p, ctx.n, u);
+  const glm::vec3 value = detail::unoccluded(s, ctx);
   if (value == glm::vec3(0.0f)) return value;
-  const Ray shadow = std::isinf(s.distance) ? Scene::spawn(sp.point, sp.normal, s.wi)
-                                            : Scene::spawn_to(sp.point, sp.normal, s.point, s.normal);
+  const Ray shadow = std::isinf(s.distance) ? Scene::spawn(ctx.p, ctx.n, s.wi)
+                                            : Scene::spawn_to(ctx.p, ctx.n, s.point, s.normal);
   ++rays;
   return scene_->occluded(shadow) ? glm::vec3(0.0f) : value;
 }
@@ -83,6 +88,7 @@ void DirectLighting::alphas(const ShadingPoint& sp, std::span<float> out) const 
 
 glm::vec3 DirectLighting::estimate(const ShadingPoint& sp, Rng& rng, std::uint64_t& rays) const {
   const LightSet& lights = scene_->lights();
+  const LightSampleContext ctx = context(sp);
   const int k = options_.shadow_rays;
   const float inv_k = 1.0f / static_cast<float>(k);
   glm::vec3 sum(0.0f);
@@ -93,7 +99,7 @@ glm::vec3 DirectLighting::estimate(const ShadingPoint& sp, Rng& rng, std::uint64
       const bool contributes = lights.can_contribute(i, sp.point, sp.normal);
       for (int j = 0; j < k; ++j) {
         const glm::vec2 u = rng.uniform2();  // drawn even when skipped: later numbers stay put
-        if (contributes) sum += light_estimate(i, sp, u, rays) * inv_k;
+        if (contributes) sum += light_estimate(i, ctx, u, rays) * inv_k;
       }
     }
     return sum;
@@ -103,12 +109,11 @@ glm::vec3 DirectLighting::estimate(const ShadingPoint& sp, Rng& rng, std::uint64
   if (options_.mode == EstimatorMode::SunPlusUnion && sun_ >= 0) {
     const glm::vec2 u = rng.uniform2();
     if (lights.can_contribute(static_cast<std::size_t>(sun_), sp.point, sp.normal))
-      sum += light_estimate(static_cast<std::size_t>(sun_), sp, u, rays);
+      sum += light_estimate(static_cast<std::size_t>(sun_), ctx, u, rays);
   }
 
   // Eq. 7 and 8: K luminaires from the sampler, each with a point of its own density, weighed
   // by 1 / (K alpha_i). Asked in batches, so that a table strategy builds its table once.
-  const LightSampleContext ctx = context(sp);
   constexpr int kBatch = 16;
   float u_select[kBatch];
   glm::vec2 u_point[kBatch];
@@ -122,7 +127,7 @@ glm::vec3 DirectLighting::estimate(const ShadingPoint& sp, Rng& rng, std::uint64
     sampler_->sample_many(ctx, std::span<const float>(u_select, m), std::span<SampledLight>(chosen, m));
     for (int j = 0; j < m; ++j)
       if (chosen[j].p > 0.0f)
-        sum += light_estimate(chosen[j].index, sp, u_point[j], rays) * (inv_k / chosen[j].p);
+        sum += light_estimate(chosen[j].index, ctx, u_point[j], rays) * (inv_k / chosen[j].p);
   }
   return sum;
 }

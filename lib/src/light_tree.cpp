@@ -27,6 +27,7 @@
 #include <limits>
 #include <numeric>
 #include <string>
+#include <utility>
 #include <vector>
 
 namespace dl::detail {
@@ -209,8 +210,7 @@ class TreeSampler final : public LightSampler {
   std::optional<SampledLight> sample(const LightSampleContext& ctx, float u_in) const override {
     const Shading sh(ctx);
     double u = u_in;
-    const float root = nodes_.empty() ? -1.0f : importance(nodes_[0], ctx, sh);
-    const double p_sun = sun_share(ctx, sh, root);
+    const auto [root, p_sun] = top(ctx, sh);
     if (u < p_sun) return SampledLight{static_cast<std::uint32_t>(sun_), static_cast<float>(p_sun)};
     if (root < 0 || p_sun >= 1.0) return std::nullopt;
     u = std::min((u - p_sun) / (1.0 - p_sun), kOneBelow);
@@ -246,8 +246,7 @@ class TreeSampler final : public LightSampler {
 
   float pmf(const LightSampleContext& ctx, std::size_t i) const override {
     const Shading sh(ctx);
-    const float root = nodes_.empty() ? -1.0f : importance(nodes_[0], ctx, sh);
-    const double p_sun = sun_share(ctx, sh, root);
+    const auto [root, p_sun] = top(ctx, sh);
     if (static_cast<std::ptrdiff_t>(i) == sun_) return static_cast<float>(p_sun);
     const std::uint32_t n = leaf_of_[i];
     if (n == kNone || root < 0 || p_sun >= 1.0) return 0.0f;
@@ -354,6 +353,12 @@ class TreeSampler final : public LightSampler {
   double split(std::uint32_t n, const LightSampleContext& ctx, const Shading& sh) const {
     const Node* children = &nodes_[nodes_[n].index];
     return choose(importance(children[0], ctx, sh), importance(children[1], ctx, sh));
+  }
+
+  // The root's importance (-1: no luminaire of the tree can contribute) and the sun's share.
+  std::pair<float, double> top(const LightSampleContext& ctx, const Shading& sh) const {
+    const float root = nodes_.empty() ? -1.0f : importance(nodes_[0], ctx, sh);
+    return {root, sun_share(ctx, sh, root)};
   }
 
   // The sun's share of the union (0 without a sun in it): its irradiance at the receiver's best

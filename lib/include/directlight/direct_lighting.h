@@ -79,6 +79,9 @@ class DirectLighting {
   static LightSampleContext context(const ShadingPoint& sp);
 
  private:
+  glm::vec3 light_estimate(std::size_t i, const LightSampleContext& ctx, glm::vec2 u,
+                           std::uint64_t& shadow_rays) const;
+
   const Scene* scene_;
   EstimatorOptions options_;
   LightSamplerOptions sampler_options_;
