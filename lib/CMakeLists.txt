@@ -13,6 +13,7 @@ add_library(directlight
   src/reference_data.cpp
   src/render.cpp
   src/rng.cpp
+  src/sampler.cpp
   src/scene.cpp
   src/scene_description.cpp
   src/scene_loader.cpp

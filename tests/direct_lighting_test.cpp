@@ -2,7 +2,7 @@
 // the irradiance of a sphere, and the sun; agreement within 4 standard errors of the samples.
 
 #include <directlight/direct_lighting.h>
-#include <directlight/rng.h>
+#include <directlight/sampler.h>
 #include <directlight/scene.h>
 
 #include <gtest/gtest.h>
@@ -33,22 +33,49 @@ struct Estimate {
   double mean = 0, standard_error = 0;
 };
 
-// The mean and standard error of n per-light estimates of the red channel at (x, n).
+constexpr dl::SamplerType kSamplers[] = {dl::SamplerType::Independent, dl::SamplerType::Sobol};
+constexpr int kReplicates = 16;
+
+// The mean and standard error of `count` per-light estimates of the red channel at (x, n). With
+// the sobol sampler the samples are kReplicates independently scrambled replicates (pixels) of
+// count / kReplicates points each, and the standard error is that of the replicate means: the
+// points of one replicate are not independent, and their sample variance says nothing of the
+// error of their mean.
 Estimate estimate(const dl::Scene& scene, const dl::Material& m, const glm::vec3& x,
-                  const glm::vec3& n, int count, std::uint64_t seed) {
+                  const glm::vec3& n, int count, std::uint64_t seed, dl::SamplerType type) {
   dl::ShadingPoint sp{x, n, n, &m};
-  double sum = 0, sum2 = 0;
   std::uint64_t rays = 0;
-  for (int i = 0; i < count; ++i) {
-    dl::Rng rng(seed, static_cast<std::uint64_t>(i));
-    const double v = dl::estimate_direct_per_light(scene, sp, rng, rays).x;
-    sum += v;
-    sum2 += v * v;
+  if (type == dl::SamplerType::Independent) {
+    double sum = 0, sum2 = 0;
+    for (int i = 0; i < count; ++i) {
+      dl::Sampler sampler(dl::Rng(seed, static_cast<std::uint64_t>(i)));
+      const double v = dl::estimate_direct_per_light(scene, sp, sampler, rays).x;
+      sum += v;
+      sum2 += v * v;
+    }
+    const double mean = sum / count;
+    const double var = (sum2 / count - mean * mean) * count / (count - 1);
+    return {mean, std::sqrt(var / count)};
   }
-  const double mean = sum / count;
-  const double var = (sum2 / count - mean * mean) * count / (count - 1);
-  return {mean, std::sqrt(var / count)};
+  dl::Sampler sampler(type, seed);
+  const int per_replicate = count / kReplicates;
+  double sum = 0, sum2 = 0;
+  for (int r = 0; r < kReplicates; ++r) {
+    double replicate = 0;
+    for (int i = 0; i < per_replicate; ++i) {
+      sampler.start_pixel_sample(static_cast<std::uint64_t>(r), static_cast<std::uint32_t>(i));
+      replicate += double(dl::estimate_direct_per_light(scene, sp, sampler, rays).x);
+    }
+    replicate /= per_replicate;
+    sum += replicate;
+    sum2 += replicate * replicate;
+  }
+  const double mean = sum / kReplicates;
+  const double var = (sum2 / kReplicates - mean * mean) * kReplicates / (kReplicates - 1);
+  return {mean, std::sqrt(var / kReplicates)};
 }
+
+const char* name(dl::SamplerType t) { return t == dl::SamplerType::Sobol ? "sobol" : "independent"; }
 
 dl::TriangleMesh quad(const glm::vec3& c, const glm::vec3& e1, const glm::vec3& e2) {
   dl::TriangleMesh m;
@@ -77,11 +104,13 @@ TEST(DirectLighting, SquareLuminaireMatchesLambertsFormula) {
   for (const glm::vec3& x : points) {
     const double expected =
         double(albedo) / kPi * lambert_irradiance(polygon, glm::dvec3(x), {0, 1, 0}, L);
-    const Estimate e = estimate(scene, m, x, {0, 1, 0}, 20000, seed++);
-    EXPECT_NEAR(e.mean, expected, 4 * e.standard_error)
-        << "at (" << x.x << ", " << x.y << ", " << x.z << "), expected " << expected;
-    EXPECT_GT(e.standard_error, 0.0);
-    EXPECT_LT(e.standard_error, 0.02 * expected);  // the test has the power to see a bias
+    for (dl::SamplerType type : kSamplers) {
+      const Estimate e = estimate(scene, m, x, {0, 1, 0}, 20000, seed++, type);
+      EXPECT_NEAR(e.mean, expected, 4 * e.standard_error)
+          << name(type) << " at (" << x.x << ", " << x.y << ", " << x.z << "), expected " << expected;
+      EXPECT_GT(e.standard_error, 0.0) << name(type);
+      EXPECT_LT(e.standard_error, 0.02 * expected) << name(type);  // the power to see a bias
+    }
   }
 }
 
@@ -99,9 +128,12 @@ TEST(DirectLighting, SphereMatchesItsIrradiance) {
   m.albedo = glm::vec3(1.0f);
   const double sin2 = double(r) * double(r) / (double(h) * double(h));
   const double expected = double(L) * sin2;  // albedo / pi * pi L sin^2
-  const Estimate e = estimate(scene, m, {0, 0, 0}, {0, 1, 0}, 100000, 42);
-  EXPECT_NEAR(e.mean, expected, 4 * e.standard_error);
-  EXPECT_LT(e.standard_error, 0.02 * expected);
+  for (dl::SamplerType type : kSamplers) {
+    const Estimate e = estimate(scene, m, {0, 0, 0}, {0, 1, 0}, 100000, 42, type);
+    EXPECT_NEAR(e.mean, expected, 4 * e.standard_error) << name(type);
+    EXPECT_GT(e.standard_error, 0.0) << name(type);
+    EXPECT_LT(e.standard_error, 0.02 * expected) << name(type);
+  }
 }
 
 // The sun: a delta direction gives E cos(theta) exactly; a finite disc within a small tolerance.
@@ -114,11 +146,13 @@ TEST(DirectLighting, SunGivesItsIrradianceTimesCosine) {
     m.albedo = glm::vec3(1.0f);
     const double cos_theta = 2.0 / std::sqrt(5.0);
     const double expected = 1000.0 * cos_theta / kPi;
-    const Estimate e = estimate(scene, m, {0, 0, 0}, {0, 1, 0}, 20000, 7);
-    // A delta direction is exact; a disc of uniform radiance entirely above the horizon gives
-    // exactly pi L sin^2(half) cos(theta) = E cos(theta) too (the cap's irradiance).
-    if (diameter == 0.0f) EXPECT_NEAR(e.mean, expected, 1e-4 * expected);
-    else EXPECT_NEAR(e.mean, expected, 4 * e.standard_error);
+    for (dl::SamplerType type : kSamplers) {
+      const Estimate e = estimate(scene, m, {0, 0, 0}, {0, 1, 0}, 20000, 7, type);
+      // A delta direction is exact; a disc of uniform radiance entirely above the horizon gives
+      // exactly pi L sin^2(half) cos(theta) = E cos(theta) too (the cap's irradiance).
+      if (diameter == 0.0f) EXPECT_NEAR(e.mean, expected, 1e-4 * expected) << name(type);
+      else EXPECT_NEAR(e.mean, expected, 4 * e.standard_error) << name(type);
+    }
   }
 }
 
@@ -131,8 +165,8 @@ TEST(DirectLighting, OccluderBlocksEveryShadowRay) {
   d.meshes.push_back(quad({-3, 0.5f, -3}, {6, 0, 0}, {0, 0, 6}));
   const dl::Scene scene(d);
   dl::Material m;
-  const Estimate e = estimate(scene, m, {0, 0, 0}, {0, 1, 0}, 1000, 3);
-  EXPECT_EQ(e.mean, 0.0);
+  for (dl::SamplerType type : kSamplers)
+    EXPECT_EQ(estimate(scene, m, {0, 0, 0}, {0, 1, 0}, 1024, 3, type).mean, 0.0) << name(type);
 }
 
 TEST(DirectLighting, PhongLobeIsNormalizedAndPeaksAtTheMirrorDirection) {

@@ -26,7 +26,7 @@
 #include <directlight/animation.h>
 #include <directlight/direct_lighting.h>
 #include <directlight/render.h>
-#include <directlight/rng.h>
+#include <directlight/sampler.h>
 #include <directlight/scene.h>
 #include <directlight/scene_loader.h>
 
@@ -222,9 +222,10 @@ dl::Film render(const dl::Scene& scene, const EstimatorOptions& e, int spp, std:
   return dl::render(scene, o);
 }
 
-// The generator of sample i of a point estimate.
-dl::Rng point_rng(std::uint64_t seed, int i) {
-  return dl::Rng::for_sample(seed + seed_offset(), 0, static_cast<std::uint64_t>(i));
+// The numbers of sample i of a point estimate: independent, so that the samples' own variance is
+// that of their mean (the renders test the sobol sampler).
+dl::Sampler point_sampler(std::uint64_t seed, int i) {
+  return dl::Sampler(dl::Rng::for_sample(seed + seed_offset(), 0, static_cast<std::uint64_t>(i)));
 }
 
 // A render as two independent halves of spp / 2 samples, pooled: the mean of the two, with the
@@ -309,7 +310,7 @@ template <typename Sample>
 PointEstimate point_estimate(int n, std::uint64_t seed, Sample sample) {
   dvec3 sum(0.0), sum2(0.0);
   for (int i = 0; i < n; ++i) {
-    dl::Rng rng = point_rng(seed, i);
+    dl::Sampler rng = point_sampler(seed, i);
     const dvec3 v(sample(rng));
     sum += v;
     sum2 += v * v;
@@ -324,7 +325,7 @@ PointEstimate point_estimate(const dl::Scene& scene, const EstimatorOptions& o,
                              const dl::ShadingPoint& sp, int n, std::uint64_t seed) {
   const dl::DirectLighting direct(scene, o);
   std::uint64_t rays = 0;
-  return point_estimate(n, seed, [&](dl::Rng& rng) {
+  return point_estimate(n, seed, [&](dl::Sampler& rng) {
     const vec3 v = direct.estimate(sp, rng, rays);
     EXPECT_TRUE(finite(v));
     return v;
@@ -709,11 +710,11 @@ TEST(Figure10, CenterWithoutTheGuardIsBiasedAndWithItIsNot) {
 // tests can tell, with a new hash. The estimate's point on each luminaire is a hash of the
 // shading point (light_sampler.h), so its chance of a zero alpha shows over many points, not at
 // one.
-dl::ShadingPoint rehashed(dl::ShadingPoint sp, dl::Rng& rng) {
+dl::ShadingPoint rehashed(dl::ShadingPoint sp, dl::Sampler& rng) {
   const vec3 t = glm::normalize(glm::cross(sp.normal, std::abs(sp.normal.x) < 0.9f ? vec3(1, 0, 0)
                                                                                    : vec3(0, 1, 0)));
   const vec3 b = glm::cross(sp.normal, t);
-  const glm::vec2 u = rng.uniform2() - 0.5f;
+  const glm::vec2 u = rng.get2d() - 0.5f;
   sp.point += 1e-4f * (u.x * t + u.y * b);
   return sp;
 }
@@ -735,7 +736,7 @@ TEST(Figure10, UnguardedExpectationIsTheContributionsWeightedByTheChanceOfANonze
     std::vector<double> fraction(count);
     for (std::size_t i = 0; i < count; ++i) {
       const PointEstimate li = point_estimate(
-          n, 10 + i, [&](dl::Rng& rng) { return one_light(f.scene, i, sp, rng.uniform2()); });
+          n, 10 + i, [&](dl::Sampler& rng) { return one_light(f.scene, i, sp, rng.get2d()); });
       const auto& t = std::get<dl::TriangleLuminaire>(f.scene.lights()[i]);
       fraction[i] = area_fraction_in_front(t, dvec3(sp.point), dvec3(sp.normal));
       const bool straddles = std::find(f.straddle.begin(), f.straddle.end(), i) != f.straddle.end();
@@ -761,7 +762,7 @@ TEST(Figure10, UnguardedExpectationIsTheContributionsWeightedByTheChanceOfANonze
     std::vector<double> nonzero(count, 0.0);
     std::vector<float> alpha(count);
     for (int k = 0; k < n; ++k) {
-      dl::Rng rng = point_rng(3, k);
+      dl::Sampler rng = point_sampler(3, k);
       est.alphas(rehashed(sp, rng), alpha);
       for (std::size_t i = 0; i < count; ++i) nonzero[i] += alpha[i] > 0.0f;
     }
@@ -772,7 +773,7 @@ TEST(Figure10, UnguardedExpectationIsTheContributionsWeightedByTheChanceOfANonze
     }
 
     std::uint64_t rays = 0;
-    const PointEstimate e = point_estimate(n, 2, [&](dl::Rng& rng) {
+    const PointEstimate e = point_estimate(n, 2, [&](dl::Sampler& rng) {
       const dl::ShadingPoint moved = rehashed(sp, rng);
       return est.estimate(moved, rng, rays);
     });
@@ -896,7 +897,7 @@ TEST(EstimatorDegenerate, NoLuminairesGiveABlackImage) {
       nonzero += f.mean[p] != vec3(0.0f) || f.mean_variance[p] != vec3(0.0f);
     EXPECT_EQ(nonzero, 0u) << label(e);
     const dl::DirectLighting direct(scene, e);
-    dl::Rng rng(1, 1);
+    dl::Sampler rng(dl::Rng(1, 1));
     std::uint64_t rays = 0;
     EXPECT_EQ(direct.estimate(sp, rng, rays), vec3(0.0f)) << label(e);
     EXPECT_EQ(rays, 0u) << label(e);
@@ -946,7 +947,7 @@ TEST(EstimatorDegenerate, LuminairesThatCannotContributeGiveZero) {
     std::vector<float> alpha(scene.lights().size(), -1.0f);
     std::uint64_t rays = 0;
     for (int k = 0; k < 16; ++k) {
-      dl::Rng rng(5, k);
+      dl::Sampler rng(dl::Rng(5, k));
       EXPECT_EQ(direct.estimate(sp, rng, rays), vec3(0.0f)) << label(e);
       // Only the table strategies know at once that nothing can contribute; the O(1) ones choose
       // a luminaire that then gives 0 without a ray.
@@ -1035,7 +1036,7 @@ TEST(EstimatorDegenerate, ShadingPointOnALuminaire) {
           const dl::DirectLighting direct(scene, e);
           std::uint64_t rays = 0;
           for (int k = 0; k < 64; ++k) {
-            dl::Rng rng(9, k);
+            dl::Sampler rng(dl::Rng(9, k));
             EXPECT_EQ(direct.estimate(sp, rng, rays), vec3(0.0f)) << label(e);
           }
         }
@@ -1088,7 +1089,7 @@ TEST(EstimatorDegenerate, ShadingPointOnALuminaire) {
         const dl::ShadingPoint sp = shading_point(x, n, eye, grey);
         std::uint64_t rays = 0;
         for (int k = 0; k < 64; ++k) {
-          dl::Rng rng(11, k);
+          dl::Sampler rng(dl::Rng(11, k));
           const vec3 v = direct.estimate(sp, rng, rays);
           EXPECT_TRUE(finite(v) && v.x >= 0 && v.y >= 0 && v.z >= 0)
               << label(e) << " at (" << x.x << ", " << x.y << ", " << x.z << "): " << v.x;

@@ -329,7 +329,7 @@ TEST(LightTree, UnionOnManyLuminairesMatchesPerLight) {
       glm::dvec3 sum(0.0), sum2(0.0);
       std::uint64_t rays = 0;
       for (int j = 0; j < n; ++j) {
-        dl::Rng rng = dl::Rng::for_sample(seed, k, j);
+        dl::Sampler rng(dl::Rng::for_sample(seed, k, j));
         const glm::dvec3 v(d.estimate(sp, rng, rays));
         sum += v;
         sum2 += v * v;

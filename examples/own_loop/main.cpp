@@ -28,15 +28,17 @@ int main(int argc, char** argv) {
     const int w = 32, h = 16;
     const char* ramp = " .:-=+*#%@";
     std::uint64_t shadow_rays = 0;
+    dl::Sampler sampler(dl::SamplerType::Sobol, 1);  // stratified numbers, one per dimension
     double total = 0;
     for (int y = 0; y < h; ++y) {
       std::string row;
       for (int x = 0; x < w; ++x) {
         glm::vec3 sum(0.0f);
         for (int s = 0; s < samples; ++s) {
-          dl::Rng rng = dl::Rng::for_sample(1, std::uint64_t(y) * w + x, std::uint64_t(s));
-          const float px = (2.0f * (x + rng.uniform()) / w - 1.0f) * t;
-          const float py = (1.0f - 2.0f * (y + rng.uniform()) / h) * t;
+          sampler.start_pixel_sample(std::uint64_t(y) * w + x, static_cast<std::uint32_t>(s));
+          const glm::vec2 jitter = sampler.get2d();  // the first dimension: the pixel position
+          const float px = (2.0f * (x + jitter.x) / w - 1.0f) * t;
+          const float py = (1.0f - 2.0f * (y + jitter.y) / h) * t;
           const glm::vec3 dir = glm::normalize(forward + px * right + py * up);
           const auto hit = scene.intersect(dl::Ray{cam.position, dir});
           if (!hit) continue;
@@ -46,7 +48,7 @@ int main(int argc, char** argv) {
           sp.normal = glm::dot(hit->normal, dir) < 0 ? hit->normal : -hit->normal;
           sp.wo = -dir;
           sp.material = hit->material;
-          sum += scene.emitted(*hit, dir) + direct.estimate(sp, rng, shadow_rays);
+          sum += scene.emitted(*hit, dir) + direct.estimate(sp, sampler, shadow_rays);
         }
         const float v = (sum.x + sum.y + sum.z) / (3.0f * samples);
         total += v;

@@ -86,7 +86,8 @@ void DirectLighting::alphas(const ShadingPoint& sp, std::span<float> out) const 
   sampler_->pmfs(context(sp), out);
 }
 
-glm::vec3 DirectLighting::estimate(const ShadingPoint& sp, Rng& rng, std::uint64_t& rays) const {
+glm::vec3 DirectLighting::estimate(const ShadingPoint& sp, Sampler& sampler,
+                                   std::uint64_t& rays) const {
   const LightSet& lights = scene_->lights();
   const LightSampleContext ctx = context(sp);
   const int k = options_.shadow_rays;
@@ -98,7 +99,7 @@ glm::vec3 DirectLighting::estimate(const ShadingPoint& sp, Rng& rng, std::uint64
     for (std::size_t i = 0; i < lights.size(); ++i) {
       const bool contributes = lights.can_contribute(i, sp.point, sp.normal);
       for (int j = 0; j < k; ++j) {
-        const glm::vec2 u = rng.uniform2();  // drawn even when skipped: later numbers stay put
+        const glm::vec2 u = sampler.get2d();  // drawn even when skipped: dimensions stay put
         if (contributes) sum += light_estimate(i, ctx, u, rays) * inv_k;
       }
     }
@@ -107,7 +108,7 @@ glm::vec3 DirectLighting::estimate(const ShadingPoint& sp, Rng& rng, std::uint64
 
   // sec. 5: the sun on its own, then the union of the rest.
   if (options_.mode == EstimatorMode::SunPlusUnion && sun_ >= 0) {
-    const glm::vec2 u = rng.uniform2();
+    const glm::vec2 u = sampler.get2d();
     if (lights.can_contribute(static_cast<std::size_t>(sun_), sp.point, sp.normal))
       sum += light_estimate(static_cast<std::size_t>(sun_), ctx, u, rays);
   }
@@ -121,8 +122,8 @@ glm::vec3 DirectLighting::estimate(const ShadingPoint& sp, Rng& rng, std::uint64
   for (int j0 = 0; j0 < k; j0 += kBatch) {
     const int m = std::min(kBatch, k - j0);
     for (int j = 0; j < m; ++j) {
-      u_select[j] = rng.uniform();
-      u_point[j] = rng.uniform2();
+      u_select[j] = sampler.get1d();
+      u_point[j] = sampler.get2d();
     }
     sampler_->sample_many(ctx, std::span<const float>(u_select, m), std::span<SampledLight>(chosen, m));
     for (int j = 0; j < m; ++j)
@@ -132,12 +133,12 @@ glm::vec3 DirectLighting::estimate(const ShadingPoint& sp, Rng& rng, std::uint64
   return sum;
 }
 
-glm::vec3 estimate_direct_per_light(const Scene& scene, const ShadingPoint& sp, Rng& rng,
+glm::vec3 estimate_direct_per_light(const Scene& scene, const ShadingPoint& sp, Sampler& sampler,
                                     std::uint64_t& shadow_rays) {
   EstimatorOptions options;
   options.mode = EstimatorMode::PerLight;
   options.alpha = AlphaStrategy::Uniform;  // unused: no table to build
-  return DirectLighting(scene, options).estimate(sp, rng, shadow_rays);
+  return DirectLighting(scene, options).estimate(sp, sampler, shadow_rays);
 }
 
 }  // namespace dl

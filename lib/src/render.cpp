@@ -109,29 +109,31 @@ Film render(const Scene& scene, const RenderOptions& options, RenderStats* stats
 
   parallel_range(options.threads, h, 1, [&](int y0, int y1) {
     std::uint64_t& rays = shadow_rays.local();
+    Sampler sampler(options.sampler, options.seed);
     for (int y = y0; y != y1; ++y) {
       for (int x = 0; x < w; ++x) {
         const std::size_t pixel = std::size_t(y) * w + x;
-        // Welford's running mean and sum of squared deviations, in double for long runs.
-        glm::dvec3 mean(0.0), m2(0.0);
+        // Sums of the samples and of their squares, in double: spp may be in the millions.
+        glm::dvec3 sum(0.0), sum2(0.0);
         for (int k = 0; k < spp; ++k) {
-          Rng rng = Rng::for_sample(options.seed, pixel, static_cast<std::uint64_t>(k));
-          const glm::vec2 jitter = rng.uniform2();
+          sampler.start_pixel_sample(pixel, static_cast<std::uint32_t>(k));
+          const glm::vec2 jitter = sampler.get2d();
           const glm::vec3 dir = camera.direction(static_cast<float>(x) + jitter.x,
                                                  static_cast<float>(y) + jitter.y);
           glm::vec3 radiance(0.0f);
           if (auto hit = scene.intersect(Ray{camera.origin, dir})) {
-            radiance = direct.estimate(shading_point(*hit, dir), rng, rays);
+            radiance = direct.estimate(shading_point(*hit, dir), sampler, rays);
             if (options.emitted) radiance += scene.emitted(*hit, dir);
           }
           const glm::dvec3 v(radiance);
-          const glm::dvec3 delta = v - mean;
-          mean += delta / static_cast<double>(k + 1);
-          m2 += delta * (v - mean);
+          sum += v;
+          sum2 += v * v;
         }
+        const double n = spp;
+        const glm::dvec3 mean = sum / n;
         film.mean[pixel] = glm::vec3(mean);
         film.mean_variance[pixel] =
-            spp > 1 ? glm::vec3(m2 / (static_cast<double>(spp) * (spp - 1))) : glm::vec3(0.0f);
+            spp > 1 ? glm::vec3(glm::max(sum2 - sum * mean, 0.0) / (n * (n - 1.0))) : glm::vec3(0.0f);
       }
       progress.add(1);
     }

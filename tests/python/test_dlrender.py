@@ -188,6 +188,7 @@ def test_repo_scene_renders(repo_renders, scene, ext):
         has_sun = "sun" in json.loads((REPO_ROOT / "scenes" / scene).read_text())
         assert image.meta["dl:mode"] == ("sun+union" if has_sun else "union")  # --mode auto
         assert image.meta["dl:alpha"] == "tree"
+        assert image.meta["dl:sampler"] == "sobol"  # the default
         assert image.meta["dl:shadowRays"] == 1
         assert isinstance(image.meta["dl:frame"], (int, float))
         assert image.meta["dl:renderTimeSeconds"] >= 0.0
@@ -271,6 +272,29 @@ def test_same_seed_same_pixels_at_any_thread_count(dlrender, cornell32x32, tmp_p
     for t in (2, 3, 0):
         assert identical(outs[1], outs[t]), f"--threads {t} changes the pixels"
     assert read_image(outs[1]).pixels.mean() > 0.0
+
+
+def test_samplers_are_deterministic_named_and_sobol_is_nearer_the_reference(dlrender, cornell32x32,
+                                                                          tmp_path):
+    outs = {name: tmp_path / f"{name}.exr" for name in ("ref", "sobol1", "sobol2", "ind1", "ind2", "odd")}
+    common = ("--no-emitted", "--seed", 5, "--spp", 16)
+    render_many(dlrender, [
+        (cornell32x32, outs["ref"], "--no-emitted", "--sampler", "independent", "--spp", 1024),
+        (cornell32x32, outs["sobol1"], "--threads", 1, *common),
+        (cornell32x32, outs["sobol2"], "--threads", 2, "--sampler", "sobol", *common),
+        (cornell32x32, outs["ind1"], "--threads", 1, "--sampler", "independent", *common),
+        (cornell32x32, outs["ind2"], "--threads", 2, "--sampler", "independent", *common),
+        (cornell32x32, outs["odd"], "--no-emitted", "--spp", 24)])  # not a power of two
+    assert identical(outs["sobol1"], outs["sobol2"]), "--sampler sobol depends on --threads"
+    assert identical(outs["ind1"], outs["ind2"]), "--sampler independent depends on --threads"
+    ref, sobol, ind, odd = read_images(outs["ref"], outs["sobol1"], outs["ind1"], outs["odd"])
+    assert (sobol.meta["dl:sampler"], ind.meta["dl:sampler"]) == ("sobol", "independent")
+    mse = {name: float(((image.pixels - ref.pixels) ** 2).mean())
+           for name, image in (("sobol", sobol), ("independent", ind), ("odd", odd))}
+    # Measured 0.2-0.3 (the C++ test Sobol.LowerErrorThanIndependentNumbersAtEqualSamples).
+    assert mse["sobol"] < 0.6 * mse["independent"], mse
+    assert mse["odd"] < mse["independent"], mse
+    assert abs(odd.pixels.mean() - ref.pixels.mean()) < 0.02 * ref.pixels.mean()
 
 
 def test_different_seed_different_pixels(dlrender, cornell32x32, tmp_path):
@@ -414,6 +438,7 @@ ERROR_CASES = [
     _flag_case("unknown-sphere-sampling", "--sphere-sampling", "cone"),
     _flag_case("unknown-mode", "--mode", "automatic"),
     _flag_case("unknown-alpha", "--alpha", "trees"),
+    _flag_case("unknown-sampler", "--sampler", "halton"),
     _flag_case("tree-leaf-size-zero", "--alpha", "tree", "--tree-leaf-size", "0",
                names=["--tree-leaf-size", "0"]),
     _flag_case("tree-leaf-size-too-large", "--alpha", "tree", "--tree-leaf-size", "65",

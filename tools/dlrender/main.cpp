@@ -61,7 +61,7 @@ int main(int argc, char** argv) {
   std::string spp_text = "16", seed_text = "0", threads_text = "0", frame_text, frames_text;
   std::string fps_text = "24", resolution_text, exposure_text = "0";
   std::string triangle_sampling = "spherical", sphere_sampling = "solid-angle";
-  std::string mode = "auto", alpha = "tree", shadow_rays_text = "1", tree_leaf_size_text = "1";
+  std::string sampler = "sobol", mode = "auto", alpha = "tree", shadow_rays_text = "1", tree_leaf_size_text = "1";
   std::string variance_out, stats_json, ocio_config, display, view;
   std::string reference_out, reference_pixels_text = "4096", reference_samples_text = "64";
   bool no_guard = false, quiet = false, half = false, skip_existing = false, no_emitted = false;
@@ -73,6 +73,10 @@ int main(int argc, char** argv) {
   app.add_option("--spp", spp_text, "Samples (viewing rays) per pixel, 1 to 16777216")
       ->capture_default_str();
   app.add_option("--seed", seed_text, "Seed (0 to 2^64-1): the same seed gives the same image")
+      ->capture_default_str();
+  app.add_option("--sampler", sampler,
+                 "Sample numbers: sobol (Owen-scrambled Sobol points: stratified in every 1D and "
+                 "2D dimension) or independent (PCG32)")
       ->capture_default_str();
   app.add_option("--threads", threads_text, "Render threads, 0 to 1024 (0: all cores)")
       ->capture_default_str();
@@ -142,6 +146,7 @@ int main(int argc, char** argv) {
   dl::SamplingOptions sampling;
   sampling.triangles = strategy("--triangle-sampling", triangle_sampling, dl::parse_triangle_sampling);
   sampling.spheres = strategy("--sphere-sampling", sphere_sampling, dl::parse_sphere_sampling);
+  options.sampler = strategy("--sampler", sampler, dl::parse_sampler_type);
   dl::EstimatorOptions& estimator = options.estimator;
   estimator.mode = strategy("--mode", mode, dl::parse_estimator_mode);
   const std::string fitted_prefix = "fitted:";
@@ -360,6 +365,7 @@ int main(int argc, char** argv) {
         dl::ImageMetadata meta;
         meta.ints = {{"dl:spp", options.spp}, {"dl:shadowRays", estimator.shadow_rays}};
         meta.strings = {{"dl:seed", std::to_string(options.seed)},
+                        {"dl:sampler", sampler},
                         {"dl:mode", mode_name},
                         {"dl:alpha", alpha},
                         {"dl:falseZeroGuard", estimator.false_zero_guard ? "on" : "off"},
@@ -387,6 +393,7 @@ int main(int argc, char** argv) {
         const double rays = static_cast<double>(stats.camera_rays + stats.shadow_rays);
         frame_stats.update({{"output", file},
                             {"spp", options.spp},
+                            {"sampler", sampler},
                             {"width", film.width},
                             {"height", film.height},
                             {"mode", mode_name},

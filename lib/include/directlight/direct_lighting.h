@@ -10,7 +10,7 @@
 
 #include <directlight/brdf.h>
 #include <directlight/light_sampler.h>
-#include <directlight/rng.h>
+#include <directlight/sampler.h>
 #include <directlight/scene.h>
 
 #include <glm/glm.hpp>
@@ -55,9 +55,10 @@ class DirectLighting {
   // Throws dl::Error for options out of range (a tree leaf size outside [1, 64]).
   DirectLighting(const Scene& scene, EstimatorOptions options);
 
-  // Estimated direct radiance (W sr^-1 m^-2) leaving sp along sp.wo. Every random number comes
-  // from `rng`; `shadow_rays` is incremented by the number of rays cast. Never throws.
-  glm::vec3 estimate(const ShadingPoint& sp, Rng& rng, std::uint64_t& shadow_rays) const;
+  // Estimated direct radiance (W sr^-1 m^-2) leaving sp along sp.wo. Every random number is the
+  // sampler's next dimension, in the order sampler.h names; `shadow_rays` is incremented by the
+  // number of rays cast. Never throws.
+  glm::vec3 estimate(const ShadingPoint& sp, Sampler& sampler, std::uint64_t& shadow_rays) const;
 
   // The union's selection probabilities at sp, one per luminaire (the sun's is 0 in sun+union):
   // the light sampler's pmf of each, summing to 1, or all 0 if it chooses none.
@@ -90,7 +91,7 @@ class DirectLighting {
 };
 
 // The per-light estimate of Eq. 6 with each luminaire's own density: one shadow ray each.
-glm::vec3 estimate_direct_per_light(const Scene& scene, const ShadingPoint& sp, Rng& rng,
+glm::vec3 estimate_direct_per_light(const Scene& scene, const ShadingPoint& sp, Sampler& sampler,
                                     std::uint64_t& shadow_rays);
 
 }  // namespace dl

@@ -12,6 +12,7 @@
 #include <directlight/reference_data.h>
 #include <directlight/render.h>
 #include <directlight/rng.h>
+#include <directlight/sampler.h>
 #include <directlight/scene.h>
 #include <directlight/scene_description.h>
 #include <directlight/scene_loader.h>

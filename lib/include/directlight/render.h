@@ -1,10 +1,12 @@
 #pragma once
-// Rendering direct lighting into a film: per pixel, `spp` samples spread uniformly over the
-// pixel's square (a one-pixel box filter), a pinhole camera ray per sample, and the direct-lighting
-// estimate at the first hit (or the emitted radiance of a luminaire seen directly).
+// Rendering direct lighting into a film: per pixel, `spp` samples spread over the pixel's square
+// (a one-pixel box filter) by the sampler's first dimension, a pinhole camera ray per sample, and
+// the direct-lighting estimate at the first hit (or the emitted radiance of a luminaire seen
+// directly).
 
 #include <directlight/direct_lighting.h>
 #include <directlight/reference_data.h>
+#include <directlight/sampler.h>
 #include <directlight/scene.h>
 
 #include <glm/glm.hpp>
@@ -18,6 +20,7 @@ namespace dl {
 struct RenderOptions {
   int spp = 16;                  // samples per pixel, >= 1
   std::uint64_t seed = 0;        // the same seed gives the same image at any thread count
+  SamplerType sampler = SamplerType::Sobol;  // sampler.h
   int threads = 0;               // 0: all cores
   EstimatorOptions estimator;    // mode, alpha strategy, shadow rays per viewing ray
   // Add the radiance of luminaires seen directly. Without it the film holds the reflected direct
@@ -33,7 +36,9 @@ struct Film {
   int width = 0;
   int height = 0;
   std::vector<glm::vec3> mean;           // mean radiance of the pixel's samples
-  std::vector<glm::vec3> mean_variance;  // variance of that mean (sample variance / spp)
+  // The variance of that mean as if the samples were independent (sample variance / spp): with
+  // the sobol sampler an upper bound, often a loose one.
+  std::vector<glm::vec3> mean_variance;
 
   glm::vec3 at(int x, int y) const { return mean[std::size_t(y) * width + x]; }
 };

@@ -1,0 +1,59 @@
+#pragma once
+// The numbers of a render's samples, dimension by dimension. A pixel's sample k starts with
+// start_pixel_sample(pixel, k); then every get1d()/get2d() is the next dimension, in the order
+// the renderer asks: the pixel jitter, then the estimator's (direct_lighting.h: the sun's point,
+// then for each shadow ray the union's luminaire choice and the point on it; per-light, each
+// luminaire's points in order). Both kinds are deterministic in (seed, pixel, k, dimension), so an
+// image does not depend on the thread count.
+//
+//   independent  every number from PCG32, seeded by (seed, pixel, k): the Rng of rng.h.
+//   sobol        Owen-scrambled Sobol points, padded (Burley 2020, "Practical Hash-based Owen
+//                Scrambling"): each 1D or 2D dimension of a pixel is its own shuffled, scrambled
+//                copy of Sobol's first two dimensions, so every 2D projection of a pixel's first
+//                2^m samples is a (0, m, 2)-net (one point in each elementary interval of area
+//                2^-m) and every 1D one is stratified. Any spp works; powers of two stratify best.
+//
+// A Sampler is a small value: one per thread, never shared. The sample variance of a pixel's
+// sobol samples overestimates the variance of its mean (the points are not independent).
+
+#include <directlight/rng.h>
+
+#include <glm/glm.hpp>
+
+#include <cstdint>
+#include <string_view>
+
+namespace dl {
+
+enum class SamplerType { Independent, Sobol };
+
+SamplerType parse_sampler_type(std::string_view name);  // "independent", "sobol"
+std::string_view to_string(SamplerType t);
+
+class Sampler {
+ public:
+  Sampler(SamplerType type, std::uint64_t seed);
+  // Independent numbers drawn from `rng` in order, with no pixels: for one's own loops and tests.
+  // start_pixel_sample reseeds it like the independent kind.
+  explicit Sampler(Rng rng);
+
+  SamplerType type() const { return type_; }
+
+  // Start sample `index` of pixel `pixel` (any 64-bit id, e.g. y * width + x) at dimension 0.
+  void start_pixel_sample(std::uint64_t pixel, std::uint32_t index);
+
+  float get1d();      // in [0, 1)
+  glm::vec2 get2d();  // in [0, 1)^2
+
+ private:
+  std::uint64_t dimension_seed();
+
+  SamplerType type_;
+  std::uint64_t seed_;
+  std::uint64_t pixel_seed_ = 0;
+  std::uint32_t index_ = 0;
+  std::uint32_t dimension_ = 0;
+  Rng rng_;
+};
+
+}  // namespace dl

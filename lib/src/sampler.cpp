@@ -1,0 +1,111 @@
+// Padded Owen-scrambled Sobol points (Burley 2020), and independent PCG32 numbers.
+
+#include <directlight/sampler.h>
+
+#include "sampling_math.h"
+#include "strategy_names.h"
+
+#include <array>
+#include <utility>
+
+namespace dl {
+namespace {
+
+constexpr std::pair<SamplerType, std::string_view> kSamplerNames[] = {
+    {SamplerType::Independent, "independent"}, {SamplerType::Sobol, "sobol"}};
+
+std::uint32_t reverse_bits(std::uint32_t x) {
+  x = __builtin_bswap32(x);
+  x = ((x & 0x0f0f0f0fu) << 4) | ((x >> 4) & 0x0f0f0f0fu);
+  x = ((x & 0x33333333u) << 2) | ((x >> 2) & 0x33333333u);
+  return ((x & 0x55555555u) << 1) | ((x >> 1) & 0x55555555u);
+}
+
+// A random bijection of 32-bit words in which bit k of the result depends only on bits 0..k of
+// x (Laine & Karras 2011's form, with the constants of Vegdahl's improved hash): every step is
+// an addition, a multiplication by an odd number, or an xor with a multiple by an even one. On
+// bit-reversed values it is therefore a nested uniform (Owen) scramble: the digit of the
+// result at each level depends only on the digits above it.
+std::uint32_t permute_low_to_high(std::uint32_t x, std::uint32_t seed) {
+  x ^= x * 0x3d20adeau;
+  x += seed;
+  x *= (seed >> 16) | 1u;
+  x ^= x * 0x05526c56u;
+  x ^= x * 0x53a22864u;
+  return x;
+}
+
+std::uint32_t owen_scramble(std::uint32_t v, std::uint32_t seed) {
+  return reverse_bits(permute_low_to_high(reverse_bits(v), seed));
+}
+
+// Sobol's second dimension: column j of its generator matrix is c_j, with c_0 = 2^31 and
+// c_j = c_{j-1} xor (c_{j-1} >> 1) (the Pascal matrix mod 2). Tabulated per byte of the index,
+// so a point costs four lookups instead of a loop over 32 bits.
+using ByteTables = std::array<std::array<std::uint32_t, 256>, 4>;
+constexpr ByteTables sobol1_tables() {
+  std::array<std::uint32_t, 32> column{};
+  column[0] = 0x80000000u;
+  for (int j = 1; j < 32; ++j) column[j] = column[j - 1] ^ (column[j - 1] >> 1);
+  ByteTables t{};
+  for (int b = 0; b < 4; ++b)
+    for (std::uint32_t v = 0; v < 256; ++v)
+      for (int k = 0; k < 8; ++k)
+        if (v & (1u << k)) t[b][v] ^= column[8 * b + k];
+  return t;
+}
+constexpr ByteTables kSobol1 = sobol1_tables();
+
+std::uint32_t sobol1(std::uint32_t i) {
+  return kSobol1[0][i & 255u] ^ kSobol1[1][(i >> 8) & 255u] ^ kSobol1[2][(i >> 16) & 255u] ^
+         kSobol1[3][i >> 24];
+}
+
+// 24 bits, so that every value is exactly a float below 1 (2^24 samples keep their strata).
+float to_unit(std::uint32_t v) { return static_cast<float>(v >> 8) * 0x1p-24f; }
+
+}  // namespace
+
+SamplerType parse_sampler_type(std::string_view name) {
+  return detail::parse_name(kSamplerNames, name, "sampler");
+}
+std::string_view to_string(SamplerType t) { return detail::name_of(kSamplerNames, t); }
+
+Sampler::Sampler(SamplerType type, std::uint64_t seed) : type_(type), seed_(seed), rng_(seed, 0) {}
+
+Sampler::Sampler(Rng rng) : type_(SamplerType::Independent), seed_(0), rng_(rng) {}
+
+void Sampler::start_pixel_sample(std::uint64_t pixel, std::uint32_t index) {
+  if (type_ == SamplerType::Independent) {
+    rng_ = Rng::for_sample(seed_, pixel, index);
+    return;
+  }
+  pixel_seed_ = detail::mix64(seed_ ^ detail::mix64(pixel + 0x9e3779b97f4a7c15ull));
+  index_ = index;
+  dimension_ = 0;
+}
+
+// Every dimension of a pixel has its own seeds, so dimensions are independent of one another.
+std::uint64_t Sampler::dimension_seed() {
+  return detail::mix64(pixel_seed_ + 0xd1b54a32d192ed03ull * ++dimension_);
+}
+
+float Sampler::get1d() {
+  if (type_ == SamplerType::Independent) return rng_.uniform();
+  const std::uint64_t h = dimension_seed();
+  // Shuffle the index (a nested scramble of its bits, so the first 2^m indices stay one aligned
+  // block of the sequence), then scramble Sobol's first dimension, reverse_bits(i):
+  // owen_scramble(reverse_bits(i), s) is reverse_bits(permute_low_to_high(i, s)).
+  const std::uint32_t i = owen_scramble(index_, static_cast<std::uint32_t>(h));
+  return to_unit(reverse_bits(permute_low_to_high(i, static_cast<std::uint32_t>(h >> 32))));
+}
+
+glm::vec2 Sampler::get2d() {
+  if (type_ == SamplerType::Independent) return rng_.uniform2();
+  const std::uint64_t h = dimension_seed(), h2 = detail::mix64(h);
+  const std::uint32_t i = owen_scramble(index_, static_cast<std::uint32_t>(h));
+  return {to_unit(reverse_bits(permute_low_to_high(i, static_cast<std::uint32_t>(h >> 32)))),
+          to_unit(owen_scramble(sobol1(i), static_cast<std::uint32_t>(h2)))};
+}
+
+}  // namespace dl

@@ -1,0 +1,163 @@
+// The samplers (sampler.h): sobol's stratification (every 2D projection of a pixel's first 2^m
+// samples is a (0, m, 2)-net, every 1D one is stratified), uniform marginals at any spp,
+// independence across dimensions and pixels, determinism; and that sobol pays: at equal spp a
+// render's error against a reference is lower than with independent numbers.
+
+#include <directlight/error.h>
+#include <directlight/render.h>
+#include <directlight/sampler.h>
+#include <directlight/scene.h>
+
+#include "test_support.h"
+
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <vector>
+
+namespace {
+
+using dl::Sampler;
+using dl::SamplerType;
+
+// The first n samples of `pixel`, dimension by dimension: `dims` 2D dimensions, each preceded by
+// a 1D one (the layout of a union estimate: choice, then point).
+struct Points {
+  std::vector<std::vector<float>> one;     // [dimension][sample]
+  std::vector<std::vector<glm::vec2>> two;  // [dimension][sample]
+};
+Points draw(Sampler& s, std::uint64_t pixel, int n, int dims) {
+  Points p;
+  p.one.assign(dims, std::vector<float>(n));
+  p.two.assign(dims, std::vector<glm::vec2>(n));
+  for (int i = 0; i < n; ++i) {
+    s.start_pixel_sample(pixel, static_cast<std::uint32_t>(i));
+    for (int d = 0; d < dims; ++d) {
+      p.one[d][i] = s.get1d();
+      p.two[d][i] = s.get2d();
+    }
+  }
+  return p;
+}
+
+TEST(Sobol, EveryTwoDimensionalProjectionIsANet) {
+  Sampler s(SamplerType::Sobol, 7);
+  for (int m = 0; m <= 10; ++m) {
+    const int n = 1 << m;
+    for (std::uint64_t pixel : {0ull, 1ull, 12345ull, 0xffffffffffull}) {
+      const Points p = draw(s, pixel, n, 4);
+      for (int d = 0; d < 4; ++d) {
+        // Every elementary interval [a/2^k, (a+1)/2^k) x [b/2^(m-k), (b+1)/2^(m-k)) holds one point.
+        for (int k = 0; k <= m; ++k) {
+          std::vector<int> count(n, 0);
+          for (const glm::vec2& u : p.two[d]) {
+            ASSERT_TRUE(u.x >= 0 && u.x < 1 && u.y >= 0 && u.y < 1);
+            const int a = static_cast<int>(u.x * float(1 << k));
+            const int b = static_cast<int>(u.y * float(1 << (m - k)));
+            ++count[(a << (m - k)) + b];
+          }
+          for (int c : count)
+            ASSERT_EQ(c, 1) << "2D dimension " << d << ", " << n << " samples, intervals 2^-" << k
+                            << " x 2^-" << m - k << ", pixel " << pixel;
+        }
+        std::vector<int> count(n, 0);
+        for (float u : p.one[d]) ++count[static_cast<int>(u * float(n))];
+        for (int c : count) ASSERT_EQ(c, 1) << "1D dimension " << d << ", " << n << " samples";
+      }
+    }
+  }
+}
+
+// Any sample count works: pooled over pixels (each its own scramble), the first n samples of
+// each are uniform in every dimension and in pairs of dimensions, for n that are not powers of 2.
+TEST(Sobol, AnySampleCountIsUniformAndDimensionsAreIndependent) {
+  Sampler s(SamplerType::Sobol, 3);
+  for (int n : {1, 3, 7, 24, 100}) {
+    const int pixels = 40000 / n + 1, bins = 8;
+    std::vector<double> plane(bins * bins, 0), across(bins * bins, 0), line(bins, 0);
+    double total = 0;
+    for (int q = 0; q < pixels; ++q) {
+      const Points p = draw(s, static_cast<std::uint64_t>(q), n, 2);
+      for (int i = 0; i < n; ++i) {
+        auto bin = [&](float u) { return std::min(bins - 1, static_cast<int>(u * float(bins))); };
+        plane[bin(p.two[1][i].x) * bins + bin(p.two[1][i].y)] += 1;
+        across[bin(p.two[0][i].x) * bins + bin(p.two[1][i].y)] += 1;  // two dimensions apart
+        line[bin(p.one[1][i])] += 1;
+        total += 1;
+      }
+    }
+    const std::vector<double> e2(bins * bins, total / (bins * bins)), e1(bins, total / bins);
+    EXPECT_GT(dltest::chi_square_p_value(plane, e2), 1e-4) << n << " samples: one 2D dimension";
+    EXPECT_GT(dltest::chi_square_p_value(across, e2), 1e-4) << n << " samples: two dimensions";
+    EXPECT_GT(dltest::chi_square_p_value(line, e1), 1e-4) << n << " samples: a 1D dimension";
+  }
+}
+
+TEST(Sampler, DeterministicInSeedPixelSampleAndDimension) {
+  for (SamplerType type : {SamplerType::Independent, SamplerType::Sobol}) {
+    Sampler a(type, 11), b(type, 11), c(type, 12);
+    a.start_pixel_sample(5, 3);
+    (void)a.get2d();  // drawing from another sample first changes nothing
+    a.start_pixel_sample(9, 2);
+    b.start_pixel_sample(9, 2);
+    c.start_pixel_sample(9, 2);
+    const glm::vec2 u = a.get2d(), v = b.get2d();
+    const float x = a.get1d(), y = b.get1d();
+    EXPECT_EQ(u, v);
+    EXPECT_EQ(x, y);
+    EXPECT_NE(u, c.get2d()) << "the seed changes nothing";
+    Sampler d(type, 11);
+    d.start_pixel_sample(10, 2);
+    EXPECT_NE(u, d.get2d()) << "neighbouring pixels share numbers";
+  }
+}
+
+TEST(Sampler, NamesParseAndUnknownOnesAreRefused) {
+  EXPECT_EQ(dl::parse_sampler_type("sobol"), SamplerType::Sobol);
+  EXPECT_EQ(dl::parse_sampler_type("independent"), SamplerType::Independent);
+  EXPECT_EQ(dl::to_string(SamplerType::Sobol), "sobol");
+  EXPECT_THROW(dl::parse_sampler_type("halton"), dl::Error);
+}
+
+// --- That it pays ---------------------------------------------------------------------------
+
+double image_mse(const dl::Film& a, const dl::Film& b) {
+  double sum = 0;
+  for (std::size_t p = 0; p < a.mean.size(); ++p) {
+    const glm::dvec3 d = glm::dvec3(a.mean[p]) - glm::dvec3(b.mean[p]);
+    sum += glm::dot(d, d) / 3.0;
+  }
+  return sum / double(a.mean.size());
+}
+
+// At equal spp the sobol film is nearer a high-spp reference than the independent one, on a
+// scene of two area lamps, in per-light and in the union; the two are unbiased alike (the
+// estimator tests compare every estimator against per-light with sobol numbers). The MSE of a
+// film is an average over its pixels, so the comparison does not hang on one pixel's noise.
+TEST(Sobol, LowerErrorThanIndependentNumbersAtEqualSamples) {
+  const dl::Scene scene(dltest::paper_scene("cornell2.json", {24, 24}));
+  for (dl::EstimatorMode mode : {dl::EstimatorMode::PerLight, dl::EstimatorMode::Union}) {
+    dl::RenderOptions o;
+    o.emitted = false;  // reflected light only: what the estimators change
+    o.threads = 2;
+    o.estimator.mode = mode;
+    o.spp = 4096;
+    o.seed = 99;
+    o.sampler = SamplerType::Independent;
+    const dl::Film reference = dl::render(scene, o);
+    for (int spp : {16, 64}) {
+      double mse[2] = {0, 0};
+      for (int t = 0; t < 2; ++t) {
+        o.sampler = t == 0 ? SamplerType::Independent : SamplerType::Sobol;
+        o.spp = spp;
+        o.seed = 1;
+        mse[t] = image_mse(dl::render(scene, o), reference);
+      }
+      std::printf("  %s at %d spp: MSE sobol / independent = %.3f\n",
+                  std::string(dl::to_string(mode)).c_str(), spp, mse[1] / mse[0]);
+      EXPECT_LT(mse[1], 0.5 * mse[0]) << dl::to_string(mode) << " at " << spp << " spp";
+    }
+  }
+}
+
+}  // namespace
