@@ -34,6 +34,7 @@ find_package(glm CONFIG REQUIRED)
 find_package(embree 3 CONFIG REQUIRED)
 find_package(TBB CONFIG REQUIRED)
 find_package(OpenImageIO CONFIG REQUIRED)
+find_package(OpenEXR CONFIG REQUIRED)  # EXR files without loading OpenImageIO (exr_image.h)
 # Debian 12's OpenImageIO package lists /usr/include/opencv4 among its include directories
 # although OpenCV is not one of its dependencies; drop include directories that do not exist.
 get_target_property(_dl_oiio_inc OpenImageIO::OpenImageIO INTERFACE_INCLUDE_DIRECTORIES)

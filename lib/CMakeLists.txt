@@ -4,12 +4,14 @@ add_library(directlight
   src/brdf.cpp
   src/direct_lighting.cpp
   src/display_transform.cpp
+  src/exr_image.cpp
   src/image_io.cpp
   src/import_gltf.cpp
   src/import_obj.cpp
   src/light_samplers.cpp
   src/light_tree.cpp
   src/luminaire.cpp
+  src/oiio_module.cpp
   src/reference_data.cpp
   src/render.cpp
   src/rng.cpp
@@ -39,9 +41,29 @@ target_include_directories(directlight
 # glm is the only dependency the public headers expose.
 target_link_libraries(directlight
   PUBLIC glm::glm
-  PRIVATE $<BUILD_INTERFACE:dl_warnings> embree TBB::tbb OpenImageIO::OpenImageIO
+  PRIVATE $<BUILD_INTERFACE:dl_warnings> embree TBB::tbb OpenEXR::OpenEXR OpenImageIO::OpenImageIO_Util
           PkgConfig::OpenColorIO nlohmann_json::nlohmann_json tinyobjloader::tinyobjloader
-          TinyGLTF::TinyGLTF)
+          TinyGLTF::TinyGLTF ${CMAKE_DL_LIBS})
+# Load only what is used: no NEEDED entry for a library none of our code calls.
+target_link_options(directlight PRIVATE LINKER:--as-needed)
+
+# Display images (.png, .jpg, .tif) go through OpenImageIO, whose plugins' 260 libraries take
+# 0.4 s to load: a shared libdirectlight loads it from a module of its own on the first display
+# image (src/oiio_image.h); a static one links it in.
+if(BUILD_SHARED_LIBS)
+  add_library(directlight_oiio MODULE src/oiio_image.cpp)
+  set_target_properties(directlight_oiio PROPERTIES
+    LIBRARY_OUTPUT_DIRECTORY ${CMAKE_CURRENT_BINARY_DIR}/directlight CXX_VISIBILITY_PRESET hidden)
+  target_include_directories(directlight_oiio PRIVATE include src)
+  target_link_libraries(directlight_oiio PRIVATE dl_warnings glm::glm OpenImageIO::OpenImageIO)
+  target_link_options(directlight_oiio PRIVATE LINKER:--as-needed)
+  add_dependencies(directlight directlight_oiio)  # whatever runs the library can write images
+  install(TARGETS directlight_oiio LIBRARY DESTINATION ${CMAKE_INSTALL_LIBDIR}/directlight)
+else()
+  target_sources(directlight PRIVATE src/oiio_image.cpp)
+  target_compile_definitions(directlight PRIVATE DL_OIIO_LINKED)
+  target_link_libraries(directlight PRIVATE OpenImageIO::OpenImageIO)
+endif()
 
 # --- Install: headers, library, CMake package, pkg-config file ---
 install(TARGETS directlight EXPORT directlightTargets

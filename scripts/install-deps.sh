@@ -8,7 +8,7 @@ cd "$(dirname "$0")/.."
 packages=(
   build-essential cmake ninja-build pkg-config git
   libembree-dev libtbb-dev
-  libopenimageio-dev openimageio-tools libopencolorio-dev
+  libopenimageio-dev openimageio-tools libopencolorio-dev libopenexr-dev
   libglm-dev libceres-dev
   nlohmann-json3-dev libtinyobjloader-dev libtinygltf-dev libstb-dev libcli11-dev
   libgtest-dev libgmock-dev libbenchmark-dev libboost-dev

@@ -293,7 +293,10 @@ def test_frame_range_renders_exactly_those_frames(farm, spec):
     pixels = [exr_pixels(r.out / n) for n in names]
     for a, b, pa, pb in zip(names, names[1:], pixels, pixels[1:]):
         assert not np.array_equal(pa, pb), f"{a} and {b} are the same image"
-        assert pb.mean() < pa.mean()
+        # Over the pixels that see no lamp directly: at 2 spp a lamp's edge that the moving camera
+        # brings into one sample of a pixel outweighs the dimming in the image mean.
+        lit = (pa.max(axis=2) < 1.0) & (pb.max(axis=2) < 1.0)
+        assert pb[lit].mean() < pa[lit].mean(), f"{b} is not darker than {a}"
 
 
 PATTERNS = {
