@@ -32,7 +32,8 @@ file(READ ${DL_OCIO_CONFIG} DL_OCIO_CONFIG_TEXT)
 configure_file(src/builtin_ocio_config.h.in ${CMAKE_CURRENT_BINARY_DIR}/generated/builtin_ocio_config.h @ONLY)
 set_target_properties(directlight PROPERTIES
   VERSION ${PROJECT_VERSION} SOVERSION ${PROJECT_VERSION_MAJOR}
-  CXX_VISIBILITY_PRESET default EXPORT_NAME directlight)
+  # Only what DL_API marks (directlight/export.h) is exported.
+  CXX_VISIBILITY_PRESET hidden VISIBILITY_INLINES_HIDDEN ON EXPORT_NAME directlight)
 target_compile_features(directlight PUBLIC cxx_std_20)
 target_include_directories(directlight
   PUBLIC $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include>

@@ -18,6 +18,11 @@ foreach(name IN LISTS DL_TESTS)
     gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 300)
   endif()
 endforeach()
+# Tests of internals the library does not export: their own copy of the sources they test.
+target_sources(luminaire_sampling_test PRIVATE
+  ${PROJECT_SOURCE_DIR}/lib/src/triangle_sampling.cpp ${PROJECT_SOURCE_DIR}/lib/src/sphere_sampling.cpp)
+target_sources(import_test PRIVATE
+  ${PROJECT_SOURCE_DIR}/lib/src/import_obj.cpp ${PROJECT_SOURCE_DIR}/lib/src/import_gltf.cpp)
 
 # --- The installed package, used as a user would: find_package and pkg-config ---
 set(DL_INSTALL_TREE ${CMAKE_BINARY_DIR}/consumer/install)

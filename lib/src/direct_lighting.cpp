@@ -62,20 +62,23 @@ LightSampleContext DirectLighting::context(const ShadingPoint& sp) {
   return ctx;
 }
 
-glm::vec3 DirectLighting::light_estimate(std::size_t i, const ShadingPoint& sp, glm::vec2 u,
-                                         std::uint64_t& rays) const {
-  return light_estimate(i, context(sp), u, rays);
-}
-
-glm::vec3 DirectLighting::light_estimate(std::size_t i, const LightSampleContext& ctx, glm::vec2 u,
-                                         std::uint64_t& rays) const {
+bool DirectLighting::shadow_ray(std::size_t i, const LightSampleContext& ctx, glm::vec2 u,
+                                float weight, ShadowRay& out) const {
   const LightSample s = scene_->lights().sample(i, ctx.p, ctx.n, u);
   const glm::vec3 value = detail::unoccluded(s, ctx);
-  if (value == glm::vec3(0.0f)) return value;
-  const Ray shadow = std::isinf(s.distance) ? Scene::spawn(ctx.p, ctx.n, s.wi)
-                                            : Scene::spawn_to(ctx.p, ctx.n, s.point, s.normal);
+  if (value == glm::vec3(0.0f)) return false;
+  out.ray = std::isinf(s.distance) ? Scene::spawn(ctx.p, ctx.n, s.wi)
+                                   : Scene::spawn_to(ctx.p, ctx.n, s.point, s.normal);
+  out.value = value * weight;
+  return true;
+}
+
+glm::vec3 DirectLighting::light_estimate(std::size_t i, const ShadingPoint& sp, glm::vec2 u,
+                                         std::uint64_t& rays) const {
+  ShadowRay q;
+  if (!shadow_ray(i, context(sp), u, 1.0f, q)) return glm::vec3(0.0f);
   ++rays;
-  return scene_->occluded(shadow) ? glm::vec3(0.0f) : value;
+  return scene_->occluded(q.ray) ? glm::vec3(0.0f) : q.value;
 }
 
 void DirectLighting::features(const ShadingPoint& sp, std::span<LuminaireFeatures> out) const {
@@ -86,13 +89,13 @@ void DirectLighting::alphas(const ShadingPoint& sp, std::span<float> out) const 
   sampler_->pmfs(context(sp), out);
 }
 
-glm::vec3 DirectLighting::estimate(const ShadingPoint& sp, Sampler& sampler,
-                                   std::uint64_t& rays) const {
+template <typename Emit>
+void DirectLighting::generate(const ShadingPoint& sp, Sampler& sampler, Emit&& emit) const {
   const LightSet& lights = scene_->lights();
   const LightSampleContext ctx = context(sp);
   const int k = options_.shadow_rays;
   const float inv_k = 1.0f / static_cast<float>(k);
-  glm::vec3 sum(0.0f);
+  ShadowRay q;
 
   if (options_.mode == EstimatorMode::PerLight) {
     // Eq. 6: every luminaire, each with K samples of its own density.
@@ -100,17 +103,17 @@ glm::vec3 DirectLighting::estimate(const ShadingPoint& sp, Sampler& sampler,
       const bool contributes = lights.can_contribute(i, sp.point, sp.normal);
       for (int j = 0; j < k; ++j) {
         const glm::vec2 u = sampler.get2d();  // drawn even when skipped: dimensions stay put
-        if (contributes) sum += light_estimate(i, ctx, u, rays) * inv_k;
+        if (contributes && shadow_ray(i, ctx, u, inv_k, q)) emit(q);
       }
     }
-    return sum;
+    return;
   }
 
   // sec. 5: the sun on its own, then the union of the rest.
   if (options_.mode == EstimatorMode::SunPlusUnion && sun_ >= 0) {
     const glm::vec2 u = sampler.get2d();
-    if (lights.can_contribute(static_cast<std::size_t>(sun_), sp.point, sp.normal))
-      sum += light_estimate(static_cast<std::size_t>(sun_), ctx, u, rays);
+    const auto sun = static_cast<std::size_t>(sun_);
+    if (lights.can_contribute(sun, sp.point, sp.normal) && shadow_ray(sun, ctx, u, 1.0f, q)) emit(q);
   }
 
   // Eq. 7 and 8: K luminaires from the sampler, each with a point of its own density, weighed
@@ -127,9 +130,23 @@ glm::vec3 DirectLighting::estimate(const ShadingPoint& sp, Sampler& sampler,
     }
     sampler_->sample_many(ctx, std::span<const float>(u_select, m), std::span<SampledLight>(chosen, m));
     for (int j = 0; j < m; ++j)
-      if (chosen[j].p > 0.0f)
-        sum += light_estimate(chosen[j].index, ctx, u_point[j], rays) * (inv_k / chosen[j].p);
+      if (chosen[j].p > 0.0f && shadow_ray(chosen[j].index, ctx, u_point[j], inv_k / chosen[j].p, q))
+        emit(q);
   }
+}
+
+void DirectLighting::shadow_rays(const ShadingPoint& sp, Sampler& sampler,
+                                 std::vector<ShadowRay>& out) const {
+  generate(sp, sampler, [&](const ShadowRay& q) { out.push_back(q); });
+}
+
+glm::vec3 DirectLighting::estimate(const ShadingPoint& sp, Sampler& sampler,
+                                   std::uint64_t& rays) const {
+  glm::vec3 sum(0.0f);
+  generate(sp, sampler, [&](const ShadowRay& q) {
+    ++rays;
+    if (!scene_->occluded(q.ray)) sum += q.value;
+  });
   return sum;
 }
 

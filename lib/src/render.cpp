@@ -90,6 +90,77 @@ class Progress {
   std::mutex mutex_;
 };
 
+// Samples traced together: their camera rays in one call to Embree's stream API, then all the
+// shadow rays their estimates ask for in another. Every buffer is kept from batch to batch, so
+// the render loop allocates nothing once the first batches have sized them.
+class Batch {
+ public:
+  static constexpr std::size_t kBatch = 64;
+
+  Batch(SamplerType type, std::uint64_t seed) : samplers_(kBatch, Sampler(type, seed)) {
+    x.reserve(kBatch);
+    camera_rays.reserve(kBatch);
+  }
+
+  // A new sample of pixel column x: its sampler, to start; its camera ray is camera_rays.back().
+  Sampler& add(int column) {
+    x.push_back(column);
+    camera_rays.emplace_back();
+    return samplers_[x.size() - 1];
+  }
+  std::size_t size() const { return x.size(); }
+  bool full() const { return x.size() == kBatch; }
+  void clear() {
+    x.clear();
+    camera_rays.clear();
+  }
+
+  // Traces the batch: radiance[j] is sample j's estimate. Returns the shadow rays cast.
+  std::size_t trace(const Scene& scene, const DirectLighting& direct, bool emitted) {
+    const std::size_t n = size();
+    hits_.resize(n);
+    emitted_.assign(n, glm::vec3(0.0f));
+    scene.intersect(camera_rays, hits_, true);
+    queries_.clear();
+    owners_.clear();
+    for (std::size_t j = 0; j < n; ++j) {
+      if (!hits_[j]) continue;
+      const glm::vec3 dir = camera_rays[j].direction;
+      if (emitted) emitted_[j] = scene.emitted(*hits_[j], dir);
+      direct.shadow_rays(shading_point(*hits_[j], dir), samplers_[j], queries_);
+      owners_.resize(queries_.size(), static_cast<std::uint32_t>(j));
+    }
+    shadow_.resize(queries_.size());
+    for (std::size_t q = 0; q < queries_.size(); ++q) shadow_[q] = queries_[q].ray;
+    if (blocked_size_ < queries_.size()) {
+      blocked_size_ = std::max(queries_.size(), 2 * blocked_size_);
+      blocked_ = std::make_unique<bool[]>(blocked_size_);
+    }
+    const std::span<bool> blocked(blocked_.get(), queries_.size());
+    scene.occluded(shadow_, blocked);
+    // Each sample's shadow rays in their order, as DirectLighting::estimate adds them.
+    radiance.assign(n, glm::vec3(0.0f));
+    for (std::size_t q = 0; q < queries_.size(); ++q)
+      if (!blocked[q]) radiance[owners_[q]] += queries_[q].value;
+    for (std::size_t j = 0; j < n; ++j) radiance[j] += emitted_[j];
+    return queries_.size();
+  }
+
+  std::vector<int> x;  // the pixel column of each sample
+  std::vector<Ray> camera_rays;
+  std::vector<glm::vec3> radiance;
+
+ private:
+  std::vector<Sampler> samplers_;
+  std::vector<std::optional<SurfaceHit>> hits_;
+  std::vector<glm::vec3> emitted_;
+  std::vector<ShadowRay> queries_;
+  std::vector<std::uint32_t> owners_;
+  std::vector<Ray> shadow_;
+  std::unique_ptr<bool[]> blocked_;
+  std::size_t blocked_size_ = 0;
+};
+
 }  // namespace
 
 Film render(const Scene& scene, const RenderOptions& options, RenderStats* stats) {
@@ -109,31 +180,41 @@ Film render(const Scene& scene, const RenderOptions& options, RenderStats* stats
 
   parallel_range(options.threads, h, 1, [&](int y0, int y1) {
     std::uint64_t& rays = shadow_rays.local();
-    Sampler sampler(options.sampler, options.seed);
+    Batch batch(options.sampler, options.seed);
+    std::vector<glm::dvec3> sum(w), sum2(w);
     for (int y = y0; y != y1; ++y) {
+      std::fill(sum.begin(), sum.end(), glm::dvec3(0.0));
+      std::fill(sum2.begin(), sum2.end(), glm::dvec3(0.0));
+      // The row's samples in batches of kBatch, pixel by pixel: the camera rays of one batch
+      // are a few neighbouring pixels' (coherent), then all their shadow rays are traced.
+      auto trace = [&] {
+        rays += batch.trace(scene, direct, options.emitted);
+        for (std::size_t j = 0; j < batch.size(); ++j) {
+          const glm::dvec3 v(batch.radiance[j]);
+          sum[batch.x[j]] += v;
+          sum2[batch.x[j]] += v * v;
+        }
+        batch.clear();
+      };
       for (int x = 0; x < w; ++x) {
         const std::size_t pixel = std::size_t(y) * w + x;
-        // Sums of the samples and of their squares, in double: spp may be in the millions.
-        glm::dvec3 sum(0.0), sum2(0.0);
         for (int k = 0; k < spp; ++k) {
+          Sampler& sampler = batch.add(x);
           sampler.start_pixel_sample(pixel, static_cast<std::uint32_t>(k));
           const glm::vec2 jitter = sampler.get2d();
-          const glm::vec3 dir = camera.direction(static_cast<float>(x) + jitter.x,
-                                                 static_cast<float>(y) + jitter.y);
-          glm::vec3 radiance(0.0f);
-          if (auto hit = scene.intersect(Ray{camera.origin, dir})) {
-            radiance = direct.estimate(shading_point(*hit, dir), sampler, rays);
-            if (options.emitted) radiance += scene.emitted(*hit, dir);
-          }
-          const glm::dvec3 v(radiance);
-          sum += v;
-          sum2 += v * v;
+          batch.camera_rays.back() = Ray{camera.origin, camera.direction(static_cast<float>(x) + jitter.x,
+                                                                          static_cast<float>(y) + jitter.y)};
+          if (batch.full()) trace();
         }
-        const double n = spp;
-        const glm::dvec3 mean = sum / n;
+      }
+      if (batch.size()) trace();
+      const double n = spp;
+      for (int x = 0; x < w; ++x) {
+        const std::size_t pixel = std::size_t(y) * w + x;
+        const glm::dvec3 mean = sum[x] / n;
         film.mean[pixel] = glm::vec3(mean);
         film.mean_variance[pixel] =
-            spp > 1 ? glm::vec3(glm::max(sum2 - sum * mean, 0.0) / (n * (n - 1.0))) : glm::vec3(0.0f);
+            spp > 1 ? glm::vec3(glm::max(sum2[x] - sum[x] * mean, 0.0) / (n * (n - 1.0))) : glm::vec3(0.0f);
       }
       progress.add(1);
     }

@@ -14,7 +14,8 @@ namespace {
 constexpr std::pair<SamplerType, std::string_view> kSamplerNames[] = {
     {SamplerType::Independent, "independent"}, {SamplerType::Sobol, "sobol"}};
 
-std::uint32_t reverse_bits(std::uint32_t x) {
+// Everything below runs a few times per sample: always inlined.
+[[gnu::always_inline]] inline std::uint32_t reverse_bits(std::uint32_t x) {
   x = __builtin_bswap32(x);
   x = ((x & 0x0f0f0f0fu) << 4) | ((x >> 4) & 0x0f0f0f0fu);
   x = ((x & 0x33333333u) << 2) | ((x >> 2) & 0x33333333u);
@@ -26,7 +27,7 @@ std::uint32_t reverse_bits(std::uint32_t x) {
 // an addition, a multiplication by an odd number, or an xor with a multiple by an even one. On
 // bit-reversed values it is therefore a nested uniform (Owen) scramble: the digit of the
 // result at each level depends only on the digits above it.
-std::uint32_t permute_low_to_high(std::uint32_t x, std::uint32_t seed) {
+[[gnu::always_inline]] inline std::uint32_t permute_low_to_high(std::uint32_t x, std::uint32_t seed) {
   x ^= x * 0x3d20adeau;
   x += seed;
   x *= (seed >> 16) | 1u;
@@ -35,18 +36,20 @@ std::uint32_t permute_low_to_high(std::uint32_t x, std::uint32_t seed) {
   return x;
 }
 
-std::uint32_t owen_scramble(std::uint32_t v, std::uint32_t seed) {
-  return reverse_bits(permute_low_to_high(reverse_bits(v), seed));
-}
-
-// Sobol's second dimension: column j of its generator matrix is c_j, with c_0 = 2^31 and
-// c_j = c_{j-1} xor (c_{j-1} >> 1) (the Pascal matrix mod 2). Tabulated per byte of the index,
-// so a point costs four lookups instead of a loop over 32 bits.
+// Sobol's second dimension, bit-reversed: column j of its generator matrix is c_j, with
+// c_0 = 2^31 and c_j = c_{j-1} xor (c_{j-1} >> 1) (the Pascal matrix mod 2). Tabulated per byte
+// of the index, so a point costs four lookups instead of a loop over 32 bits; kept bit-reversed
+// because the scramble works on reversed bits.
 using ByteTables = std::array<std::array<std::uint32_t, 256>, 4>;
 constexpr ByteTables sobol1_tables() {
   std::array<std::uint32_t, 32> column{};
   column[0] = 0x80000000u;
   for (int j = 1; j < 32; ++j) column[j] = column[j - 1] ^ (column[j - 1] >> 1);
+  for (std::uint32_t& c : column) {
+    std::uint32_t r = 0;
+    for (int b = 0; b < 32; ++b) r |= ((c >> b) & 1u) << (31 - b);
+    c = r;
+  }
   ByteTables t{};
   for (int b = 0; b < 4; ++b)
     for (std::uint32_t v = 0; v < 256; ++v)
@@ -56,13 +59,13 @@ constexpr ByteTables sobol1_tables() {
 }
 constexpr ByteTables kSobol1 = sobol1_tables();
 
-std::uint32_t sobol1(std::uint32_t i) {
+[[gnu::always_inline]] inline std::uint32_t sobol1_reversed(std::uint32_t i) {
   return kSobol1[0][i & 255u] ^ kSobol1[1][(i >> 8) & 255u] ^ kSobol1[2][(i >> 16) & 255u] ^
          kSobol1[3][i >> 24];
 }
 
 // 24 bits, so that every value is exactly a float below 1 (2^24 samples keep their strata).
-float to_unit(std::uint32_t v) { return static_cast<float>(v >> 8) * 0x1p-24f; }
+[[gnu::always_inline]] inline float to_unit(std::uint32_t v) { return static_cast<float>(v >> 8) * 0x1p-24f; }
 
 }  // namespace
 
@@ -81,7 +84,7 @@ void Sampler::start_pixel_sample(std::uint64_t pixel, std::uint32_t index) {
     return;
   }
   pixel_seed_ = detail::mix64(seed_ ^ detail::mix64(pixel + 0x9e3779b97f4a7c15ull));
-  index_ = index;
+  reversed_index_ = reverse_bits(index);
   dimension_ = 0;
 }
 
@@ -90,22 +93,25 @@ std::uint64_t Sampler::dimension_seed() {
   return detail::mix64(pixel_seed_ + 0xd1b54a32d192ed03ull * ++dimension_);
 }
 
+// Owen scrambling of a value v is reverse_bits(permute_low_to_high(reverse_bits(v), seed)). A
+// dimension shuffles the sample index so (a nested scramble of its bits: the first 2^m indices
+// stay one aligned block of the sequence, a (0, m, 2)-net), then scrambles the Sobol points
+// there: the first, reverse_bits(i), is scrambled as reverse_bits(permute_low_to_high(i, s)).
 float Sampler::get1d() {
   if (type_ == SamplerType::Independent) return rng_.uniform();
   const std::uint64_t h = dimension_seed();
-  // Shuffle the index (a nested scramble of its bits, so the first 2^m indices stay one aligned
-  // block of the sequence), then scramble Sobol's first dimension, reverse_bits(i):
-  // owen_scramble(reverse_bits(i), s) is reverse_bits(permute_low_to_high(i, s)).
-  const std::uint32_t i = owen_scramble(index_, static_cast<std::uint32_t>(h));
+  const std::uint32_t i =
+      reverse_bits(permute_low_to_high(reversed_index_, static_cast<std::uint32_t>(h)));
   return to_unit(reverse_bits(permute_low_to_high(i, static_cast<std::uint32_t>(h >> 32))));
 }
 
 glm::vec2 Sampler::get2d() {
   if (type_ == SamplerType::Independent) return rng_.uniform2();
   const std::uint64_t h = dimension_seed(), h2 = detail::mix64(h);
-  const std::uint32_t i = owen_scramble(index_, static_cast<std::uint32_t>(h));
+  const std::uint32_t i =
+      reverse_bits(permute_low_to_high(reversed_index_, static_cast<std::uint32_t>(h)));
   return {to_unit(reverse_bits(permute_low_to_high(i, static_cast<std::uint32_t>(h >> 32)))),
-          to_unit(owen_scramble(sobol1(i), static_cast<std::uint32_t>(h2)))};
+          to_unit(reverse_bits(permute_low_to_high(sobol1_reversed(i), static_cast<std::uint32_t>(h2))))};
 }
 
 }  // namespace dl

@@ -8,6 +8,7 @@
 
 #include <embree3/rtcore.h>
 
+#include <algorithm>
 #include <bit>
 #include <cmath>
 #include <mutex>
@@ -187,28 +188,40 @@ Scene::~Scene() = default;
 Scene::Scene(Scene&&) noexcept = default;
 Scene& Scene::operator=(Scene&&) noexcept = default;
 
-std::optional<SurfaceHit> Scene::intersect(const Ray& ray) const {
-  RTCIntersectContext context;
-  rtcInitIntersectContext(&context);
+namespace {
+
+RTCRay embree_ray(const Ray& ray) {
+  RTCRay r;
+  r.org_x = ray.origin.x;
+  r.org_y = ray.origin.y;
+  r.org_z = ray.origin.z;
+  r.dir_x = ray.direction.x;
+  r.dir_y = ray.direction.y;
+  r.dir_z = ray.direction.z;
+  r.tnear = 0.0f;
+  r.tfar = ray.tmax;
+  r.time = 0.0f;
+  r.mask = ~0u;
+  r.id = 0;
+  r.flags = 0;
+  return r;
+}
+
+RTCRayHit embree_ray_hit(const Ray& ray) {
   RTCRayHit rh;
-  rh.ray.org_x = ray.origin.x;
-  rh.ray.org_y = ray.origin.y;
-  rh.ray.org_z = ray.origin.z;
-  rh.ray.dir_x = ray.direction.x;
-  rh.ray.dir_y = ray.direction.y;
-  rh.ray.dir_z = ray.direction.z;
-  rh.ray.tnear = 0.0f;
-  rh.ray.tfar = ray.tmax;
-  rh.ray.time = 0.0f;
-  rh.ray.mask = ~0u;
-  rh.ray.id = 0;
-  rh.ray.flags = 0;
+  rh.ray = embree_ray(ray);
   rh.hit.geomID = RTC_INVALID_GEOMETRY_ID;
   rh.hit.instID[0] = RTC_INVALID_GEOMETRY_ID;
-  rtcIntersect1(impl_->scene, &context, &rh);
-  if (rh.hit.geomID == RTC_INVALID_GEOMETRY_ID) return std::nullopt;
+  return rh;
+}
 
-  const GeometryInfo& g = impl_->geometries[rh.hit.geomID];
+// Rays per call of Embree's stream API: the arrays live on the stack.
+constexpr std::size_t kStream = 64;
+
+std::optional<SurfaceHit> surface_hit(const std::vector<GeometryInfo>& geometries, const Ray& ray,
+                                      const RTCRayHit& rh) {
+  if (rh.hit.geomID == RTC_INVALID_GEOMETRY_ID) return std::nullopt;
+  const GeometryInfo& g = geometries[rh.hit.geomID];
   SurfaceHit hit;
   hit.t = rh.ray.tfar;
   hit.geometry = rh.hit.geomID;
@@ -230,24 +243,49 @@ std::optional<SurfaceHit> Scene::intersect(const Ray& ray) const {
   return hit;
 }
 
+}  // namespace
+
+std::optional<SurfaceHit> Scene::intersect(const Ray& ray) const {
+  RTCIntersectContext context;
+  rtcInitIntersectContext(&context);
+  RTCRayHit rh = embree_ray_hit(ray);
+  rtcIntersect1(impl_->scene, &context, &rh);
+  return surface_hit(impl_->geometries, ray, rh);
+}
+
 bool Scene::occluded(const Ray& ray) const {
   RTCIntersectContext context;
   rtcInitIntersectContext(&context);
-  RTCRay r;
-  r.org_x = ray.origin.x;
-  r.org_y = ray.origin.y;
-  r.org_z = ray.origin.z;
-  r.dir_x = ray.direction.x;
-  r.dir_y = ray.direction.y;
-  r.dir_z = ray.direction.z;
-  r.tnear = 0.0f;
-  r.tfar = ray.tmax;
-  r.time = 0.0f;
-  r.mask = ~0u;
-  r.id = 0;
-  r.flags = 0;
+  RTCRay r = embree_ray(ray);
   rtcOccluded1(impl_->scene, &context, &r);
   return r.tfar < 0.0f;  // Embree marks an occluded ray with tfar = -inf
+}
+
+void Scene::intersect(std::span<const Ray> rays, std::span<std::optional<SurfaceHit>> hits,
+                      bool coherent) const {
+  RTCIntersectContext context;
+  rtcInitIntersectContext(&context);
+  if (coherent) context.flags = RTC_INTERSECT_CONTEXT_FLAG_COHERENT;
+  RTCRayHit rh[kStream];
+  for (std::size_t i0 = 0; i0 < rays.size(); i0 += kStream) {
+    const std::size_t n = std::min(kStream, rays.size() - i0);
+    for (std::size_t i = 0; i < n; ++i) rh[i] = embree_ray_hit(rays[i0 + i]);
+    rtcIntersect1M(impl_->scene, &context, rh, static_cast<unsigned>(n), sizeof(RTCRayHit));
+    for (std::size_t i = 0; i < n; ++i) hits[i0 + i] = surface_hit(impl_->geometries, rays[i0 + i], rh[i]);
+  }
+}
+
+void Scene::occluded(std::span<const Ray> rays, std::span<bool> blocked, bool coherent) const {
+  RTCIntersectContext context;
+  rtcInitIntersectContext(&context);
+  if (coherent) context.flags = RTC_INTERSECT_CONTEXT_FLAG_COHERENT;
+  RTCRay r[kStream];
+  for (std::size_t i0 = 0; i0 < rays.size(); i0 += kStream) {
+    const std::size_t n = std::min(kStream, rays.size() - i0);
+    for (std::size_t i = 0; i < n; ++i) r[i] = embree_ray(rays[i0 + i]);
+    rtcOccluded1M(impl_->scene, &context, r, static_cast<unsigned>(n), sizeof(RTCRay));
+    for (std::size_t i = 0; i < n; ++i) blocked[i0 + i] = r[i].tfar < 0.0f;
+  }
 }
 
 Ray Scene::spawn(const glm::vec3& p, const glm::vec3& n, const glm::vec3& dir) {

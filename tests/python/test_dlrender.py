@@ -626,3 +626,36 @@ def test_default_tree_renders_a_scene_without_luminaires(dlrender, tiny_descript
                            (write_scene(tmp_path / "sunlit.json", sunlit), b)])
     ia, ib = read_images(a, b)
     assert ia.pixels.max() == 0.0 and ib.pixels.mean() > 0.0
+
+
+# ------------------------------------------------------------------------------------------------
+# Start-up: OpenImageIO is loaded only for display images
+
+
+def test_exr_needs_no_openimageio_and_a_missing_module_is_a_clear_error(dlrender, tiny_scene,
+                                                                       tmp_path):
+    """libdirectlight writes EXR through OpenEXR and loads OpenImageIO's module (directlight/
+    beside the library) only for .png/.jpg/.tif: without the module, EXR still works and a PNG
+    is refused with one line naming the module, leaving no file."""
+    alone = tmp_path / "alone"
+    alone.mkdir()
+    library = dlrender.resolve().parents[1] / "lib"  # build/release/tools/dlrender
+    copies = list(library.glob("libdirectlight.so*"))
+    assert copies and (library / "directlight" / "libdirectlight_oiio.so").is_file(), library
+    for so in copies:
+        shutil.copy2(so, alone / so.name, follow_symlinks=False)
+    env = dict(os.environ, LD_LIBRARY_PATH=str(alone))  # before dlrender's own RUNPATH
+
+    def render(out):
+        return subprocess.run([str(dlrender), str(tiny_scene), "-o", str(out), "--spp", "1", "-q"],
+                              capture_output=True, text=True, timeout=60, env=env)
+
+    exr = render(tmp_path / "a.exr")
+    assert exr.returncode == 0 and exr.stderr == "", exr.stderr
+    assert read_image(tmp_path / "a.exr").pixels.mean() > 0
+    png = render(tmp_path / "a.png")
+    assert png.returncode == 1
+    lines = png.stderr.splitlines()
+    assert len(lines) == 1 and lines[0].startswith("dlrender: error: "), lines
+    assert "OpenImageIO module" in lines[0] and "libdirectlight_oiio.so" in lines[0], lines
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["a.exr", "alone", "tiny"]

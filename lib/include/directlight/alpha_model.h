@@ -16,6 +16,7 @@
 // theta = 0 is uniform, theta_estimate = 1 is `estimate` (up to the clamp), theta_power = 1 is
 // `power`, and theta_solid_angle = 1 is the unoccluded solid angle's share.
 
+#include <directlight/export.h>
 #include <algorithm>
 #include <array>
 #include <cmath>
@@ -46,7 +47,7 @@ inline constexpr std::array<std::string_view, kFeatureCount> kFeatureNames = {
 inline constexpr float kUndefined = -1.0f;
 inline constexpr double kFeatureClamp = 1e-6;
 
-struct LuminaireFeatures {
+struct DL_API LuminaireFeatures {
   std::array<float, kFeatureCount> value{};  // >= 0, or kUndefined
   bool contributes = false;  // in the union and can_contribute at x: alpha_i > 0 iff this holds
   bool is_sun = false;
@@ -62,19 +63,19 @@ inline constexpr double kMinFloor = 1e-3;  // floor is in [kMinFloor, 1]
 inline constexpr double kMaxExponent = 10.0;  // each feature's exponent is in [-10, 10]
 inline constexpr double kMaxSunBias = 20.0;   // the sun's bias is in [-20, 20]
 
-struct AlphaModel {
+struct DL_API AlphaModel {
   // The start of every fit: `estimate` with the default false-zero floor of 0.1.
   std::array<double, kParameterCount> theta = {1, 0, 0, 0, 0, 0, 0, 0.1};
 };
 
 // Reads the "parameters" object of a params.json written by dlfit: every name of kParameterNames,
 // finite and within the bounds above. Throws dl::Error naming the file and what is wrong.
-AlphaModel load_alpha_model(const std::string& path);
+DL_API AlphaModel load_alpha_model(const std::string& path);
 
 // g_ik = log(max(f_ik / mean_k, kFeatureClamp)) of the family above for one shading point's
 // luminaires (0 where undefined or not contributing): the part that does not depend on theta.
 using LogFeatures = std::array<float, kFeatureCount>;
-void log_features(std::span<const LuminaireFeatures> f, std::span<LogFeatures> g);
+DL_API void log_features(std::span<const LuminaireFeatures> f, std::span<LogFeatures> g);
 
 // alpha_i from the features and their logs g (log_features), into alpha (same size as f); all 0
 // if none contributes. A template so that dlfit differentiates this very function with Ceres'

@@ -2,6 +2,7 @@
 // Evaluating a scene's animation at a frame: the JSON animation tracks, and the node animations
 // of imported glTF files.
 
+#include <directlight/export.h>
 #include <directlight/scene_description.h>
 
 #include <utility>
@@ -22,13 +23,13 @@ namespace dl {
 //
 // Throws dl::Error if frame is not finite, if fps is not finite and > 0, or if a node's matrix at that time makes mesh
 // positions non-finite or a camera or sun degenerate (e.g. an animated scale of 0).
-SceneDescription at_frame(const SceneDescription& scene, double frame, double fps = 24.0);
+DL_API SceneDescription at_frame(const SceneDescription& scene, double frame, double fps = 24.0);
 
 // The frames the scene's animation covers, inclusive: the `animation` block's [first, last] if the
 // scene has one; else, if an imported glTF file is animated, [1, 1 + ceil(gltf_animation_seconds
 // * fps)], whose last frame is the first at or after the animation's end (times within 1e-4 of a
 // frame count as on it, for float key times); else [1, 1]. Throws dl::Error if fps is not finite
 // and > 0.
-std::pair<int, int> frame_range(const SceneDescription& scene, double fps = 24.0);
+DL_API std::pair<int, int> frame_range(const SceneDescription& scene, double fps = 24.0);
 
 }  // namespace dl

@@ -8,6 +8,7 @@
 // independent union samples (secondary estimators) drawn from one alpha distribution. The union's
 // choice of luminaire is a LightSampler's (light_sampler.h); nothing else picks luminaires.
 
+#include <directlight/export.h>
 #include <directlight/brdf.h>
 #include <directlight/light_sampler.h>
 #include <directlight/sampler.h>
@@ -19,26 +20,33 @@
 #include <memory>
 #include <span>
 #include <string_view>
+#include <vector>
 
 namespace dl {
 
-struct ShadingPoint {
+struct DL_API ShadingPoint {
   glm::vec3 point{0.0f};    // on the surface
   glm::vec3 normal{0.0f};   // unit geometric normal, on the side the viewer is (-wo . normal <= 0)
   glm::vec3 wo{0.0f};       // unit direction towards the viewer
   const Material* material = nullptr;
 };
 
+// One shadow ray of an estimate, and what it adds to the estimate if nothing blocks it.
+struct DL_API ShadowRay {
+  Ray ray;
+  glm::vec3 value{0.0f};
+};
+
 // `auto` is `sun+union` when the scene has a sun, else `union` (resolve_mode).
 enum class EstimatorMode { PerLight, Union, SunPlusUnion, Auto };
 
-EstimatorMode parse_estimator_mode(std::string_view name);  // "per-light", "union", "sun+union",
+DL_API EstimatorMode parse_estimator_mode(std::string_view name);  // "per-light", "union", "sun+union",
                                                             // "auto"
-std::string_view to_string(EstimatorMode m);
+DL_API std::string_view to_string(EstimatorMode m);
 // The mode `auto` stands for with these luminaires (any other mode is itself).
-EstimatorMode resolve_mode(EstimatorMode m, const LightSet& lights);
+DL_API EstimatorMode resolve_mode(EstimatorMode m, const LightSet& lights);
 
-struct EstimatorOptions {
+struct DL_API EstimatorOptions {
   EstimatorMode mode = EstimatorMode::Auto;
   AlphaStrategy alpha = AlphaStrategy::Tree;  // the union's luminaire choice (light_sampler.h)
   // The false-zero guard (LightSamplerOptions::false_zero_guard): off, `estimate` and `center`
@@ -50,7 +58,7 @@ struct EstimatorOptions {
   int tree_leaf_size = 1;    // `tree`: luminaires per cluster, in [1, 64] (1: measured best)
 };
 
-class DirectLighting {
+class DL_API DirectLighting {
  public:
   // Throws dl::Error for options out of range (a tree leaf size outside [1, 64]).
   DirectLighting(const Scene& scene, EstimatorOptions options);
@@ -59,6 +67,12 @@ class DirectLighting {
   // sampler's next dimension, in the order sampler.h names; `shadow_rays` is incremented by the
   // number of rays cast. Never throws.
   glm::vec3 estimate(const ShadingPoint& sp, Sampler& sampler, std::uint64_t& shadow_rays) const;
+
+  // The estimate in two steps, for a renderer that traces rays in batches: appends the shadow
+  // rays of one estimate to `out`, drawing the same numbers from `sampler` as estimate() does;
+  // the estimate is the sum of the values of those that nothing blocks. (estimate() is this
+  // with each ray traced at once.) Never throws but for out of memory.
+  void shadow_rays(const ShadingPoint& sp, Sampler& sampler, std::vector<ShadowRay>& out) const;
 
   // The union's selection probabilities at sp, one per luminaire (the sun's is 0 in sun+union):
   // the light sampler's pmf of each, summing to 1, or all 0 if it chooses none.
@@ -80,8 +94,13 @@ class DirectLighting {
   static LightSampleContext context(const ShadingPoint& sp);
 
  private:
-  glm::vec3 light_estimate(std::size_t i, const LightSampleContext& ctx, glm::vec2 u,
-                           std::uint64_t& shadow_rays) const;
+  // Luminaire i's shadow ray for the point u, its value times `weight`; false if it carries
+  // nothing (no ray is needed).
+  bool shadow_ray(std::size_t i, const LightSampleContext& ctx, glm::vec2 u, float weight,
+                  ShadowRay& out) const;
+  // The shadow rays of one estimate, each handed to emit(const ShadowRay&).
+  template <typename Emit>
+  void generate(const ShadingPoint& sp, Sampler& sampler, Emit&& emit) const;
 
   const Scene* scene_;
   EstimatorOptions options_;
@@ -91,7 +110,7 @@ class DirectLighting {
 };
 
 // The per-light estimate of Eq. 6 with each luminaire's own density: one shadow ray each.
-glm::vec3 estimate_direct_per_light(const Scene& scene, const ShadingPoint& sp, Sampler& sampler,
+DL_API glm::vec3 estimate_direct_per_light(const Scene& scene, const ShadingPoint& sp, Sampler& sampler,
                                     std::uint64_t& shadow_rays);
 
 }  // namespace dl

@@ -6,6 +6,7 @@
 // A file is written to a temporary name in its destination folder and renamed into place, so a
 // failed write leaves no partial file and a reader never sees half an image.
 
+#include <directlight/export.h>
 #include <directlight/render.h>
 
 #include <filesystem>
@@ -18,14 +19,14 @@ namespace dl {
 
 // Extra typed metadata for the file's header: typed EXR attributes, PNG text chunks, and for TIFF
 // and JPEG one "key=value" line each in ImageDescription.
-struct ImageMetadata {
+struct DL_API ImageMetadata {
   std::vector<std::pair<std::string, std::string>> strings;
   std::vector<std::pair<std::string, int>> ints;
   std::vector<std::pair<std::string, float>> floats;
 };
 
 // An OpenColorIO display/view transform from scene-linear, validated once and reused per frame.
-class DisplayTransform {
+class DL_API DisplayTransform {
  public:
   // `config`: an OCIO config file; empty: $OCIO if set, else libdirectlight's built-in config
   // (scene-linear Rec.709 to an sRGB display). `display`, `view`: empty for the config's
@@ -49,23 +50,23 @@ class DisplayTransform {
   std::unique_ptr<Impl> impl_;
 };
 
-struct ImageOptions {
+struct DL_API ImageOptions {
   bool half = false;                         // EXR: half floats instead of float
   float exposure = 0.0f;                     // stops, applied before a display transform
   const DisplayTransform* display = nullptr; // for display-referred files; null: the built-in
 };
 
 // Throws dl::Error naming the file if the extension is unknown or the write fails.
-void write_image(const std::filesystem::path& file, const Film& film,
+DL_API void write_image(const std::filesystem::path& file, const Film& film,
                  const ImageMetadata& metadata = {}, const ImageOptions& options = {});
 
 // Whether `file` names a format write_image knows.
-bool is_supported_image(const std::filesystem::path& file);
+DL_API bool is_supported_image(const std::filesystem::path& file);
 // Whether `file` names a display-referred format (.png, .jpg, .jpeg, .tif, .tiff).
-bool is_display_image(const std::filesystem::path& file);
+DL_API bool is_display_image(const std::filesystem::path& file);
 
 // Whether `file` exists and reads back as a complete image (every pixel), e.g. to skip frames
 // already rendered; a truncated file is not complete.
-bool is_complete_image(const std::filesystem::path& file);
+DL_API bool is_complete_image(const std::filesystem::path& file);
 
 }  // namespace dl

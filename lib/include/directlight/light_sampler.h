@@ -9,6 +9,7 @@
 // Thread safety: a LightSampler is immutable after construction; every method is const and may
 // be called from any number of threads at once.
 
+#include <directlight/export.h>
 #include <directlight/alpha_model.h>
 #include <directlight/brdf.h>
 #include <directlight/luminaire.h>
@@ -38,11 +39,11 @@ namespace dl {
 //            the paper's estimate. The sun, if in the union, is weighed against the tree's root.
 enum class AlphaStrategy { Uniform, Power, Estimate, Center, Fitted, Tree };
 
-AlphaStrategy parse_alpha_strategy(std::string_view name);  // throws dl::Error listing the names
-std::string_view to_string(AlphaStrategy a);
+DL_API AlphaStrategy parse_alpha_strategy(std::string_view name);  // throws dl::Error listing the names
+DL_API std::string_view to_string(AlphaStrategy a);
 
 // What a strategy may know of the shading point.
-struct LightSampleContext {
+struct DL_API LightSampleContext {
   glm::vec3 p{0.0f};    // the shading point
   glm::vec3 n{0.0f};    // unit geometric normal, on the viewer's side
   glm::vec3 ns{0.0f};   // unit shading normal (0: the same as n); not used yet
@@ -50,12 +51,12 @@ struct LightSampleContext {
   const Material* material = nullptr;  // the surface's BRDF for the estimates (null: Lambertian)
 };
 
-struct SampledLight {
+struct DL_API SampledLight {
   std::uint32_t index = 0;  // into the LightSet
   float p = 0.0f;           // the discrete probability with which it was chosen, > 0
 };
 
-struct LightSamplerOptions {
+struct DL_API LightSamplerOptions {
   AlphaStrategy strategy = AlphaStrategy::Estimate;
   bool exclude_sun = false;     // sun+union: the sun is sampled on its own, never chosen here
   // The false-zero guard of `uniform`-mixing strategies (estimate, center, power, and the tree's
@@ -70,7 +71,7 @@ struct LightSamplerOptions {
   int tree_leaf_size = 1;       // `tree`: the most luminaires of a cluster chosen by estimate
 };
 
-class LightSampler {
+class DL_API LightSampler {
  public:
   virtual ~LightSampler() = default;
 
@@ -89,18 +90,18 @@ class LightSampler {
 
 // The strategy `options.strategy` over `lights`, which must outlive it (it is read, not copied).
 // Throws dl::Error for `tree` options out of range.
-std::unique_ptr<LightSampler> create_light_sampler(const LightSet& lights,
+DL_API std::unique_ptr<LightSampler> create_light_sampler(const LightSet& lights,
                                                    const LightSamplerOptions& options);
 
 // The two numbers in [0, 1) from which the estimates draw their point on luminaire i
 // (LightSet::sample_for_estimate) at the shading point p: a hash of p and i, so the same point
 // always gets the same estimate, and different points independent ones.
-glm::vec2 estimate_u(const glm::vec3& p, std::size_t i);
+DL_API glm::vec2 estimate_u(const glm::vec3& p, std::size_t i);
 
 // The features of alpha_model.h for every luminaire at ctx (only those in the bit mask `needed`;
 // the others are left 0): `contributes` is false for those that cannot contribute and, with
 // exclude_sun, for the sun. The estimate's point is the hashed one every strategy uses.
-void luminaire_features(const LightSet& lights, const LightSamplerOptions& options,
+DL_API void luminaire_features(const LightSet& lights, const LightSamplerOptions& options,
                         const LightSampleContext& ctx, std::span<LuminaireFeatures> out,
                         unsigned needed = (1u << kFeatureCount) - 1);
 

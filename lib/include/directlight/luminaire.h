@@ -4,6 +4,7 @@
 // returns a point on itself with the pdf of that choice per unit solid angle at x (Eq. 3's density
 // p, converted from area measure by d^2 / |cos theta'|).
 
+#include <directlight/export.h>
 #include <directlight/scene_description.h>
 
 #include <glm/glm.hpp>
@@ -16,7 +17,7 @@
 
 namespace dl {
 
-struct LightSample {
+struct DL_API LightSample {
   glm::vec3 point{0.0f};    // on the luminaire (for the sun: unused)
   glm::vec3 normal{0.0f};   // the luminaire's unit normal at `point`, on its emitting side
   glm::vec3 wi{0.0f};       // unit direction from x towards `point` (or the sun)
@@ -36,31 +37,31 @@ struct LightSample {
 enum class TriangleSampling { Area, UnitTriangle, Spherical };
 enum class SphereSampling { Area, Visible, SolidAngle };
 
-TriangleSampling parse_triangle_sampling(std::string_view name);  // throws dl::Error listing names
-SphereSampling parse_sphere_sampling(std::string_view name);
-std::string_view to_string(TriangleSampling s);
-std::string_view to_string(SphereSampling s);
+DL_API TriangleSampling parse_triangle_sampling(std::string_view name);  // throws dl::Error listing names
+DL_API SphereSampling parse_sphere_sampling(std::string_view name);
+DL_API std::string_view to_string(TriangleSampling s);
+DL_API std::string_view to_string(SphereSampling s);
 
-struct SamplingOptions {
+struct DL_API SamplingOptions {
   TriangleSampling triangles = TriangleSampling::Area;
   SphereSampling spheres = SphereSampling::Area;
 };
 
 // World-space luminaire shapes.
-struct TriangleLuminaire {
+struct DL_API TriangleLuminaire {
   glm::vec3 p0, e1, e2;     // vertices p0, p0 + e1, p0 + e2
   glm::vec3 normal;         // unit, the front side: normalize(e1 x e2)
   float area;               // m^2, > 0
   Emission emission;
 };
 
-struct SphereLuminaire {
+struct DL_API SphereLuminaire {
   glm::vec3 center;
   float radius;             // > 0
   Emission emission;
 };
 
-struct SunLuminaire {
+struct DL_API SunLuminaire {
   glm::vec3 direction;      // unit, towards the sun
   glm::vec3 irradiance;     // W m^-2 on a surface facing the sun
   float cos_half_angle;     // cosine of half the angular diameter; 1 for a delta direction
@@ -70,7 +71,7 @@ struct SunLuminaire {
 
 using LuminaireShape = std::variant<TriangleLuminaire, SphereLuminaire, SunLuminaire>;
 
-class LightSet {
+class DL_API LightSet {
  public:
   LightSet() = default;
   LightSet(std::vector<LuminaireShape> luminaires, SamplingOptions options);
@@ -102,6 +103,6 @@ class LightSet {
 
 // Radiance emitted by `e` in a direction making cosine `cos_theta` with the emitting normal
 // (negative: behind it). Eq. 1's Le with the directional factor cos^m.
-glm::vec3 emitted_radiance(const Emission& e, float cos_theta);
+DL_API glm::vec3 emitted_radiance(const Emission& e, float cos_theta);
 
 }  // namespace dl

@@ -9,6 +9,7 @@
 // returns F_i / alpha_i, so its second moment at the point is sum_i m2_i / alpha_i and its
 // variance that minus (sum_i m1_i)^2: the quantity dlfit minimizes over alpha's parameters.
 
+#include <directlight/export.h>
 #include <directlight/alpha_model.h>
 #include <directlight/direct_lighting.h>
 #include <directlight/luminaire.h>
@@ -21,28 +22,28 @@
 
 namespace dl {
 
-struct ReferenceEntry {
+struct DL_API ReferenceEntry {
   LuminaireFeatures features;
   double m1 = 0.0;  // mean of the luminance of luminaire i's estimator, >= 0
   double m2 = 0.0;  // mean of its square, >= m1^2
 };
 
-struct ReferencePoint {
+struct DL_API ReferencePoint {
   std::int32_t frame = 0;
   std::int32_t x = 0, y = 0;  // the pixel, row 0 at the top
 };
 
 // How the data was gathered: the estimator mode (whether the sun is in the union) and the
 // densities behind the moments. A fit is only right for renders with the same.
-struct ReferenceSettings {
+struct DL_API ReferenceSettings {
   EstimatorMode mode = EstimatorMode::Union;
   TriangleSampling triangles = TriangleSampling::Spherical;
   SphereSampling spheres = SphereSampling::SolidAngle;
   bool operator==(const ReferenceSettings&) const = default;
 };
-std::string to_string(const ReferenceSettings& s);  // "union, spherical, solid-angle"
+DL_API std::string to_string(const ReferenceSettings& s);  // "union, spherical, solid-angle"
 
-struct ReferenceData {
+struct DL_API ReferenceData {
   std::uint32_t lights = 0;          // luminaires per record
   std::uint64_t samples = 0;         // samples behind each moment
   std::optional<ReferenceSettings> settings;  // none: not recorded (data made by hand)
@@ -56,10 +57,10 @@ struct ReferenceData {
 };
 
 // Written to a temporary file beside `path` and renamed into place. Throws dl::Error.
-void write_reference_data(const std::string& path, const ReferenceData& data);
+DL_API void write_reference_data(const std::string& path, const ReferenceData& data);
 // Checks everything: the magic and version, the sizes against the file's length, finite and
 // non-negative numbers, m2 >= m1^2 (up to rounding), flags. Throws dl::Error naming the file, the
 // record and what is wrong.
-ReferenceData read_reference_data(const std::string& path);
+DL_API ReferenceData read_reference_data(const std::string& path);
 
 }  // namespace dl

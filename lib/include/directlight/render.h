@@ -4,6 +4,7 @@
 // the direct-lighting estimate at the first hit (or the emitted radiance of a luminaire seen
 // directly).
 
+#include <directlight/export.h>
 #include <directlight/direct_lighting.h>
 #include <directlight/reference_data.h>
 #include <directlight/sampler.h>
@@ -17,7 +18,7 @@
 
 namespace dl {
 
-struct RenderOptions {
+struct DL_API RenderOptions {
   int spp = 16;                  // samples per pixel, >= 1
   std::uint64_t seed = 0;        // the same seed gives the same image at any thread count
   SamplerType sampler = SamplerType::Sobol;  // sampler.h
@@ -32,7 +33,7 @@ struct RenderOptions {
 };
 
 // Scene-linear RGB radiance per pixel, row 0 at the top.
-struct Film {
+struct DL_API Film {
   int width = 0;
   int height = 0;
   std::vector<glm::vec3> mean;           // mean radiance of the pixel's samples
@@ -43,19 +44,19 @@ struct Film {
   glm::vec3 at(int x, int y) const { return mean[std::size_t(y) * width + x]; }
 };
 
-struct RenderStats {
+struct DL_API RenderStats {
   std::uint64_t camera_rays = 0;
   std::uint64_t shadow_rays = 0;
   double seconds = 0.0;
 };
 
-Film render(const Scene& scene, const RenderOptions& options, RenderStats* stats = nullptr);
+DL_API Film render(const Scene& scene, const RenderOptions& options, RenderStats* stats = nullptr);
 
 // Reference data for fitting alpha (reference_data.h, docs/alpha_fitting.md): `pixels` pixels
 // drawn at random, one camera ray through a random point of each, and at its first hit every
 // luminaire's features and the moments of its own estimator over `samples` samples. Rays that
 // miss give no record. Deterministic in (`seed`, `frame`) at any thread count.
-struct ReferenceOptions {
+struct DL_API ReferenceOptions {
   int pixels = 4096;
   int samples = 64;
   std::uint64_t seed = 0;
@@ -65,7 +66,7 @@ struct ReferenceOptions {
   std::function<void(double)> progress;
 };
 
-ReferenceData gather_reference(const Scene& scene, const ReferenceOptions& options,
+DL_API ReferenceData gather_reference(const Scene& scene, const ReferenceOptions& options,
                                RenderStats* stats = nullptr);
 
 }  // namespace dl

@@ -3,13 +3,14 @@
 // seeded by (seed, pixel, sample index), so an image does not depend on the thread count or on the
 // order in which pixels are visited. Sampling routines never own a generator: they take u.
 
+#include <directlight/export.h>
 #include <glm/glm.hpp>
 
 #include <cstdint>
 
 namespace dl {
 
-class Rng {
+class DL_API Rng {
  public:
   Rng(std::uint64_t seed, std::uint64_t stream);
 

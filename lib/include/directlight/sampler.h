@@ -16,6 +16,7 @@
 // A Sampler is a small value: one per thread, never shared. The sample variance of a pixel's
 // sobol samples overestimates the variance of its mean (the points are not independent).
 
+#include <directlight/export.h>
 #include <directlight/rng.h>
 
 #include <glm/glm.hpp>
@@ -27,10 +28,10 @@ namespace dl {
 
 enum class SamplerType { Independent, Sobol };
 
-SamplerType parse_sampler_type(std::string_view name);  // "independent", "sobol"
-std::string_view to_string(SamplerType t);
+DL_API SamplerType parse_sampler_type(std::string_view name);  // "independent", "sobol"
+DL_API std::string_view to_string(SamplerType t);
 
-class Sampler {
+class DL_API Sampler {
  public:
   Sampler(SamplerType type, std::uint64_t seed);
   // Independent numbers drawn from `rng` in order, with no pixels: for one's own loops and tests.
@@ -51,7 +52,7 @@ class Sampler {
   SamplerType type_;
   std::uint64_t seed_;
   std::uint64_t pixel_seed_ = 0;
-  std::uint32_t index_ = 0;
+  std::uint32_t reversed_index_ = 0;  // the sample index, bit-reversed
   std::uint32_t dimension_ = 0;
   Rng rng_;
 };

@@ -2,6 +2,7 @@
 // The ray-traceable scene: every triangle mesh and sphere of a SceneDescription (at one frame) in
 // world space, in one Embree BVH, with the luminaires collected into a LightSet.
 
+#include <directlight/export.h>
 #include <directlight/luminaire.h>
 #include <directlight/scene_description.h>
 
@@ -11,17 +12,18 @@
 #include <limits>
 #include <memory>
 #include <optional>
+#include <span>
 #include <vector>
 
 namespace dl {
 
-struct Ray {
+struct DL_API Ray {
   glm::vec3 origin{0.0f};
   glm::vec3 direction{0.0f, 0.0f, 1.0f};  // need not be unit; t is measured in its length
   float tmax = std::numeric_limits<float>::infinity();
 };
 
-struct SurfaceHit {
+struct DL_API SurfaceHit {
   float t = 0.0f;                     // ray parameter of the hit
   glm::vec3 point{0.0f};              // on the surface (re-projected onto spheres)
   glm::vec3 normal{0.0f};             // unit geometric normal: a triangle's front, a sphere's outside
@@ -31,7 +33,7 @@ struct SurfaceHit {
   const Emission* emission = nullptr; // never null; radiance 0 for non-emitters
 };
 
-class Scene {
+class DL_API Scene {
  public:
   explicit Scene(const SceneDescription& description, SamplingOptions sampling = {});
   ~Scene();
@@ -40,6 +42,12 @@ class Scene {
 
   std::optional<SurfaceHit> intersect(const Ray& ray) const;
   bool occluded(const Ray& ray) const;
+  // Many rays at once, through Embree's stream API: hits[i] (blocked[i]) answers rays[i], and
+  // the spans have one size. `coherent` says that the rays start and point alike (a pixel's
+  // camera rays), which lets Embree trace them as packets.
+  void intersect(std::span<const Ray> rays, std::span<std::optional<SurfaceHit>> hits,
+                 bool coherent = false) const;
+  void occluded(std::span<const Ray> rays, std::span<bool> blocked, bool coherent = false) const;
 
   // A ray leaving the surface point p (unit geometric normal n) in direction dir that cannot hit
   // its own surface, and, when `target` is given, stops just short of that point (whose surface

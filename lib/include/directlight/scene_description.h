@@ -3,6 +3,7 @@
 // produce, what animation evaluates, and what Scene and LightSet are built from. Units follow
 // SCENE_FORMAT.md: linear Rec.709 RGB, radiance in W sr^-1 m^-2, irradiance in W m^-2, degrees.
 
+#include <directlight/export.h>
 #include <glm/glm.hpp>
 #include <glm/gtc/quaternion.hpp>
 
@@ -14,7 +15,7 @@
 namespace dl {
 
 // Scale, then rotate (about `rotate_axis` by `rotate_degrees`), then translate.
-struct Transform {
+struct DL_API Transform {
   glm::vec3 translate{0.0f};
   glm::vec3 rotate_axis{0.0f, 1.0f, 0.0f};
   float rotate_degrees = 0.0f;
@@ -30,7 +31,7 @@ struct Transform {
 // TRS_k is an animated node (translate * rotate * scale, each from its sampler if it has one, else
 // from the node's static pose) and parent_k and below combine the static nodes between them. The
 // importer shares one (read-only) NodeAnimation among everything that hangs from the same node.
-struct NodeAnimation {
+struct DL_API NodeAnimation {
   // One glTF animation sampler. `times` are the keys in seconds (at least one, >= 0, strictly
   // increasing); `values` are xyz (translation, scale) or a unit quaternion in glTF's x, y, z, w
   // order (rotation), one per key, or three per key for CubicSpline (in-tangent, value,
@@ -63,7 +64,7 @@ struct NodeAnimation {
   glm::mat4 world_matrix(double seconds) const;
 };
 
-struct Camera {
+struct DL_API Camera {
   glm::vec3 position{0.0f, 1.0f, 3.5f};
   glm::vec3 look_at{0.0f, 1.0f, 0.0f};
   glm::vec3 up{0.0f, 1.0f, 0.0f};
@@ -75,7 +76,7 @@ struct Camera {
 };
 
 // Lambertian reflectance plus an optional normalized Phong lobe (specular == 0: none).
-struct Material {
+struct DL_API Material {
   std::string name;
   glm::vec3 albedo{0.5f};
   glm::vec3 specular{0.0f};
@@ -83,7 +84,7 @@ struct Material {
 };
 
 // The emission of a luminaire shape: Le(theta') = emission * cos^m(theta'), theta' from the normal.
-struct Emission {
+struct DL_API Emission {
   glm::vec3 radiance{0.0f};              // W sr^-1 m^-2 per channel, >= 0
   float exponent = 0.0f;                 // m >= 0; 0 is diffuse
   bool two_sided = false;                // emits from the back too (meshes; spheres emit outward)
@@ -96,7 +97,7 @@ struct Emission {
 // are in that node's own space (`node_animation` set): at_frame multiplies them by the node's
 // matrix at the frame's time (and swaps two corners of each triangle where that matrix mirrors),
 // then `transform` applies on top as for any mesh.
-struct TriangleMesh {
+struct DL_API TriangleMesh {
   std::string name;                      // the scene shape's name ("" if none); shared by the
                                          // meshes an imported file expands into
   std::vector<glm::vec3> positions;
@@ -107,7 +108,7 @@ struct TriangleMesh {
   std::shared_ptr<const NodeAnimation> node_animation{};  // null: `positions` are the shape's own
 };
 
-struct Sphere {
+struct DL_API Sphere {
   std::string name;
   glm::vec3 center{0.0f};
   float radius = 1.0f;                   // > 0
@@ -117,7 +118,7 @@ struct Sphere {
 };
 
 // A distant luminaire: irradiance on a surface facing it, spread uniformly over a cone.
-struct Sun {
+struct DL_API Sun {
   glm::vec3 direction{0.0f, 1.0f, 0.0f}; // unit, from the scene towards the sun
   glm::vec3 irradiance{0.0f};            // W m^-2 per channel
   float angular_diameter = 0.53f;        // degrees; 0 is a delta direction
@@ -128,7 +129,7 @@ struct Sun {
 
 // One animated property; keys are (frame, value) in increasing frame order, interpolated linearly
 // and held constant outside the keys. Scalar targets (camera.fov_y) use value.x.
-struct Track {
+struct DL_API Track {
   enum class Target {
     CameraPosition, CameraLookAt, CameraUp, CameraFovY, SunDirection, SunIrradiance,
     ShapeTranslate, ShapeEmission, SphereCenter
@@ -139,13 +140,13 @@ struct Track {
   std::vector<glm::vec3> values;
 };
 
-struct Animation {
+struct DL_API Animation {
   int first_frame = 1;
   int last_frame = 1;
   std::vector<Track> tracks;
 };
 
-struct SceneDescription {
+struct DL_API SceneDescription {
   std::string source;                    // the file it was loaded from, for messages
   std::string source_hash;               // 16 hex digits: farmhash Fingerprint64 of its bytes
   Camera camera;
