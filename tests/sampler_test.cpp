@@ -12,6 +12,7 @@
 
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <vector>
 
@@ -40,6 +41,45 @@ Points draw(Sampler& s, std::uint64_t pixel, int n, int dims) {
   return p;
 }
 
+// Whether n = 2^m points are a (t, m, 2)-net: every elementary interval of area 2^(t - m),
+// 2^-k by 2^-(m - t - k), holds 2^t of them.
+bool is_net(const std::vector<glm::vec2>& points, int m, int t) {
+  const int cells = 1 << (m - t);
+  for (int k = 0; k <= m - t; ++k) {
+    std::vector<int> count(cells, 0);
+    for (const glm::vec2& u : points)
+      ++count[(static_cast<int>(u.x * float(1 << k)) << (m - t - k)) +
+              static_cast<int>(u.y * float(1 << (m - t - k)))];
+    if (std::any_of(count.begin(), count.end(), [&](int c) { return c != 1 << t; })) return false;
+  }
+  return true;
+}
+
+// The union's shadow rays draw a 3D dimension (choice, point): Sobol's first three dimensions.
+// The choice with the point's first coordinate is a (0, m, 2)-net, and either with the second a
+// (1, m, 2)-net (t = 1: strata of twice the area hold two points each).
+TEST(Sobol, EveryPairOfAThreeDimensionalDimensionIsANet) {
+  Sampler s(SamplerType::Sobol, 5);
+  for (int m = 1; m <= 10; ++m) {
+    const int n = 1 << m;
+    for (std::uint64_t pixel : {0ull, 7ull, 99999ull}) {
+      std::vector<glm::vec2> xy(n), xz(n), yz(n);
+      for (int i = 0; i < n; ++i) {
+        s.start_pixel_sample(pixel, static_cast<std::uint32_t>(i));
+        (void)s.get2d();  // a dimension before, as the pixel jitter is
+        const glm::vec3 u = s.get3d();
+        ASSERT_TRUE(u.x >= 0 && u.x < 1 && u.y >= 0 && u.y < 1 && u.z >= 0 && u.z < 1);
+        xy[i] = {u.x, u.y};
+        xz[i] = {u.x, u.z};
+        yz[i] = {u.y, u.z};
+      }
+      EXPECT_TRUE(is_net(xy, m, 0)) << "(x, y), " << n << " samples, pixel " << pixel;
+      EXPECT_TRUE(is_net(xz, m, 1)) << "(x, z), " << n << " samples, pixel " << pixel;
+      EXPECT_TRUE(is_net(yz, m, 1)) << "(y, z), " << n << " samples, pixel " << pixel;
+    }
+  }
+}
+
 TEST(Sobol, EveryTwoDimensionalProjectionIsANet) {
   Sampler s(SamplerType::Sobol, 7);
   for (int m = 0; m <= 10; ++m) {
@@ -47,19 +87,8 @@ TEST(Sobol, EveryTwoDimensionalProjectionIsANet) {
     for (std::uint64_t pixel : {0ull, 1ull, 12345ull, 0xffffffffffull}) {
       const Points p = draw(s, pixel, n, 4);
       for (int d = 0; d < 4; ++d) {
-        // Every elementary interval [a/2^k, (a+1)/2^k) x [b/2^(m-k), (b+1)/2^(m-k)) holds one point.
-        for (int k = 0; k <= m; ++k) {
-          std::vector<int> count(n, 0);
-          for (const glm::vec2& u : p.two[d]) {
-            ASSERT_TRUE(u.x >= 0 && u.x < 1 && u.y >= 0 && u.y < 1);
-            const int a = static_cast<int>(u.x * float(1 << k));
-            const int b = static_cast<int>(u.y * float(1 << (m - k)));
-            ++count[(a << (m - k)) + b];
-          }
-          for (int c : count)
-            ASSERT_EQ(c, 1) << "2D dimension " << d << ", " << n << " samples, intervals 2^-" << k
-                            << " x 2^-" << m - k << ", pixel " << pixel;
-        }
+        for (const glm::vec2& u : p.two[d]) ASSERT_TRUE(u.x >= 0 && u.x < 1 && u.y >= 0 && u.y < 1);
+        EXPECT_TRUE(is_net(p.two[d], m, 0)) << "2D dimension " << d << ", " << n << " samples, pixel " << pixel;
         std::vector<int> count(n, 0);
         for (float u : p.one[d]) ++count[static_cast<int>(u * float(n))];
         for (int c : count) ASSERT_EQ(c, 1) << "1D dimension " << d << ", " << n << " samples";

@@ -125,8 +125,10 @@ void DirectLighting::generate(const ShadingPoint& sp, Sampler& sampler, Emit&& e
   for (int j0 = 0; j0 < k; j0 += kBatch) {
     const int m = std::min(kBatch, k - j0);
     for (int j = 0; j < m; ++j) {
-      u_select[j] = sampler.get1d();
-      u_point[j] = sampler.get2d();
+      // One 3D dimension: the choice and the point on the chosen luminaire stratified together.
+      const glm::vec3 u = sampler.get3d();
+      u_select[j] = u.x;
+      u_point[j] = {u.y, u.z};
     }
     sampler_->sample_many(ctx, std::span<const float>(u_select, m), std::span<SampledLight>(chosen, m));
     for (int j = 0; j < m; ++j)

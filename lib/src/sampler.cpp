@@ -36,15 +36,14 @@ constexpr std::pair<SamplerType, std::string_view> kSamplerNames[] = {
   return x;
 }
 
-// Sobol's second dimension, bit-reversed: column j of its generator matrix is c_j, with
-// c_0 = 2^31 and c_j = c_{j-1} xor (c_{j-1} >> 1) (the Pascal matrix mod 2). Tabulated per byte
-// of the index, so a point costs four lookups instead of a loop over 32 bits; kept bit-reversed
-// because the scramble works on reversed bits.
+// Sobol's second and third dimensions, bit-reversed. Column j of a generator matrix is its
+// direction number v_j (Bratley & Fox 1988): for the primitive polynomial x + 1, v_0 = 2^31 and
+// v_j = v_{j-1} xor (v_{j-1} >> 1) (the Pascal matrix mod 2); for x^2 + x + 1, with m = 1, 3
+// (Joe & Kuo's), v_0 = 2^31, v_1 = 3 * 2^30 and v_j = v_{j-1} xor v_{j-2} xor (v_{j-2} >> 2).
+// Tabulated per byte of the index, so a point costs four lookups instead of a loop over 32
+// bits; kept bit-reversed because the scramble works on reversed bits.
 using ByteTables = std::array<std::array<std::uint32_t, 256>, 4>;
-constexpr ByteTables sobol1_tables() {
-  std::array<std::uint32_t, 32> column{};
-  column[0] = 0x80000000u;
-  for (int j = 1; j < 32; ++j) column[j] = column[j - 1] ^ (column[j - 1] >> 1);
+constexpr ByteTables byte_tables(std::array<std::uint32_t, 32> column) {
   for (std::uint32_t& c : column) {
     std::uint32_t r = 0;
     for (int b = 0; b < 32; ++b) r |= ((c >> b) & 1u) << (31 - b);
@@ -57,11 +56,23 @@ constexpr ByteTables sobol1_tables() {
         if (v & (1u << k)) t[b][v] ^= column[8 * b + k];
   return t;
 }
-constexpr ByteTables kSobol1 = sobol1_tables();
+constexpr ByteTables sobol1_tables() {
+  std::array<std::uint32_t, 32> v{};
+  v[0] = 0x80000000u;
+  for (int j = 1; j < 32; ++j) v[j] = v[j - 1] ^ (v[j - 1] >> 1);
+  return byte_tables(v);
+}
+constexpr ByteTables sobol2_tables() {
+  std::array<std::uint32_t, 32> v{};
+  v[0] = 0x80000000u;
+  v[1] = 0xc0000000u;
+  for (int j = 2; j < 32; ++j) v[j] = v[j - 1] ^ v[j - 2] ^ (v[j - 2] >> 2);
+  return byte_tables(v);
+}
+constexpr ByteTables kSobol1 = sobol1_tables(), kSobol2 = sobol2_tables();
 
-[[gnu::always_inline]] inline std::uint32_t sobol1_reversed(std::uint32_t i) {
-  return kSobol1[0][i & 255u] ^ kSobol1[1][(i >> 8) & 255u] ^ kSobol1[2][(i >> 16) & 255u] ^
-         kSobol1[3][i >> 24];
+[[gnu::always_inline]] inline std::uint32_t lookup(const ByteTables& t, std::uint32_t i) {
+  return t[0][i & 255u] ^ t[1][(i >> 8) & 255u] ^ t[2][(i >> 16) & 255u] ^ t[3][i >> 24];
 }
 
 // 24 bits, so that every value is exactly a float below 1 (2^24 samples keep their strata).
@@ -111,7 +122,21 @@ glm::vec2 Sampler::get2d() {
   const std::uint32_t i =
       reverse_bits(permute_low_to_high(reversed_index_, static_cast<std::uint32_t>(h)));
   return {to_unit(reverse_bits(permute_low_to_high(i, static_cast<std::uint32_t>(h >> 32)))),
-          to_unit(reverse_bits(permute_low_to_high(sobol1_reversed(i), static_cast<std::uint32_t>(h2))))};
+          to_unit(reverse_bits(permute_low_to_high(lookup(kSobol1, i), static_cast<std::uint32_t>(h2))))};
+}
+
+glm::vec3 Sampler::get3d() {
+  if (type_ == SamplerType::Independent) {
+    const float x = rng_.uniform();
+    const glm::vec2 yz = rng_.uniform2();
+    return {x, yz.x, yz.y};
+  }
+  const std::uint64_t h = dimension_seed(), h2 = detail::mix64(h);
+  const std::uint32_t i =
+      reverse_bits(permute_low_to_high(reversed_index_, static_cast<std::uint32_t>(h)));
+  return {to_unit(reverse_bits(permute_low_to_high(i, static_cast<std::uint32_t>(h >> 32)))),
+          to_unit(reverse_bits(permute_low_to_high(lookup(kSobol1, i), static_cast<std::uint32_t>(h2)))),
+          to_unit(reverse_bits(permute_low_to_high(lookup(kSobol2, i), static_cast<std::uint32_t>(h2 >> 32))))};
 }
 
 }  // namespace dl

@@ -1,17 +1,18 @@
 #pragma once
 // The numbers of a render's samples, dimension by dimension. A pixel's sample k starts with
-// start_pixel_sample(pixel, k); then every get1d()/get2d() is the next dimension, in the order
-// the renderer asks: the pixel jitter, then the estimator's (direct_lighting.h: the sun's point,
-// then for each shadow ray the union's luminaire choice and the point on it; per-light, each
-// luminaire's points in order). Both kinds are deterministic in (seed, pixel, k, dimension), so an
-// image does not depend on the thread count.
+// start_pixel_sample(pixel, k); then every get1d()/get2d()/get3d() is the next dimension, in the
+// order the renderer asks: the pixel jitter (2D), then the estimator's (direct_lighting.h: the
+// sun's point (2D); for each shadow ray of the union, the luminaire choice and the point on it
+// together (3D); per-light, each luminaire's points in order (2D each)). Both kinds are
+// deterministic in (seed, pixel, k, dimension), so an image does not depend on the thread count.
 //
 //   independent  every number from PCG32, seeded by (seed, pixel, k): the Rng of rng.h.
 //   sobol        Owen-scrambled Sobol points, padded (Burley 2020, "Practical Hash-based Owen
-//                Scrambling"): each 1D or 2D dimension of a pixel is its own shuffled, scrambled
-//                copy of Sobol's first two dimensions, so every 2D projection of a pixel's first
-//                2^m samples is a (0, m, 2)-net (one point in each elementary interval of area
-//                2^-m) and every 1D one is stratified. Any spp works; powers of two stratify best.
+//                Scrambling"): each dimension of a pixel is its own shuffled, scrambled copy of
+//                Sobol's first one, two or three dimensions, so every 2D dimension of a pixel's
+//                first 2^m samples is a (0, m, 2)-net (one point in each elementary interval of
+//                area 2^-m), every 1D one is stratified, and a 3D one's pairs are (0, m, 2)-
+//                and (1, m, 2)-nets. Any spp works; powers of two stratify best.
 //
 // A Sampler is a small value: one per thread, never shared. The sample variance of a pixel's
 // sobol samples overestimates the variance of its mean (the points are not independent).
@@ -45,6 +46,7 @@ class DL_API Sampler {
 
   float get1d();      // in [0, 1)
   glm::vec2 get2d();  // in [0, 1)^2
+  glm::vec3 get3d();  // in [0, 1)^3
 
  private:
   std::uint64_t dimension_seed();
