@@ -807,6 +807,62 @@ TEST(TriangleConfigurations, CoverBothSidesOfTheFallback) {
   EXPECT_LT(omega, 3e-5);
 }
 
+// The fallback is decided without the arctangent (from tan(Omega / 2) against the tangents of the
+// thresholds); it agrees with the solid angle effective_sampling reports, on both sides of each
+// threshold: x moved along a line until Omega crosses it (by bisection), then 1e-7 either way.
+TEST(TriangleFallback, AgreesWithTheSolidAngleAtBothThresholds) {
+  const dl::TriangleLuminaire tri = placed_triangle();
+  const dvec3 N = d3(tri.normal), centre = place(kCentroid);
+  const auto omega_at = [&](const dvec3& x) {
+    double omega = 0;
+    dl::detail::effective_sampling(tri, dl::TriangleSampling::Spherical, vec3(x), &omega);
+    return omega;
+  };
+  struct Line {
+    dvec3 from, dir;  // x = from + t dir, t > 0
+    double threshold;
+  };
+  dl::Rng rng(31, 0);
+  std::vector<Line> lines;
+  for (int k = 0; k < 40; ++k) {
+    const glm::vec2 a = rng.uniform2();
+    // Far away along a random direction in front (Omega falls through 1e-8) and straight above a
+    // random interior point (Omega rises through 6.22 as x nears the plane).
+    const double z = 0.05 + 0.95 * double(a.x), phi = 2 * kPi * double(a.y);
+    dvec3 t, b;
+    basis(N, t, b);
+    const dvec3 dir = N * z + (t * std::cos(phi) + b * std::sin(phi)) * std::sqrt(1 - z * z);
+    lines.push_back({centre, dir, dl::detail::kMinTriangleSolidAngle});
+    const glm::vec2 c = rng.uniform2();
+    const double s = std::sqrt(double(c.x)), w = double(c.y);
+    const dvec3 inner = place(kA + (kB - kA) * (s * (1 - w)) + (kC - kA) * (s * w));
+    lines.push_back({inner, N, dl::detail::kMaxTriangleSolidAngle});
+  }
+  for (const Line& l : lines) {
+    const bool far = l.threshold < 1.0;
+    double lo = far ? 1.0 : 1e-6, hi = far ? 1e6 : 1.0;  // Omega(lo) above, Omega(hi) below
+    for (int it = 0; it < 200; ++it) {
+      const double mid = std::sqrt(lo * hi);
+      (omega_at(l.from + mid * l.dir) > l.threshold ? lo : hi) = mid;
+    }
+    int sides = 0;  // bit 0: a point falls back, bit 1: one does not
+    for (const double t : {lo * (1 - 1e-7), lo, hi, hi * (1 + 1e-7)}) {
+      const vec3 x = vec3(l.from + t * l.dir);
+      for (const dl::TriangleSampling density :
+           {dl::TriangleSampling::UnitTriangle, dl::TriangleSampling::Spherical}) {
+        double omega = 0;
+        const dl::TriangleSampling e = dl::detail::effective_sampling(tri, density, x, &omega);
+        const bool directional = omega >= dl::detail::kMinTriangleSolidAngle &&
+                                 omega <= dl::detail::kMaxTriangleSolidAngle;
+        ASSERT_EQ(e, directional ? density : dl::TriangleSampling::Area)
+            << to_string(density) << ": omega " << omega << " at t " << t;
+        sides |= directional ? 2 : 1;
+      }
+    }
+    EXPECT_EQ(sides, 3) << "threshold " << l.threshold << ": one side only";
+  }
+}
+
 // x exactly in the triangle's plane: the triangle subtends no solid angle, so there is nothing to
 // integrate or to fit; instead every sample carries nothing (pdf 0), every query is 0, and a
 // one-sided triangle cannot contribute. The plane is z = 0 exactly, so that x is in it exactly.
@@ -1074,6 +1130,38 @@ INSTANTIATE_TEST_SUITE_P(Configurations, SphereDensity,
                            return param_name(dl::to_string(std::get<1>(p.param)),
                                              std::get<0>(p.param).name);
                          });
+
+// The cone's samples follow u exactly: the direction's angle from the axis is the one u.x asks
+// for (1 - cos theta = u.x (1 - cos theta_max)), to float rounding, also where x nearly touches
+// the sphere or is far from it; the point is on the sphere and on the ray from x along wi.
+TEST(SphereCone, DirectionsFollowU) {
+  const dl::SphereLuminaire sphere{kSphereCentre, kSphereRadius, emission()};
+  const LightSet lights({sphere}, {dl::TriangleSampling::Area, dl::SphereSampling::SolidAngle});
+  for (const double gap : {1e-4, 1e-3, 0.3, 3.0, 1e3}) {  // (D - r) / r
+    const vec3 x = vec3(d3(kSphereCentre) + (1 + gap) * double(kSphereRadius) * kSphereDir);
+    const dvec3 c = d3(kSphereCentre), to_c = c - d3(x);
+    const double D = glm::length(to_c), r = kSphereRadius, sn = r / D;
+    const double omc = sn * sn / (1 + std::sqrt((D - r) * (D + r)) / D);
+    const double theta_max = 2 * std::asin(std::sqrt(omc / 2));
+    constexpr int m = 64;
+    for (int i = 0; i < m; ++i) {
+      for (int j = 0; j < m; ++j) {
+        const glm::vec2 u{(float(i) + 0.5f) / m, (float(j) + 0.5f) / m};
+        const dl::LightSample s = lights.sample(0, x, vec3(kSphereDir), u);
+        const dvec3 w = glm::normalize(d3(s.wi));
+        const double theta = 2 * std::asin(0.5 * glm::length(w - to_c / D));
+        const double expected = 2 * std::asin(std::sqrt(double(u.x) * omc / 2));
+        ASSERT_NEAR(theta, expected, 1e-4 * theta_max + 8 * kEps)
+            << "gap " << gap << ", u (" << u.x << ", " << u.y << ")";
+        const double sigma = ray_offset(x, s, glm::length(c) + r);
+        ASSERT_NEAR(glm::length(d3(s.point) - c), r, 8 * kEps * (glm::length(c) + r))
+            << "gap " << gap;
+        ASSERT_LT(glm::length(d3(x) + double(s.distance) * w - d3(s.point)), 8 * sigma)
+            << "gap " << gap << ", u (" << u.x << ", " << u.y << ")";
+      }
+    }
+  }
+}
 
 // x on the sphere's surface: no cone and no visible cap, and float rounding decides whether x is
 // just inside or just outside, so neither the integral nor the fit is meaningful. Instead: every

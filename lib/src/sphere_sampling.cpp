@@ -12,14 +12,21 @@
 
 #include <algorithm>
 #include <cmath>
+#include <utility>
 
 namespace dl::detail {
 namespace {
 
-// D <= r (1 + eps): x is on or inside the sphere, within float accuracy.
-bool inside(const SphereLuminaire& s, const glm::vec3& x, float& dist) {
-  dist = glm::length(x - s.center);
-  return dist <= s.radius * (1.0f + 1e-5f);
+float distance2(const SphereLuminaire& s, const glm::vec3& x) {
+  const glm::vec3 d = x - s.center;
+  return glm::dot(d, d);
+}
+
+// D <= r (1 + eps): x is on or inside the sphere, within float accuracy. Compared squared
+// (D2 = distance2), so that the cone and the visible cap take the only square root.
+bool inside(const SphereLuminaire& s, float D2) {
+  const float limit = s.radius * (1.0f + 1e-5f);
+  return D2 <= limit * limit;
 }
 
 // The solid-angle record of the sphere point c + r nrm, drawn with area density pdf_area.
@@ -40,75 +47,97 @@ LightSample area_record(const SphereLuminaire& s, const glm::vec3& x, const glm:
   return out;
 }
 
-// 1 - cos(theta_max) of the cone towards the sphere, without cancellation:
-// sin^2 / (1 + cos), sin = r / D.
-float cone_one_minus_cos(float r, float D) {
-  const float sin2 = (r / D) * (r / D);
-  return sin2 / (1.0f + std::sqrt(std::max(0.0f, 1.0f - sin2)));
+// The cone of directions from x (outside) towards the sphere: sin and cos^2 of its half angle,
+// cos^2 as (D - r)(D + r) / D^2 (1 - sin^2 loses a small cos^2 when x is close to the sphere), and
+// 1 - cos without cancellation as sin^2 / (1 + cos).
+struct Cone {
+  float D, sin_max, cos2_max, one_minus_cos;
+};
+
+Cone cone(const SphereLuminaire& s, float D2) {
+  const float D = std::sqrt(D2);
+  const float sin_max = s.radius / D;
+  const float cos2_max = (D - s.radius) * (D + s.radius) / D2;
+  return {D, sin_max, cos2_max, sin_max * sin_max / (1.0f + std::sqrt(cos2_max))};
+}
+
+// cos and sin of the angle 2 pi u about an axis, written together so that they become one sincos.
+std::pair<float, float> turn(float u) {
+  const float phi = 2.0f * kPi * u;
+  return {std::cos(phi), std::sin(phi)};
+}
+
+float cone_pdf(const Cone& k) {
+  return 1.0f / (2.0f * kPi * k.one_minus_cos);
 }
 
 }  // namespace
 
 SphereSampling effective_sampling(const SphereLuminaire& s, SphereSampling strategy,
                                   const glm::vec3& x) {
-  float dist;
-  return inside(s, x, dist) ? SphereSampling::Area : strategy;
+  return inside(s, distance2(s, x)) ? SphereSampling::Area : strategy;
 }
 
 LightSample sample_sphere(const SphereLuminaire& s, SphereSampling strategy, const glm::vec3& x,
                           glm::vec2 u) {
-  float D;
-  if (inside(s, x, D)) strategy = SphereSampling::Area;
-  const float phi = 2.0f * kPi * u.y;
+  const float D2 = distance2(s, x);
+  if (inside(s, D2)) strategy = SphereSampling::Area;
   switch (strategy) {
     case SphereSampling::Area: {
       const float z = 1.0f - 2.0f * u.x;
       const float r = std::sqrt(std::max(0.0f, 1.0f - z * z));
-      return area_record(s, x, {r * std::cos(phi), r * std::sin(phi), z},
+      const auto [cos_phi, sin_phi] = turn(u.y);
+      return area_record(s, x, {r * cos_phi, r * sin_phi, z},
                          1.0f / (4.0f * kPi * s.radius * s.radius));
     }
     case SphereSampling::Visible: {
       // The cap facing x is z = cos(angle from the axis to x) in [r/D, 1]; uniform area on a
       // spherical cap is uniform in z.
+      const float D = std::sqrt(D2);
       const glm::vec3 axis = (x - s.center) / D;
       const float cap = 1.0f - s.radius / D;  // the cap's height over r
       const float omz = u.x * cap;  // 1 - z, kept apart: sqrt(1 - z^2) from a float z loses it
       const float z = 1.0f - omz;
       const float r = std::sqrt(std::max(0.0f, omz * (2.0f - omz)));
+      const auto [cos_phi, sin_phi] = turn(u.y);
       glm::vec3 t, b;
       orthonormal_basis(axis, t, b);
-      const glm::vec3 nrm = glm::normalize(axis * z + t * (r * std::cos(phi)) + b * (r * std::sin(phi)));
+      const glm::vec3 nrm = glm::normalize(axis * z + t * (r * cos_phi) + b * (r * sin_phi));
       return area_record(s, x, nrm, 1.0f / (2.0f * kPi * s.radius * s.radius * cap));
     }
     case SphereSampling::SolidAngle: {
-      const glm::vec3 wc = (s.center - x) / D;
-      const float omc = cone_one_minus_cos(s.radius, D);
-      const float omc_t = u.x * omc;  // 1 - cos theta of the sampled direction
+      const Cone k = cone(s, D2);
+      const glm::vec3 axis = (x - s.center) / k.D;  // from the centre towards x
+      const float omc_t = u.x * k.one_minus_cos;    // 1 - cos theta of the sampled direction
       const float cos_t = 1.0f - omc_t;
       const float sin_t = std::sqrt(std::max(0.0f, omc_t * (2.0f - omc_t)));
       // The sphere point hit by that direction, found by its angle alpha at the centre (pbrt-v4's
       // construction: no ray-sphere intersection that fails at grazing directions). By the sine
-      // rule alpha = asin(sin_t / sin_max) - theta, evaluated without cancellation: the law of
-      // cosines loses the digits of a small alpha when x is close to the sphere or far from it
-      // (at D = 1.001 r it put a tenth of the samples on the axis and others a fifth of the
-      // cone's radius off; at D = 1e4 r, a hundredth).
-      const float sin_max = s.radius / D;
-      const float cos2_max = (D - s.radius) * (D + s.radius) / (D * D);
-      const float ratio = std::min(1.0f, sin_t / sin_max);
-      const float cos_ratio = std::sqrt(std::max(0.0f, 1.0f - ratio * ratio));
-      const float cos_a = std::min(1.0f, ratio * sin_t + cos_t * cos_ratio);
-      const float sin_a = sin_t * cos2_max / (sin_max * (cos_t + sin_max * cos_ratio));
+      // rule the point sees x at theta' = asin(ratio) from its normal, ratio = sin_t / sin_max,
+      // and alpha = theta' - theta, evaluated without cancellation: the law of cosines loses the
+      // digits of a small alpha when x is close to the sphere or far from it (at D = 1.001 r it
+      // put a tenth of the samples on the axis and others a fifth of the cone's radius off; at
+      // D = 1e4 r, a hundredth). Rationalized, sin alpha = ratio q and the distance D q with
+      // q = cos^2_max / (cos_t + sin_max cos theta') (no cancellation: both terms >= 0).
+      const float ratio = std::min(1.0f, sin_t / k.sin_max);
+      const float cos_l = std::sqrt(std::max(0.0f, 1.0f - ratio * ratio));  // cos theta'
+      const float q = k.cos2_max / (cos_t + k.sin_max * cos_l);
+      const float cos_a = std::min(1.0f, ratio * sin_t + cos_t * cos_l);
+      const float sin_a = ratio * q;
+      const auto [cos_phi, sin_phi] = turn(u.y);
       glm::vec3 t, b;
-      orthonormal_basis(-wc, t, b);
-      const glm::vec3 nrm = glm::normalize(-wc * cos_a + t * (sin_a * std::cos(phi)) + b * (sin_a * std::sin(phi)));
+      orthonormal_basis(axis, t, b);
+      const glm::vec3 e = t * cos_phi + b * sin_phi;  // towards the point, across the axis
       LightSample out;
-      out.point = s.center + s.radius * nrm;
-      out.normal = nrm;
-      const glm::vec3 d = out.point - x;
-      out.distance = glm::length(d);
-      out.wi = d / out.distance;
-      out.Le = emitted_radiance(s.emission, std::max(0.0f, -glm::dot(nrm, out.wi)));
-      out.pdf = 1.0f / (2.0f * kPi * omc);
+      // Unit to float rounding (cos_a^2 + sin_a^2, cos_t^2 + sin_t^2 = 1): no normalization.
+      out.normal = axis * cos_a + e * sin_a;
+      out.point = s.center + s.radius * out.normal;
+      // The sampled direction itself: re-derived from the rounded point, it was 2e-4 rad off at
+      // 1e-4 r from the sphere.
+      out.wi = e * sin_t - axis * cos_t;
+      out.distance = k.D * q;
+      out.Le = emitted_radiance(s.emission, cos_l);
+      out.pdf = cone_pdf(k);
       return out;
     }
   }
@@ -117,23 +146,28 @@ LightSample sample_sphere(const SphereLuminaire& s, SphereSampling strategy, con
 
 float pdf_sphere(const SphereLuminaire& s, SphereSampling strategy, const glm::vec3& x,
                  const glm::vec3& wi) {
-  float D;
-  if (inside(s, x, D)) strategy = SphereSampling::Area;
+  const float D2 = distance2(s, x);
+  if (inside(s, D2)) strategy = SphereSampling::Area;
+  if (strategy == SphereSampling::SolidAngle) {
+    // A constant density: only whether wi hits matters. From x outside the sphere, it does iff
+    // the sphere is ahead (oc . wi < 0) and the line passes within r of the centre: the test
+    // intersect_sphere makes, without its square root and division.
+    const glm::vec3 oc = x - s.center;
+    const float b = glm::dot(oc, wi);
+    const glm::vec3 perp = oc - b * wi;
+    return b < 0.0f && glm::dot(perp, perp) <= s.radius * s.radius ? cone_pdf(cone(s, D2))
+                                                                    : 0.0f;
+  }
   const float dist = intersect_sphere(x, wi, s.center, s.radius);
   if (!(dist > 0.0f)) return 0.0f;
-  // The first point hit along wi: the one the visible and cone densities sample.
+  // The first point hit along wi: the one the visible density samples.
   const glm::vec3 nrm = (x + dist * wi - s.center) / s.radius;
   const float cos_l = std::abs(glm::dot(nrm, wi));
-  switch (strategy) {
-    case SphereSampling::Area:
-      return cos_l > 0.0f ? dist * dist / (4.0f * kPi * s.radius * s.radius * cos_l) : 0.0f;
-    case SphereSampling::Visible:
-      return cos_l > 0.0f ? dist * dist / (2.0f * kPi * s.radius * s.radius * (1.0f - s.radius / D) * cos_l)
-                          : 0.0f;
-    case SphereSampling::SolidAngle:
-      return 1.0f / (2.0f * kPi * cone_one_minus_cos(s.radius, D));
-  }
-  return 0.0f;
+  if (!(cos_l > 0.0f)) return 0.0f;
+  if (strategy == SphereSampling::Area)
+    return dist * dist / (4.0f * kPi * s.radius * s.radius * cos_l);
+  const float D = std::sqrt(D2);
+  return dist * dist / (2.0f * kPi * s.radius * s.radius * (1.0f - s.radius / D) * cos_l);
 }
 
 }  // namespace dl::detail

@@ -8,7 +8,8 @@ namespace dl::detail {
 // The directional densities fall back to `area` outside [min, max] solid angle (steradians):
 // below it the vertex directions agree to nearly every digit and area sampling is already
 // uniform in solid angle to that accuracy; above it x is almost on the triangle, where Arvo's
-// construction divides by sin(alpha) ~ 0. x in the triangle's plane has solid angle 0.
+// construction of the sub-triangle's vertex becomes 0/0 (sin(Omega / 2) and sin(alpha - Omega / 2)
+// both vanish as u.x -> 1). x in the triangle's plane has solid angle 0.
 inline constexpr double kMinTriangleSolidAngle = 1e-8;
 inline constexpr double kMaxTriangleSolidAngle = 6.22;
 
