@@ -202,8 +202,9 @@ Film render(const Scene& scene, const RenderOptions& options, RenderStats* stats
           Sampler& sampler = batch.add(x);
           sampler.start_pixel_sample(pixel, static_cast<std::uint32_t>(k));
           const glm::vec2 jitter = sampler.get2d();
-          batch.camera_rays.back() = Ray{camera.origin, camera.direction(static_cast<float>(x) + jitter.x,
-                                                                          static_cast<float>(y) + jitter.y)};
+          const glm::vec3 dir = camera.direction(static_cast<float>(x) + jitter.x,
+                                                 static_cast<float>(y) + jitter.y);
+          batch.camera_rays.back() = Ray{camera.origin, dir};
           if (batch.full()) trace();
         }
       }
@@ -213,8 +214,8 @@ Film render(const Scene& scene, const RenderOptions& options, RenderStats* stats
         const std::size_t pixel = std::size_t(y) * w + x;
         const glm::dvec3 mean = sum[x] / n;
         film.mean[pixel] = glm::vec3(mean);
-        film.mean_variance[pixel] =
-            spp > 1 ? glm::vec3(glm::max(sum2[x] - sum[x] * mean, 0.0) / (n * (n - 1.0))) : glm::vec3(0.0f);
+        const glm::dvec3 squares = glm::max(sum2[x] - sum[x] * mean, 0.0);  // sum of (v - mean)^2
+        film.mean_variance[pixel] = spp > 1 ? glm::vec3(squares / (n * (n - 1.0))) : glm::vec3(0.0f);
       }
       progress.add(1);
     }
