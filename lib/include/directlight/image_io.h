@@ -1,8 +1,8 @@
 #pragma once
-// Writing films with OpenImageIO. The format follows the extension:
-//   .exr              scene-linear Rec.709 RGB, float (or half), zip compression;
+// Writing films. The format follows the extension:
+//   .exr              scene-linear Rec.709 RGB, float (or half), zip compression (OpenEXR);
 //   .png .jpg .tif    display-referred through an OpenColorIO display/view transform, 8-bit
-//                     (.tif: 16-bit).
+//                     (.tif: 16-bit) (OpenImageIO, loaded on the first such image).
 // A file is written to a temporary name in its destination folder and renamed into place, so a
 // failed write leaves no partial file and a reader never sees half an image.
 
