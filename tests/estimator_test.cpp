@@ -1242,4 +1242,41 @@ TEST(EstimatorVariance, FourShadowRaysBeatOneAndEstimatedAlphaBeatsUniform) {
   EXPECT_GT(vu, 7.0 * v1);  // measured 13.9 (13.3-14.6 over 29 seeds)
 }
 
+// --- The estimate in two steps (DirectLighting::shadow_rays, what the batched render loop uses)
+
+// The shadow rays' values, summed where nothing blocks them, are the estimate itself, float for
+// float, and the samplers are left at the same dimension: in every mode, with K = 1 and 3, on
+// scenes with and without a sun and with spheres.
+TEST(ShadowRays, AreTheEstimateInTwoSteps) {
+  for (const char* file : {"cornell2.json", "spheres.json", "sunroom.json"}) {
+    const dl::Scene scene(paper_scene(file, {6, 5}));
+    const auto points = surface_points(scene, 2);
+    dl::Material m;
+    for (EstimatorMode mode : {EstimatorMode::PerLight, EstimatorMode::Union, EstimatorMode::SunPlusUnion})
+      for (int k : {1, 3}) {
+        const dl::DirectLighting direct(scene, estimator(mode, AlphaStrategy::Tree, true, k));
+        std::vector<dl::ShadowRay> queries;
+        int nonzero = 0;
+        for (std::size_t p = 0; p < points.size(); ++p) {
+          const dl::ShadingPoint sp{points[p].first, points[p].second, points[p].second, &m};
+          dl::Sampler a(dl::SamplerType::Sobol, 4), b(dl::SamplerType::Sobol, 4);
+          a.start_pixel_sample(p, 1);
+          b.start_pixel_sample(p, 1);
+          std::uint64_t rays = 0;
+          const vec3 one = direct.estimate(sp, a, rays);
+          queries.clear();
+          direct.shadow_rays(sp, b, queries);
+          vec3 two(0.0f);
+          for (const dl::ShadowRay& q : queries)
+            if (!scene.occluded(q.ray)) two += q.value;
+          ASSERT_EQ(one, two) << file << ", " << label(direct.options()) << ", point " << p;
+          EXPECT_EQ(rays, queries.size());
+          EXPECT_EQ(a.get1d(), b.get1d()) << "the two ways draw different numbers";
+          nonzero += one != vec3(0.0f);
+        }
+        EXPECT_GT(nonzero, 0) << file << ", " << label(direct.options());
+      }
+  }
+}
+
 }  // namespace

@@ -7,6 +7,10 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <memory>
+#include <optional>
+#include <span>
+#include <vector>
 
 namespace {
 
@@ -162,6 +166,50 @@ TEST(Scene, NoSelfHitsOnSpheres) {
     EXPECT_EQ(misses, 0);
     EXPECT_EQ(self_hits, 0);
     EXPECT_EQ(blocked, 0);
+  }
+}
+
+}  // namespace
+
+namespace {
+
+// The stream API answers every ray exactly as the one-ray calls do: rays from inside and outside
+// a cube holding a sphere, in random directions, some with a finite tmax, coherent or not, in
+// spans longer than one stream call.
+TEST(Scene, RaysInBatchesAnswerAsOneAtATime) {
+  dl::SceneDescription d;
+  d.meshes.push_back(cube(glm::vec3(0), 2.0f));
+  dl::Sphere s;
+  s.radius = 0.4f;
+  d.spheres.push_back(s);
+  const Scene scene(d);
+  dl::Rng rng(3, 9);
+  std::vector<dl::Ray> rays(203);
+  for (std::size_t i = 0; i < rays.size(); ++i) {
+    const glm::vec3 o = 3.0f * (glm::vec3(rng.uniform(), rng.uniform(), rng.uniform()) - 0.5f);
+    rays[i] = {o, uniform_sphere(rng.uniform2()), i % 3 == 0 ? 0.5f : INFINITY};
+  }
+  for (bool coherent : {false, true}) {
+    std::vector<std::optional<dl::SurfaceHit>> hits(rays.size());
+    auto blocked = std::make_unique<bool[]>(rays.size());
+    scene.intersect(rays, hits, coherent);
+    scene.occluded(rays, std::span<bool>(blocked.get(), rays.size()), coherent);
+    int hit_count = 0;
+    for (std::size_t i = 0; i < rays.size(); ++i) {
+      const auto one = scene.intersect(rays[i]);
+      ASSERT_EQ(bool(one), bool(hits[i])) << "ray " << i;
+      EXPECT_EQ(scene.occluded(rays[i]), blocked[i]) << "ray " << i;
+      EXPECT_EQ(bool(one), blocked[i]) << "ray " << i << ": a hit before tmax is an occlusion";
+      if (!one) continue;
+      ++hit_count;
+      EXPECT_EQ(one->t, hits[i]->t);
+      EXPECT_EQ(one->point, hits[i]->point);
+      EXPECT_EQ(one->normal, hits[i]->normal);
+      EXPECT_EQ(one->geometry, hits[i]->geometry);
+      EXPECT_EQ(one->primitive, hits[i]->primitive);
+    }
+    EXPECT_GT(hit_count, 40);
+    EXPECT_LT(hit_count, 203);  // some rays stop short (tmax 0.5)
   }
 }
 
