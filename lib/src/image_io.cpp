@@ -32,6 +32,10 @@ bool is_supported_image(const fs::path& file) {
   return lower_extension(file) == ".exr" || is_display_image(file);
 }
 
+void load_image_writer(const fs::path& file) {
+  if (is_display_image(file)) (void)detail::oiio_module();
+}
+
 bool is_complete_image(const fs::path& file) {
   std::error_code ec;
   if (!fs::is_regular_file(file, ec)) return false;

@@ -636,7 +636,7 @@ def test_exr_needs_no_openimageio_and_a_missing_module_is_a_clear_error(dlrender
                                                                        tmp_path):
     """libdirectlight writes EXR through OpenEXR and loads OpenImageIO's module (directlight/
     beside the library) only for .png/.jpg/.tif: without the module, EXR still works and a PNG
-    is refused with one line naming the module, leaving no file."""
+    is refused before rendering with one line naming -o and the module, leaving no file."""
     alone = tmp_path / "alone"
     alone.mkdir()
     library = dlrender.resolve().parents[1] / "lib"  # build/release/tools/dlrender
@@ -657,5 +657,6 @@ def test_exr_needs_no_openimageio_and_a_missing_module_is_a_clear_error(dlrender
     assert png.returncode == 1
     lines = png.stderr.splitlines()
     assert len(lines) == 1 and lines[0].startswith("dlrender: error: "), lines
+    assert lines[0].startswith(f"dlrender: error: -o: {tmp_path / 'a.png'}: "), lines
     assert "OpenImageIO module" in lines[0] and "libdirectlight_oiio.so" in lines[0], lines
     assert sorted(p.name for p in tmp_path.iterdir()) == ["a.exr", "alone", "tiny"]

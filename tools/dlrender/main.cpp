@@ -247,6 +247,11 @@ int main(int argc, char** argv) {
     if (!dl::is_supported_image(output))
       fail("-o: " + output + ": unknown image extension (expected .exr, .png, .jpg or .tif)", 2);
     check_output_folder("-o", dlrender::expand_frame_pattern(output, 0));
+    try {
+      dl::load_image_writer(output);
+    } catch (const dl::Error& e) {
+      fail("-o: " + output + ": " + e.what());  // the installation, not the command line: 1
+    }
   }
   if (!variance_out.empty()) check_output_folder("--variance-out", dlrender::expand_frame_pattern(variance_out, 0));
 

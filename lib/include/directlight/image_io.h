@@ -64,6 +64,9 @@ DL_API void write_image(const std::filesystem::path& file, const Film& film,
 DL_API bool is_supported_image(const std::filesystem::path& file);
 // Whether `file` names a display-referred format (.png, .jpg, .jpeg, .tif, .tiff).
 DL_API bool is_display_image(const std::filesystem::path& file);
+// Loads what writing `file`'s format needs (OpenImageIO's module, for display images), so that
+// a broken installation shows before any rendering; throws dl::Error if it cannot.
+DL_API void load_image_writer(const std::filesystem::path& file);
 
 // Whether `file` exists and reads back as a complete image (every pixel), e.g. to skip frames
 // already rendered; a truncated file is not complete.
