@@ -11,9 +11,12 @@
 #include <OpenEXR/ImfIntAttribute.h>
 #include <OpenEXR/ImfOutputFile.h>
 #include <OpenEXR/ImfStringAttribute.h>
+#include <OpenEXR/ImfThreading.h>
+#include <OpenEXR/IlmThreadPool.h>
 
 #include <algorithm>
 #include <exception>
+#include <mutex>
 #include <thread>
 #include <vector>
 
@@ -21,9 +24,17 @@ namespace dl::detail {
 
 namespace {
 
-// Zip compresses blocks of 16 scanlines independently: threads pay on large frames.
+// Zip compresses blocks of 16 scanlines independently: threads pay on large frames (a 2048^2
+// float frame takes 1.2 s on one thread). OpenEXR's tasks run on its global pool, which has no
+// threads until someone gives it some: give it some once, unless the application already has
+// (OpenImageIO, which wrote these files before, does the same).
 int compression_threads() {
-  return static_cast<int>(std::clamp(std::thread::hardware_concurrency(), 1u, 8u));
+  static std::once_flag once;
+  std::call_once(once, [] {
+    if (IlmThread::ThreadPool::globalThreadPool().numThreads() == 0)
+      Imf::setGlobalThreadCount(static_cast<int>(std::clamp(std::thread::hardware_concurrency(), 1u, 8u)));
+  });
+  return Imf::globalThreadCount();
 }
 
 }  // namespace
