@@ -57,17 +57,17 @@ void write_image(const fs::path& file, const Film& film, const ImageMetadata& me
   for (std::size_t i = 0; i < film.mean.size(); ++i)
     for (int c = 0; c < 3; ++c) rgb[3 * i + c] = film.mean[i][c];
   const fs::path tmp = detail::temporary_name(file);
-  auto discard = [&] {
+  auto fail = [&](const std::string& why) {
     std::error_code ec;
     fs::remove(tmp, ec);
+    throw Error(file.string() + ": cannot write image: " + why);
   };
   if (ext == ".exr") {
     try {
       detail::write_exr(tmp, film.width, film.height, rgb.data(), options.half, metadata,
                         "scene-linear Rec.709");
     } catch (const Error& e) {
-      discard();
-      throw Error(file.string() + ": cannot write image: " + e.what());
+      fail(e.what());
     }
   } else {
     // Display-referred: exposure, then the OCIO display/view transform, quantized on write.
@@ -90,10 +90,7 @@ void write_image(const fs::path& file, const Film& film, const ImageMetadata& me
     image.metadata = &metadata;
     image.colorspace = colorspace.c_str();
     std::string error;
-    if (!oiio.write(image, error)) {
-      discard();
-      throw Error(file.string() + ": cannot write image: " + error);
-    }
+    if (!oiio.write(image, error)) fail(error);
   }
   detail::move_into_place(tmp, file);
 }

@@ -75,8 +75,16 @@ constexpr ByteTables kSobol1 = sobol1_tables(), kSobol2 = sobol2_tables();
   return t[0][i & 255u] ^ t[1][(i >> 8) & 255u] ^ t[2][(i >> 16) & 255u] ^ t[3][i >> 24];
 }
 
-// 24 bits, so that every value is exactly a float below 1 (2^24 samples keep their strata).
-[[gnu::always_inline]] inline float to_unit(std::uint32_t v) { return static_cast<float>(v >> 8) * 0x1p-24f; }
+// The shuffled sample index from the bit-reversed one: an Owen scramble of the index itself.
+[[gnu::always_inline]] inline std::uint32_t shuffle(std::uint32_t reversed_index, std::uint32_t seed) {
+  return reverse_bits(permute_low_to_high(reversed_index, seed));
+}
+
+// The Owen-scrambled value, in [0, 1), of a Sobol point given bit-reversed. 24 bits, so that
+// every value is exactly a float below 1 (2^24 samples keep their strata).
+[[gnu::always_inline]] inline float scramble(std::uint32_t reversed, std::uint32_t seed) {
+  return static_cast<float>(reverse_bits(permute_low_to_high(reversed, seed)) >> 8) * 0x1p-24f;
+}
 
 }  // namespace
 
@@ -104,25 +112,22 @@ std::uint64_t Sampler::dimension_seed() {
   return detail::mix64(pixel_seed_ + 0xd1b54a32d192ed03ull * ++dimension_);
 }
 
-// Owen scrambling of a value v is reverse_bits(permute_low_to_high(reverse_bits(v), seed)). A
-// dimension shuffles the sample index so (a nested scramble of its bits: the first 2^m indices
-// stay one aligned block of the sequence, a (0, m, 2)-net), then scrambles the Sobol points
-// there: the first, reverse_bits(i), is scrambled as reverse_bits(permute_low_to_high(i, s)).
+// A dimension shuffles the sample index (a nested scramble of its bits: the first 2^m indices
+// stay one aligned block of the sequence, a (0, m, 2)-net), then Owen-scrambles the Sobol points
+// there. The first Sobol dimension at index i is reverse_bits(i), so its bit-reversed value is i.
 float Sampler::get1d() {
   if (type_ == SamplerType::Independent) return rng_.uniform();
   const std::uint64_t h = dimension_seed();
-  const std::uint32_t i =
-      reverse_bits(permute_low_to_high(reversed_index_, static_cast<std::uint32_t>(h)));
-  return to_unit(reverse_bits(permute_low_to_high(i, static_cast<std::uint32_t>(h >> 32))));
+  const std::uint32_t i = shuffle(reversed_index_, static_cast<std::uint32_t>(h));
+  return scramble(i, static_cast<std::uint32_t>(h >> 32));
 }
 
 glm::vec2 Sampler::get2d() {
   if (type_ == SamplerType::Independent) return rng_.uniform2();
   const std::uint64_t h = dimension_seed(), h2 = detail::mix64(h);
-  const std::uint32_t i =
-      reverse_bits(permute_low_to_high(reversed_index_, static_cast<std::uint32_t>(h)));
-  return {to_unit(reverse_bits(permute_low_to_high(i, static_cast<std::uint32_t>(h >> 32)))),
-          to_unit(reverse_bits(permute_low_to_high(lookup(kSobol1, i), static_cast<std::uint32_t>(h2))))};
+  const std::uint32_t i = shuffle(reversed_index_, static_cast<std::uint32_t>(h));
+  return {scramble(i, static_cast<std::uint32_t>(h >> 32)),
+          scramble(lookup(kSobol1, i), static_cast<std::uint32_t>(h2))};
 }
 
 glm::vec3 Sampler::get3d() {
@@ -132,11 +137,10 @@ glm::vec3 Sampler::get3d() {
     return {x, yz.x, yz.y};
   }
   const std::uint64_t h = dimension_seed(), h2 = detail::mix64(h);
-  const std::uint32_t i =
-      reverse_bits(permute_low_to_high(reversed_index_, static_cast<std::uint32_t>(h)));
-  return {to_unit(reverse_bits(permute_low_to_high(i, static_cast<std::uint32_t>(h >> 32)))),
-          to_unit(reverse_bits(permute_low_to_high(lookup(kSobol1, i), static_cast<std::uint32_t>(h2)))),
-          to_unit(reverse_bits(permute_low_to_high(lookup(kSobol2, i), static_cast<std::uint32_t>(h2 >> 32))))};
+  const std::uint32_t i = shuffle(reversed_index_, static_cast<std::uint32_t>(h));
+  return {scramble(i, static_cast<std::uint32_t>(h >> 32)),
+          scramble(lookup(kSobol1, i), static_cast<std::uint32_t>(h2)),
+          scramble(lookup(kSobol2, i), static_cast<std::uint32_t>(h2 >> 32))};
 }
 
 }  // namespace dl
