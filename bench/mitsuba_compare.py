@@ -866,6 +866,16 @@ def bench_scene(args: argparse.Namespace, path: Path, mi: Any, dr: Any, help_tex
                           {"args": cfg, "mode": probe.stats.get("mode"),
                            "alpha": probe.stats.get("alpha"),
                            "shadow_rays_per_sample": probe.stats.get("shadow_rays_per_sample")}))
+    if args.dlrender_baseline:
+        # Another build's defaults (e.g. the previous commit's), timed in the same repeats.
+        probe = run_dlrender(Path(args.dlrender_baseline), path, [], work, spp=probe_spp,
+                             width=args.width, height=args.height, threads=args.threads, seed=0,
+                             mi=mi)
+        label = (f"dlrender {args.baseline_name} {probe.stats.get('mode')}, alpha "
+                 f"{probe.stats.get('alpha')} (its default)")
+        dls.append(Result("dlrender", label, args.spp,
+                          {"args": [], "binary": args.dlrender_baseline,
+                           "mode": probe.stats.get("mode"), "alpha": probe.stats.get("alpha")}))
     record["dlrender_skipped"] = skipped_dl
 
     # Each repeat times every Mitsuba configuration once, then every dlrender configuration
@@ -942,7 +952,8 @@ def bench_scene(args: argparse.Namespace, path: Path, mi: Any, dr: Any, help_tex
             del esc, images, emitted
             gc.collect()
         for r in dls:
-            run = run_dlrender(Path(args.dlrender), path, r.settings["args"], work, spp=args.spp,
+            binary = Path(r.settings.get("binary", args.dlrender))
+            run = run_dlrender(binary, path, r.settings["args"], work, spp=args.spp,
                                width=args.width, height=args.height, threads=args.threads,
                                seed=seed, mi=mi)
             r.seconds.append(run.render_seconds)
@@ -1096,6 +1107,10 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
                    help="the sun with angular_diameter > 0: a far disk area emitter (its cone) "
                         "or Mitsuba's delta directional emitter")
     p.add_argument("--dlrender", default=str(DEFAULT_DLRENDER))
+    p.add_argument("--dlrender-baseline",
+                   help="another dlrender binary (e.g. the previous commit's build) whose defaults "
+                        "are timed in the same repeats, for a before/after ratio")
+    p.add_argument("--baseline-name", default="baseline", help="its label in the tables")
     p.add_argument("--dl-alphas", type=lambda s: s.split(","), default=["estimate", "tree", "power", "uniform"],
                    help="dlrender --alpha values besides the default (those --help lists)")
     p.add_argument("--dl-modes", type=lambda s: s.split(","), default=["per-light", "union", "sun+union"],
