@@ -210,6 +210,7 @@ TEST(LightTree, EveryLuminaireThatCanContributeHasAPositivePmf) {
       ++points;
       tree->pmfs(context(x, n, points % 2 ? &glossy : nullptr), pmf);
       double sum = 0;
+      const int before = contributing;
       for (std::size_t i = 0; i < lights.size(); ++i) {
         sum += double(pmf[i]);
         if (!lights.can_contribute(i, x, n)) {
@@ -220,7 +221,10 @@ TEST(LightTree, EveryLuminaireThatCanContributeHasAPositivePmf) {
         ASSERT_GT(pmf[i], 0.0f) << "leaf " << leaf << ", luminaire " << i << " at (" << x.x << ", "
                                 << x.y << ", " << x.z << ")";
       }
-      EXPECT_NEAR(sum, 1.0, 1e-4) << "leaf " << leaf;
+      // Where nothing can contribute, the bounds may prove it (sum 0) or not (sum 1).
+      if (contributing > before || sum > 0.5) {
+        EXPECT_NEAR(sum, 1.0, 1e-4) << "leaf " << leaf;
+      }
     }
     // The bounds must also prove something: most of what cannot contribute gets nothing (the
     // up-facing quarter of the lamps, and everything behind the tangent planes).

@@ -8,12 +8,16 @@
 // Estevez & Kulla 2018 and pbrt-v4's BVHLightSampler. The descent picks a child by importance,
 // and below `tree_leaf_size` luminaires the cluster's luminaire by the paper's estimate (Eq. 3
 // with V = 1), with the false-zero guard. The build is top-down over 12 bins per axis with the
-// surface-area-orientation cost, O(N log N).
+// surface-area-orientation cost, O(N log N), into a binary tree that is then collapsed into a
+// 4-wide one: a descent evaluates the four children of a node at once in SIMD lanes (the scalar
+// importance is a chain of dependent square roots and divisions, latency-bound), and there are
+// half as many levels.
 //
 // The false-zero rule: a node's importance is "impossible" only where its bounds prove that none
 // of its luminaires can contribute (the whole box behind the tangent plane, or every normal of
-// the cone facing away from x); every other child keeps at least kDescentFloor / 2 of its
-// parent's probability, so every luminaire that can contribute has pmf > 0.
+// the cone facing away from x); every other child keeps at least kDescentFloor / m of its
+// parent's probability (m: the node's children that can contribute), so every luminaire that can
+// contribute has pmf > 0.
 
 #include <directlight/error.h>
 
@@ -22,6 +26,7 @@
 #include "sampling_math.h"
 
 #include <algorithm>
+#include <cstdint>
 #include <array>
 #include <cmath>
 #include <limits>
@@ -29,6 +34,10 @@
 #include <string>
 #include <utility>
 #include <vector>
+
+#if defined(__SSE__)
+#include <immintrin.h>
+#endif
 
 namespace dl::detail {
 namespace {
@@ -66,6 +75,33 @@ struct alignas(64) Node {
   std::uint16_t two_sided;   // 1 if some luminaire emits from both sides
 };
 static_assert(sizeof(Node) == 64);
+
+// Four lanes of floats (GCC/Clang vector extensions: the arithmetic and comparisons are lane-wise;
+// a comparison gives a mask of -1/0 lanes).
+using f4 = float __attribute__((vector_size(16)));
+using m4 = std::int32_t __attribute__((vector_size(16)));
+constexpr int kWidth = 4;
+
+inline f4 sqrt4(f4 x) {
+#if defined(__SSE__)
+  return _mm_sqrt_ps(x);
+#else
+  return f4{std::sqrt(x[0]), std::sqrt(x[1]), std::sqrt(x[2]), std::sqrt(x[3])};
+#endif
+}
+inline f4 max4(f4 a, f4 b) { return a > b ? a : b; }
+inline f4 abs4(f4 x) { return x < 0.0f ? -x : x; }
+
+// A node of the 4-wide tree: the bounds of up to four children (Node's fields, one lane each),
+// read by one SIMD evaluation. An empty lane has child kNoChild.
+struct alignas(64) WideNode {
+  f4 cx, cy, cz, radius, hx, hy, hz, intensity, ax, ay, az, cos_spread, sin_spread, exponent;
+  m4 two_sided;                        // -1 where some luminaire of the child emits both ways
+  std::array<std::uint32_t, kWidth> child;  // interior: a WideNode; leaf: first in order_
+  std::array<std::uint16_t, kWidth> count;  // leaf: number of luminaires; 0: interior
+  std::uint8_t width = 0;              // lanes in use, 1 to 4, the first ones
+  bool any_exponent = false;           // some lane's exponent is not 0 (cos^m emission)
+};
 
 // cos(max(0, a - b)) from the cosines and sines of a and b, both in [0, pi].
 inline float cos_sub_clamped(float cos_a, float sin_a, float cos_b, float sin_b) {
@@ -168,7 +204,7 @@ struct Bin {
 class TreeSampler final : public LightSampler {
  public:
   TreeSampler(const LightSet& lights, const LightSamplerOptions& options)
-      : lights_(&lights), options_(options), leaf_of_(lights.size(), kNone) {
+      : lights_(&lights), options_(options), leaf_of_(lights.size(), Slot{kNone, 0}) {
     std::vector<Prim> prims;
     for (std::size_t i = 0; i < lights.size(); ++i) {
       const LuminaireShape& l = lights[i];
@@ -198,79 +234,83 @@ class TreeSampler final : public LightSampler {
       prims.push_back(p);
     }
     if (!prims.empty()) {
-      nodes_.reserve(2 * prims.size() / std::max(1, options.tree_leaf_size) + 1);
-      nodes_.emplace_back();
-      parent_.push_back(kNone);
+      binary_.reserve(2 * prims.size() / std::max(1, options.tree_leaf_size) + 1);
+      binary_.emplace_back();
       build(prims, 0, prims.size(), 0, 0);
       order_.resize(prims.size());
       for (std::size_t k = 0; k < prims.size(); ++k) order_[k] = prims[k].index;
+      wide_.reserve(binary_.size() / 2 + 1);
+      wide_.emplace_back();
+      up_.push_back(Slot{kNone, 0});
+      collapse(0, 0);
+      binary_ = {};
     }
   }
 
   std::optional<SampledLight> sample(const LightSampleContext& ctx, float u_in) const override {
     const Shading sh(ctx);
     double u = u_in;
-    const auto [root, p_sun] = top(ctx, sh);
-    if (u < p_sun) return SampledLight{static_cast<std::uint32_t>(sun_), static_cast<float>(p_sun)};
-    if (root < 0 || p_sun >= 1.0) return std::nullopt;
-    u = std::min((u - p_sun) / (1.0 - p_sun), kOneBelow);
-    double p = 1.0 - p_sun;
-    std::uint32_t n = 0;
-    while (nodes_[n].count == 0) {
-      const double left = split(n, ctx, sh);
-      if (u < left) {
-        u = std::min(u / left, kOneBelow);
-        p *= left;
-        n = nodes_[n].index;
-      } else {
-        u = std::min((u - left) / (1.0 - left), kOneBelow);
-        p *= 1.0 - left;
-        n = nodes_[n].index + 1;
+    const Top top = this->top(ctx, sh);
+    if (u < top.p_sun) return SampledLight{static_cast<std::uint32_t>(sun_), static_cast<float>(top.p_sun)};
+    if (!top.tree_can_contribute || top.p_sun >= 1.0) return std::nullopt;
+    u = std::min((u - top.p_sun) / (1.0 - top.p_sun), kOneBelow);
+    double p = 1.0 - top.p_sun;
+    std::uint32_t w = 0;
+    f4 importances = top.root;
+    for (;;) {
+      const WideNode& node = wide_[w];
+      std::array<double, kWidth> share;
+      choose(importances, node.width, share);
+      int k = -1;
+      double before = 0, cdf = 0;
+      for (int j = 0; j < node.width; ++j) {
+        if (share[j] <= 0) continue;
+        k = j;  // the last with a share: rounding of the sum cannot leave u past the end
+        before = cdf;
+        if (u < (cdf += share[j])) break;
       }
+      u = std::min((u - before) / share[k], kOneBelow);
+      p *= share[k];
+      if (node.count[k] > 0) return from_cluster(node.child[k], node.count[k], ctx, u, p);
+      w = node.child[k];
+      importances = importance(wide_[w], ctx, sh);
     }
-    std::array<double, kMaxTreeLeafSize> alpha;
-    const Node& leaf = nodes_[n];
-    cluster(leaf, ctx, alpha);
-    double cdf = 0;
-    std::uint32_t chosen = leaf.count;
-    for (std::uint32_t j = 0; j < leaf.count; ++j) {
-      if (alpha[j] <= 0) continue;
-      chosen = j;  // the last with a share: rounding of the sum cannot leave u past the end
-      if (u < (cdf += alpha[j])) break;
-    }
-    if (chosen == leaf.count) return std::nullopt;
-    p *= alpha[chosen];
-    if (!(p > 0)) return std::nullopt;
-    return SampledLight{order_[leaf.index + chosen], static_cast<float>(p)};
   }
 
   float pmf(const LightSampleContext& ctx, std::size_t i) const override {
     const Shading sh(ctx);
-    const auto [root, p_sun] = top(ctx, sh);
-    if (static_cast<std::ptrdiff_t>(i) == sun_) return static_cast<float>(p_sun);
-    const std::uint32_t n = leaf_of_[i];
-    if (n == kNone || root < 0 || p_sun >= 1.0) return 0.0f;
+    const Top top = this->top(ctx, sh);
+    if (static_cast<std::ptrdiff_t>(i) == sun_) return static_cast<float>(top.p_sun);
+    const Slot leaf = leaf_of_[i];
+    if (leaf.node == kNone || !top.tree_can_contribute || top.p_sun >= 1.0) return 0.0f;
     // The path's choices, multiplied root first as sample() does (the same rounding).
     std::array<double, 128> path;
     int depth = 0;
-    for (std::uint32_t c = n; c != 0; c = parent_[c]) {
-      const std::uint32_t parent = parent_[c];
-      const double left = split(parent, ctx, sh);
-      path[depth++] = c == nodes_[parent].index ? left : 1.0 - left;
+    for (Slot s = leaf; s.node != kNone; s = up_[s.node]) {
+      std::array<double, kWidth> share;
+      choose(s.node == 0 ? top.root : importance(wide_[s.node], ctx, sh), wide_[s.node].width, share);
+      path[depth++] = share[s.slot];
     }
-    double p = 1.0 - p_sun;
+    double p = 1.0 - top.p_sun;
     while (depth > 0) p *= path[--depth];
+    const WideNode& node = wide_[leaf.node];
+    const std::uint32_t first = node.child[leaf.slot], count = node.count[leaf.slot];
     std::array<double, kMaxTreeLeafSize> alpha;
-    const Node& leaf = nodes_[n];
-    cluster(leaf, ctx, alpha);
-    for (std::uint32_t j = 0; j < leaf.count; ++j)
-      if (order_[leaf.index + j] == i) return static_cast<float>(p * alpha[j]);
+    cluster(first, count, ctx, alpha);
+    for (std::uint32_t j = 0; j < count; ++j)
+      if (order_[first + j] == i) return static_cast<float>(p * alpha[j]);
     return 0.0f;
   }
 
  private:
   static constexpr std::uint32_t kNone = std::numeric_limits<std::uint32_t>::max();
   static constexpr double kOneBelow = 1.0 - 0x1p-53;
+
+  // Where a wide node or a cluster hangs: its parent wide node and the lane in it.
+  struct Slot {
+    std::uint32_t node;
+    std::uint32_t slot;
+  };
 
   // What the lobe bound needs of the shading point, computed once per call.
   struct Shading {
@@ -296,73 +336,96 @@ class TreeSampler final : public LightSampler {
     }
   };
 
-  // The node's importance at ctx, >= 0, or -1 where its bounds prove that none of its
-  // luminaires can contribute.
-  static float importance(const Node& node, const LightSampleContext& ctx, const Shading& sh) {
-    const glm::vec3 d = node.centre - ctx.p;
-    const float d2 = glm::dot(d, d), radius = node.radius, r2 = radius * radius;
+  static f4 splat(float x) { return f4{x, x, x, x}; }
+
+  // The importances at ctx of the node's children, lane by lane: >= 0, or -1 where the child's
+  // bounds prove that none of its luminaires can contribute. Lanes past node.width are garbage.
+  static f4 importance(const WideNode& node, const LightSampleContext& ctx, const Shading& sh) {
+    const f4 dx = node.cx - ctx.p.x, dy = node.cy - ctx.p.y, dz = node.cz - ctx.p.z;
+    const f4 d2 = dx * dx + dy * dy + dz * dz, r2 = node.radius * node.radius;
     // Receiver: the highest point of the box over the tangent plane (exact for a box). The margin
     // keeps rounding from ever refusing what can_contribute() would accept.
-    const float highest = glm::dot(d, ctx.n) + glm::dot(node.half, glm::abs(ctx.n));
-    if (highest < -1e-5f * (std::abs(d.x) + std::abs(d.y) + std::abs(d.z) + radius)) return -1.0f;
-    if (d2 <= r2)  // x inside the node's bounding sphere: no angle bounds
-      return bounded(node.intensity * sh.bound(ctx.n, -1.0f, 0.0f) / std::max(d2, r2));
-    // Angles as (cos, sin) pairs, the sines taken only where a bound needs them: theta_b bounds
-    // the node as seen from x.
-    const float inv_distance = 1.0f / std::sqrt(d2);
-    const float sin_b = radius * inv_distance, cos_b = std::sqrt(1.0f - sin_b * sin_b);
-    const glm::vec3 wi = d * inv_distance;
-    // Emitter: the smallest angle between a normal of the cone and a direction from the node to
+    const f4 highest = dx * ctx.n.x + dy * ctx.n.y + dz * ctx.n.z + node.hx * std::abs(ctx.n.x) +
+                       node.hy * std::abs(ctx.n.y) + node.hz * std::abs(ctx.n.z);
+    m4 impossible = highest < -1e-5f * (abs4(dx) + abs4(dy) + abs4(dz) + node.radius);
+    // x inside the child's bounding sphere: no angle bounds (the lobe's peak, over r^2).
+    const m4 inside = d2 <= r2;
+    const f4 near = node.intensity * (sh.diffuse + sh.specular) / max4(d2, r2);
+    // Angles as (cos, sin) pairs: theta_b bounds the child as seen from x.
+    const f4 inv_distance = 1.0f / sqrt4(d2);  // inf in an inside lane at the centre: unused
+    const f4 sin_b = node.radius * inv_distance, cos_b = sqrt4(max4(1.0f - sin_b * sin_b, splat(0.0f)));
+    const f4 wx = dx * inv_distance, wy = dy * inv_distance, wz = dz * inv_distance;
+    // Emitter: the smallest angle between a normal of the cone and a direction from the child to
     // x, theta' = max(0, theta_w - theta_o - theta_b).
-    float cos_w = -glm::dot(node.axis, wi);
-    if (node.two_sided) cos_w = std::abs(cos_w);
-    float cos_e = 1.0f;
-    if (cos_w < node.cos_spread) {
-      const float sin_w = std::sqrt(std::max(0.0f, 1.0f - cos_w * cos_w));
-      const float cos_x = cos_w * node.cos_spread + sin_w * node.sin_spread;
-      if (cos_x < cos_b) {
-        const float sin_x = sin_w * node.cos_spread - cos_w * node.sin_spread;
-        cos_e = cos_x * cos_b + sin_x * sin_b;
-        if (cos_e < -1e-4f) return -1.0f;  // every normal faces away from x
-      }
-    }
-    const float emit = std::max(0.0f, cos_e);
-    const float falloff = node.exponent == 0.0f ? emit : std::pow(emit, node.exponent + 1.0f);
-    // Receiver cosine at the most favourable direction of the node.
-    const float cos_i = glm::dot(ctx.n, wi);
-    float receive = 1.0f;
-    if (cos_i < cos_b) {
-      const float sin_i = std::sqrt(std::max(0.0f, 1.0f - cos_i * cos_i));
-      receive = std::max(0.0f, cos_i * cos_b + sin_i * sin_b);
-    }
-    return bounded(node.intensity * falloff * receive * sh.bound(wi, cos_b, sin_b) / d2);
+    f4 cos_w = -(node.ax * wx + node.ay * wy + node.az * wz);
+    cos_w = node.two_sided ? abs4(cos_w) : cos_w;
+    const f4 sin_w = sqrt4(max4(1.0f - cos_w * cos_w, splat(0.0f)));
+    const f4 cos_x = cos_w * node.cos_spread + sin_w * node.sin_spread;
+    const f4 sin_x = sin_w * node.cos_spread - cos_w * node.sin_spread;
+    const m4 bent = (cos_w < node.cos_spread) & (cos_x < cos_b);
+    const f4 cos_e = bent ? cos_x * cos_b + sin_x * sin_b : splat(1.0f);
+    impossible |= ~inside & bent & (cos_e < -1e-4f);  // every normal faces away from x
+    f4 falloff = max4(cos_e, splat(0.0f));
+    if (node.any_exponent)
+      for (int k = 0; k < node.width; ++k)
+        if (node.exponent[k] != 0.0f) falloff[k] = std::pow(falloff[k], node.exponent[k] + 1.0f);
+    // Receiver cosine at the most favourable direction of the child.
+    const f4 cos_i = ctx.n.x * wx + ctx.n.y * wy + ctx.n.z * wz;
+    const f4 sin_i = sqrt4(max4(1.0f - cos_i * cos_i, splat(0.0f)));
+    const f4 receive = cos_i < cos_b ? max4(cos_i * cos_b + sin_i * sin_b, splat(0.0f)) : splat(1.0f);
+    f4 lobe = splat(sh.diffuse);
+    if (sh.specular > 0.0f)
+      for (int k = 0; k < node.width; ++k)
+        lobe[k] = sh.bound(glm::vec3(wx[k], wy[k], wz[k]), cos_b[k], sin_b[k]);
+    f4 value = inside ? near : node.intensity * falloff * receive * lobe / d2;
+    // Overflow or 0/0 (a child of no extent at x) weighs as much as anything can.
+    constexpr float kMax = std::numeric_limits<float>::max();
+    value = value == value && value <= kMax ? max4(value, splat(0.0f)) : splat(kMax);
+    return impossible ? splat(-1.0f) : value;
   }
   static float bounded(float v) {
     return std::isfinite(v) ? std::max(v, 0.0f) : std::numeric_limits<float>::max();
   }
 
-  // The probability of the first of two choices of importances a and b (-1: impossible).
-  static double choose(float a, float b) {
-    if (a < 0 && b < 0) return 0.5;  // mass that reached here still needs a place to go
-    if (a < 0) return 0.0;
-    if (b < 0) return 1.0;
-    const double total = double(a) + double(b);
-    if (!(total > 0)) return 0.5;
-    return kDescentFloor / 2 + (1.0 - kDescentFloor) * (double(a) / total);
-  }
-  double split(std::uint32_t n, const LightSampleContext& ctx, const Shading& sh) const {
-    const Node* children = &nodes_[nodes_[n].index];
-    return choose(importance(children[0], ctx, sh), importance(children[1], ctx, sh));
+  // The probabilities of the first `width` choices of the given importances (-1: impossible).
+  static void choose(const f4& importances, int width, std::array<double, kWidth>& share) {
+    int possible = 0;
+    double total = 0;
+    for (int k = 0; k < width; ++k)
+      if (importances[k] >= 0) ++possible, total += double(importances[k]);
+    for (int k = 0; k < width; ++k) {
+      if (possible == 0)
+        share[k] = 1.0 / width;  // mass that reached here still needs a place to go
+      else if (importances[k] < 0)
+        share[k] = 0.0;
+      else if (!(total > 0))
+        share[k] = 1.0 / possible;
+      else
+        share[k] = kDescentFloor / possible + (1.0 - kDescentFloor) * (double(importances[k]) / total);
+    }
   }
 
-  // The root's importance (-1: no luminaire of the tree can contribute) and the sun's share.
-  std::pair<float, double> top(const LightSampleContext& ctx, const Shading& sh) const {
-    const float root = nodes_.empty() ? -1.0f : importance(nodes_[0], ctx, sh);
-    return {root, sun_share(ctx, sh, root)};
+  // The root's children's importances, whether any of them can contribute, and the sun's share.
+  struct Top {
+    f4 root;
+    bool tree_can_contribute = false;
+    double p_sun = 0;
+  };
+  Top top(const LightSampleContext& ctx, const Shading& sh) const {
+    Top t{splat(-1.0f)};
+    float tree = -1.0f;  // the tree's importance for the sun's share: its children's sum
+    if (!wide_.empty()) {
+      t.root = importance(wide_[0], ctx, sh);
+      for (int k = 0; k < wide_[0].width; ++k)
+        if (t.root[k] >= 0) tree = std::max(tree, 0.0f) + t.root[k];
+      t.tree_can_contribute = tree >= 0;
+    }
+    t.p_sun = sun_share(ctx, sh, tree < 0 ? tree : bounded(tree));
+    return t;
   }
 
   // The sun's share of the union (0 without a sun in it): its irradiance at the receiver's best
-  // cosine against the tree's root, of importance `tree`.
+  // cosine against the tree's importance `tree` (-1: the tree cannot contribute).
   double sun_share(const LightSampleContext& ctx, const Shading& sh, float tree) const {
     if (sun_ < 0) return 0.0;
     const auto i = static_cast<std::size_t>(sun_);
@@ -374,19 +437,92 @@ class TreeSampler final : public LightSampler {
     const float s = std::sqrt(std::max(0.0f, 1.0f - c * c));
     const float receive = std::max(0.0f, cos_sub_clamped(c, s, cos_h, sin_h));
     const float value = bounded(luminance(sun.irradiance) * receive * sh.bound(sun.direction, cos_h, sin_h));
-    return choose(value, tree);
+    std::array<double, kWidth> share;
+    choose(f4{value, tree, -1.0f, -1.0f}, 2, share);
+    return share[0];
   }
 
-  void cluster(const Node& leaf, const LightSampleContext& ctx,
+  // The luminaire of the cluster order_[first, first + count) for u, its probability times p.
+  std::optional<SampledLight> from_cluster(std::uint32_t first, std::uint32_t count,
+                                           const LightSampleContext& ctx, double u, double p) const {
+    std::array<double, kMaxTreeLeafSize> alpha;
+    cluster(first, count, ctx, alpha);
+    double cdf = 0;
+    std::uint32_t chosen = count;
+    for (std::uint32_t j = 0; j < count; ++j) {
+      if (alpha[j] <= 0) continue;
+      chosen = j;  // the last with a share
+      if (u < (cdf += alpha[j])) break;
+    }
+    if (chosen == count) return std::nullopt;
+    p *= alpha[chosen];
+    if (!(p > 0)) return std::nullopt;
+    return SampledLight{order_[first + chosen], static_cast<float>(p)};
+  }
+
+  void cluster(std::uint32_t first, std::uint32_t count, const LightSampleContext& ctx,
                std::array<double, kMaxTreeLeafSize>& alpha) const {
     // A cluster of one takes all that reaches it (the guard's rule, with nothing to estimate).
-    if (leaf.count == 1 && options_.false_zero_guard) {
+    if (count == 1 && options_.false_zero_guard) {
       alpha[0] = 1.0;
       return;
     }
-    guarded_alphas(*lights_, options_, ctx,
-                   std::span<const std::uint32_t>(order_.data() + leaf.index, leaf.count),
-                   std::span<double>(alpha.data(), leaf.count), /*uniform_if_none=*/true);
+    guarded_alphas(*lights_, options_, ctx, std::span<const std::uint32_t>(order_.data() + first, count),
+                   std::span<double>(alpha.data(), count), /*uniform_if_none=*/true);
+  }
+
+  // Fills wide_[w] (already allocated) from the binary node b: its children, and theirs where
+  // that fills the four lanes (the widest interior child opened first), then the wide nodes of
+  // the interior lanes.
+  void collapse(std::uint32_t b, std::uint32_t w) {
+    std::array<std::uint32_t, kWidth> lanes;
+    int width = 0;
+    if (binary_[b].count > 0) {
+      lanes[width++] = b;  // the whole tree is one cluster
+    } else {
+      lanes[width++] = binary_[b].index;
+      lanes[width++] = binary_[b].index + 1;
+    }
+    while (width < kWidth) {
+      int open = -1;
+      for (int k = 0; k < width; ++k)
+        if (binary_[lanes[k]].count == 0 && (open < 0 || binary_[lanes[k]].radius > binary_[lanes[open]].radius))
+          open = k;
+      if (open < 0) break;
+      const std::uint32_t first = binary_[lanes[open]].index;
+      lanes[open] = first;
+      lanes[width++] = first + 1;
+    }
+    WideNode node{};
+    node.width = static_cast<std::uint8_t>(width);
+    for (int k = 0; k < width; ++k) {
+      const Node& c = binary_[lanes[k]];
+      node.cx[k] = c.centre.x, node.cy[k] = c.centre.y, node.cz[k] = c.centre.z;
+      node.radius[k] = c.radius;
+      node.hx[k] = c.half.x, node.hy[k] = c.half.y, node.hz[k] = c.half.z;
+      node.intensity[k] = c.intensity;
+      node.ax[k] = c.axis.x, node.ay[k] = c.axis.y, node.az[k] = c.axis.z;
+      node.cos_spread[k] = c.cos_spread, node.sin_spread[k] = c.sin_spread;
+      node.exponent[k] = c.exponent;
+      node.any_exponent |= c.exponent != 0.0f;
+      node.two_sided[k] = c.two_sided ? -1 : 0;
+      node.child[k] = c.index;
+      node.count[k] = c.count;
+    }
+    wide_[w] = node;
+    for (int k = 0; k < width; ++k) {
+      const Node& c = binary_[lanes[k]];
+      if (c.count > 0) {
+        for (std::uint32_t j = c.index; j < c.index + c.count; ++j)
+          leaf_of_[order_[j]] = Slot{w, static_cast<std::uint32_t>(k)};
+        continue;
+      }
+      const auto child = static_cast<std::uint32_t>(wide_.size());
+      wide_.emplace_back();
+      up_.push_back(Slot{w, static_cast<std::uint32_t>(k)});
+      wide_[w].child[k] = child;
+      collapse(lanes[k], child);
+    }
   }
 
   // Fills the node at `index` (already allocated) with prims[b, e) and, if they are more than a
@@ -399,16 +535,14 @@ class TreeSampler final : public LightSampler {
     if (n <= static_cast<std::size_t>(options_.tree_leaf_size)) {
       node.index = static_cast<std::uint32_t>(b);
       node.count = static_cast<std::uint16_t>(n);
-      for (std::size_t k = b; k < e; ++k) leaf_of_[prims[k].index] = index;
-      nodes_[index] = node;
+      binary_[index] = node;
       return;
     }
     const std::size_t mid = partition(prims, b, e, node, depth);
-    const auto children = static_cast<std::uint32_t>(nodes_.size());
+    const auto children = static_cast<std::uint32_t>(binary_.size());
     node.index = children;
-    nodes_[index] = node;
-    nodes_.resize(nodes_.size() + 2);
-    parent_.resize(nodes_.size(), index);
+    binary_[index] = node;
+    binary_.resize(binary_.size() + 2);
     build(prims, b, mid, children, depth + 1);
     build(prims, mid, e, children + 1, depth + 1);
   }
@@ -469,10 +603,11 @@ class TreeSampler final : public LightSampler {
 
   const LightSet* lights_;
   LightSamplerOptions options_;
-  std::vector<Node> nodes_;               // nodes_[0] is the root
-  std::vector<std::uint32_t> parent_;     // per node (pmf's walk up); kNone for the root
-  std::vector<std::uint32_t> order_;      // luminaire indices, leaf by leaf
-  std::vector<std::uint32_t> leaf_of_;    // per luminaire: its leaf, kNone for the sun
+  std::vector<Node> binary_;              // the binary tree, during construction only
+  std::vector<WideNode> wide_;            // wide_[0] is the root
+  std::vector<Slot> up_;                  // per wide node: its parent's lane (pmf's walk up)
+  std::vector<std::uint32_t> order_;      // luminaire indices, cluster by cluster
+  std::vector<Slot> leaf_of_;             // per luminaire: its cluster's lane; kNone: the sun
   std::ptrdiff_t sun_ = -1;               // the sun, if in the union
 };
 
