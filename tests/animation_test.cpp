@@ -136,8 +136,9 @@ TEST(Animation, SceneWithEmptyAnimationIsUnchanged) {
 }
 
 TEST(Animation, LinearInterpolationAtFractionalFrames) {
-  const dl::SceneDescription s = with_tracks({track(
+  dl::SceneDescription s = with_tracks({track(
       Target::CameraPosition, {{1, {0, 0, 0}}, {11, {10, 20, -10}}, {21, {10, 0, -10}}})});
+  s.camera.look_at = {0, 1, -50};  // never along up from any of these positions
   EXPECT_TRUE(Near(dl::at_frame(s, 3.5).camera.position, {2.5f, 5, -2.5f}));
   EXPECT_TRUE(Near(dl::at_frame(s, 1.0).camera.position, {0, 0, 0}));
   EXPECT_TRUE(Near(dl::at_frame(s, 11.0).camera.position, {10, 20, -10}));  // exactly on a key
@@ -169,8 +170,8 @@ TEST(Animation, FramesOutsideTheAnimationRangeClampToTheEndKeys) {
 }
 
 TEST(Animation, SingleKeyIsConstant) {
-  const dl::SceneDescription s = with_tracks({track(Target::CameraUp, {{3, {0, 0, 1}}})});
-  for (double frame : {-1.0, 3.0, 100.0}) EXPECT_TRUE(Near(dl::at_frame(s, frame).camera.up, {0, 0, 1}));
+  const dl::SceneDescription s = with_tracks({track(Target::CameraUp, {{3, {1, 0, 0}}})});
+  for (double frame : {-1.0, 3.0, 100.0}) EXPECT_TRUE(Near(dl::at_frame(s, frame).camera.up, {1, 0, 0}));
 }
 
 TEST(Animation, CameraFovYIsAScalar) {
@@ -464,6 +465,74 @@ TEST(NodeAnimation, NonFinitePositionsAreRefused) {
     EXPECT_NE(std::string(e.what()).find("test.gltf: nodes[0]: at frame 25"), std::string::npos)
         << e.what();
   }
+}
+
+// ---------------------------------------------------------------------------------------------
+// Every frame's camera and sun are checked (issue 15: a bad frame aborted inside Embree)
+
+// at_frame(s, frame) throws a dl::Error whose message contains every one of `parts`.
+AssertionResult FrameFails(const dl::SceneDescription& s, double frame,
+                           std::initializer_list<std::string> parts) {
+  try {
+    dl::at_frame(s, frame);
+    return AssertionFailure() << "frame " << frame << " was accepted";
+  } catch (const dl::Error& e) {
+    for (const std::string& part : parts)
+      if (std::string(e.what()).find(part) == std::string::npos)
+        return AssertionFailure() << "message \"" << e.what() << "\" lacks \"" << part << "\"";
+    return AssertionSuccess();
+  }
+}
+
+TEST(Animation, CameraTrackReachingLookAtFailsThatFrameAlone) {
+  // The default camera looks from (0, 1, 3.5) at (0, 1, 0); the track passes through look_at.
+  const dl::SceneDescription s =
+      with_tracks({track(Target::CameraPosition, {{1, {0, 1, 2}}, {2, {0, 1, 0}}, {3, {0, 1, -2}}})});
+  EXPECT_NO_THROW(dl::at_frame(s, 1.0));
+  EXPECT_TRUE(FrameFails(s, 2.0, {"test: camera.look_at at frame 2: ", "equals camera.position"}));
+  EXPECT_NO_THROW(dl::at_frame(s, 3.0));
+}
+
+TEST(Animation, CameraUpTrackAlongTheViewFails) {
+  const dl::SceneDescription s =
+      with_tracks({track(Target::CameraUp, {{1, {0, 1, 0}}, {3, {0, 0, 1}}})});
+  EXPECT_NO_THROW(dl::at_frame(s, 1.0));
+  EXPECT_TRUE(FrameFails(s, 3.0, {"camera.up at frame 3: ", "parallel"}));
+}
+
+TEST(Animation, CameraPositionBeyondTheTraceableBoundFails) {
+  // Finite floats all, but Embree refuses rays from beyond 1.8e18.
+  const dl::SceneDescription s =
+      with_tracks({track(Target::CameraPosition, {{1, {0, 1, 3.5f}}, {2, {0, 1, 1e38f}}})});
+  EXPECT_NO_THROW(dl::at_frame(s, 1.0));
+  EXPECT_TRUE(FrameFails(s, 2.0, {"camera.position at frame 2: ", "traceable bound"}));
+  EXPECT_TRUE(FrameFails(s, 1.5, {"camera.position at frame 1.5: "}));
+}
+
+TEST(Animation, StaticCameraIsCheckedToo) {
+  dl::SceneDescription s = base_scene();
+  s.camera.position = {0, 0, 3e38f};
+  EXPECT_TRUE(FrameFails(s, 1.0, {"camera.position at frame 1: "}));
+  s = base_scene();
+  s.camera.fov_y = std::numeric_limits<float>::quiet_NaN();
+  EXPECT_TRUE(FrameFails(s, 1.0, {"camera.fov_y at frame 1: "}));
+}
+
+TEST(Animation, SunDirectionTrackThroughZeroFails) {
+  // Opposite keys: the direction interpolates through (0, 0, 0) at frame 2, where it was kept
+  // from the frame before without a word.
+  const dl::SceneDescription s =
+      with_tracks({track(Target::SunDirection, {{1, {0, 1, 0}}, {3, {0, -1, 0}}})});
+  EXPECT_NO_THROW(dl::at_frame(s, 1.0));
+  EXPECT_TRUE(FrameFails(s, 2.0, {"sun.direction at frame 2: ", "zero"}));
+}
+
+TEST(Animation, AnimatedGltfCameraBeyondTheBoundFails) {
+  dl::SceneDescription s = base_scene();
+  const float big = 1e30f;
+  s.camera.node_animation = one_node(sampler(Interpolation::Linear, {0, 1}, {{0, 0, 0, 0}, {big, 0, 0, 0}}));
+  EXPECT_NO_THROW(dl::at_frame(s, 1.0));
+  EXPECT_TRUE(FrameFails(s, 25.0, {"camera.position at frame 25: "}));
 }
 
 TEST(FrameRange, FromTheBlockOrTheGltfAnimation) {

@@ -9,6 +9,8 @@
 #include <directlight/scene_loader.h>
 
 #include <gtest/gtest.h>
+
+#include <sys/stat.h>
 #include <tiny_gltf.h>
 
 #include <glm/glm.hpp>
@@ -1037,12 +1039,12 @@ TEST_F(ImportTest, GltfBufferUriLeavesFolder) {
   json.buffer = R"("uri": "../outside.bin", "byteLength": 44)";
   const fs::path file = write("scene/esc.gltf", json.text());
   expect_error([&] { import_gltf(file); },
-               {"esc.gltf: buffers[0].uri: path leaves the scene folder"});
+               {"esc.gltf: buffers[0].uri: path '../outside.bin' leaves the scene folder"});
 
   json.buffer = R"("uri": ")" + (dir_ / "outside.bin").string() + R"(", "byteLength": 44)";
   const fs::path absolute = write("scene/abs.gltf", json.text());
   expect_error([&] { import_gltf(absolute); },
-               {"abs.gltf: buffers[0].uri: path leaves the scene folder"});
+               {"abs.gltf: buffers[0].uri: absolute path", "leaves the scene folder"});
 }
 
 TEST_F(ImportTest, GltfBufferNotLookedForInWorkingDirectory) {
@@ -1070,7 +1072,7 @@ TEST_F(ImportTest, GltfImageUriLeavesFolder) {
   text.insert(text.rfind('}'), R"(, "images": [{"uri": "..%2Foutside.png"}])");
   const fs::path file = write("scene/img.gltf", text);
   expect_error([&] { import_gltf(file); },
-               {"img.gltf: images[0].uri: path leaves the scene folder"});
+               {"img.gltf: images[0].uri: path '../outside.png' leaves the scene folder"});
 }
 
 TEST_F(ImportTest, GltfNonFinitePosition) {
@@ -1116,6 +1118,107 @@ TEST_F(ImportTest, GltfNodeCycle) {
   json.nodes = R"([{"mesh": 0, "children": [1]}, {"children": [0]}])";
   const fs::path file = write("cycle.gltf", json.text());
   expect_error([&] { import_gltf(file); }, {"cycle.gltf", "nodes[0]", "reached twice"});
+}
+
+// ------------------------------------------------------------------------------------------------
+// Hostile input (issue 15): each was a crash, a hang or a silently wrong import
+
+TEST_F(ImportTest, ObjMtllibSymlinkLeavingTheFolderIsRefused) {
+  // The lexical check let a symlink through to anywhere (/etc/passwd).
+  write("outside.mtl", "newmtl m\nKd 0.5 0.5 0.5\n");
+  fs::create_directories(dir_ / "sub");
+  fs::create_symlink(dir_ / "outside.mtl", dir_ / "sub" / "link.mtl");
+  const fs::path file = write("sub/link.obj", "mtllib link.mtl\nv 0 0 0\nv 1 0 0\nv 0 1 0\nusemtl m\nf 1 2 3\n");
+  expect_error([&] { import_obj(file); }, {"link.obj", "mtllib link.mtl", "leaves the OBJ's folder"});
+}
+
+TEST_F(ImportTest, ObjAndMtlFifosAreRefusedWithoutHanging) {
+  ASSERT_EQ(mkfifo((dir_ / "fifo.mtl").c_str(), 0600), 0);
+  const fs::path file = write("fifo.obj", "mtllib fifo.mtl\nv 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\n");
+  expect_error([&] { import_obj(file); }, {"mtllib fifo.mtl", "not a regular file"});
+  ASSERT_EQ(mkfifo((dir_ / "pipe.obj").c_str(), 0600), 0);
+  expect_error([&] { import_obj(dir_ / "pipe.obj"); }, {"pipe.obj", "not a regular file"});
+  expect_error([&] { import_obj("/dev/zero"); }, {"/dev/zero", "not a regular file"});
+}
+
+TEST_F(ImportTest, ObjKeAboveTheRadianceLimitIsRefused) {
+  write("hot.mtl", "newmtl m\nKd 0 0 0\nKe 1e20 0 0\n");
+  const fs::path file = write("hot.obj", "mtllib hot.mtl\nv 0 0 0\nv 1 0 0\nv 0 1 0\nusemtl m\nf 1 2 3\n");
+  expect_error([&] { import_obj(file); }, {"hot.mtl", "line 3", "Ke", "limit"});
+}
+
+TEST_F(ImportTest, GltfBufferSymlinkLeavingTheFolderIsRefused) {
+  write("outside.bin", triangle_data());
+  fs::create_directories(dir_ / "scene");
+  fs::create_symlink(dir_ / "outside.bin", dir_ / "scene" / "tri.bin");
+  const fs::path file = write("scene/link.gltf", GltfJson().text());
+  expect_error([&] { import_gltf(file); },
+               {"link.gltf: buffers[0].uri: path 'tri.bin' leaves the scene folder"});
+}
+
+TEST_F(ImportTest, GltfBufferFifoIsRefusedWithoutHanging) {
+  ASSERT_EQ(mkfifo((dir_ / "tri.bin").c_str(), 0600), 0);
+  const fs::path file = write("fifo.gltf", GltfJson().text());
+  expect_error([&] { import_gltf(file); }, {"fifo.gltf: buffers[0].uri", "not a regular file"});
+}
+
+TEST_F(ImportTest, GltfGlbChunkLengthPastTheEndIsRefused) {
+  GltfJson json;
+  json.buffer = R"("byteLength": 44)";
+  std::vector<unsigned char> bytes = glb(json.text(), triangle_data());
+  // The BIN chunk's length field is the 8 bytes before its 44 bytes of data, at the end.
+  const size_t at = bytes.size() - 44 - 8;
+  const uint32_t too_long = 4000;
+  std::memcpy(bytes.data() + at, &too_long, sizeof too_long);
+  expect_error([&] { import_gltf(write("long.glb", bytes)); },
+               {"long.glb: GLB chunk 1", "declares 4000 bytes"});
+}
+
+TEST_F(ImportTest, GltfDeepNestingIsRefusedBeforeTinygltfRecurses) {
+  write("tri.bin", triangle_data());
+  GltfJson json;
+  json.nodes = R"([{"mesh": 0, "extras": )" + std::string(20000, '[') + std::string(20000, ']') + "}]";
+  expect_error([&] { import_gltf(write("deep.gltf", json.text())); },
+               {"deep.gltf", "nested deeper than 256"});
+  std::string deep_glb = json.text();
+  expect_error([&] { import_gltf(write("deep.glb", glb(deep_glb, triangle_data()))); },
+               {"deep.glb", "nested deeper than 256"});
+}
+
+TEST_F(ImportTest, GltfIndicesOfTheWrongTypeAreRefusedNotDropped) {
+  write("tri.bin", triangle_data());
+  GltfJson json;
+  json.nodes = R"([{"mesh": "zero"}])";
+  expect_error([&] { import_gltf(write("zero.gltf", json.text())); },
+               {"zero.gltf: nodes[0].mesh: \"zero\" is not an index"});
+  json.nodes = R"([{"mesh": 0, "translation": "up"}])";
+  expect_error([&] { import_gltf(write("up.gltf", json.text())); },
+               {"up.gltf: nodes[0].translation", "array of numbers"});
+}
+
+TEST_F(ImportTest, GltfDuplicateKeysAreRefused) {
+  write("tri.bin", triangle_data());
+  GltfJson json;
+  json.nodes = R"([{"mesh": 0, "mesh": 0}])";
+  expect_error([&] { import_gltf(write("dup.gltf", json.text())); }, {"dup.gltf", "duplicate key 'mesh'"});
+}
+
+TEST_F(ImportTest, GltfLightIntensityThatOverflowsIsRefused) {
+  write("tri.bin", triangle_data());
+  GltfJson json;
+  json.nodes = R"([{"mesh": 0, "extensions": {"KHR_lights_punctual": {"light": 0}}}])";
+  std::string text = json.text();
+  text.insert(text.rfind('}'), R"(, "extensionsUsed": ["KHR_lights_punctual"],
+      "extensions": {"KHR_lights_punctual": {"lights": [{"type": "directional", "intensity": 1e300}]}})");
+  expect_error([&] { import_gltf(write("sun.gltf", text)); },
+               {"sun.gltf", "lights[0].intensity", "limit"});
+
+  json.materials = R"([{"emissiveFactor": [1, 1, 1],
+      "extensions": {"KHR_materials_emissive_strength": {"emissiveStrength": 1e300}}}])";
+  json.primitive_extra = R"(, "material": 0)";
+  json.nodes = R"([{"mesh": 0}])";
+  expect_error([&] { import_gltf(write("bright.gltf", json.text())); },
+               {"bright.gltf", "materials[0]", "radiance limit"});
 }
 
 }  // namespace

@@ -7,6 +7,8 @@
 
 #include <gtest/gtest.h>
 
+#include <sys/stat.h>
+
 #include <glm/glm.hpp>
 
 #include <cmath>
@@ -911,6 +913,131 @@ TEST_F(SceneLoader, AnimationFramesMustBeIntegers) {
   EXPECT_TRUE(Fails(animated(R"({"frames": [1.5, 10]})"), "animation.frames[0]", "integer"));
   EXPECT_TRUE(Fails(animated(R"({"frames": [1]})"), "animation.frames", "[first, last]"));
   EXPECT_TRUE(Fails(animated(R"({"tracks": []})"), "animation.frames", "missing"));
+}
+
+// ---------------------------------------------------------------------------------------------
+// Hostile input (issue 15): each was a crash, a hang or a silently wrong image
+
+TEST_F(SceneLoader, DuplicateKeysAreRefusedNamingTheKey) {
+  // nlohmann keeps the last of two keys: the second "shapes" emptied the scene.
+  EXPECT_TRUE(Fails(scene(R"(, "shapes": [{"type": "sphere", "center": [0, 0, 0], "radius": 1}],
+                              "shapes": [])"),
+                    "", "duplicate key 'shapes'"));
+  EXPECT_TRUE(Fails(R"({"directlight": 1, "camera": {"position": [0, 1, 3.5], "position": [0, 1, 2],
+                        "look_at": [0, 1, 0]}})",
+                    "", "duplicate key 'position'"));
+}
+
+TEST_F(SceneLoader, DeepNestingIsRefused) {
+  const std::string deep = std::string(20000, '[') + std::string(20000, ']');
+  EXPECT_TRUE(Fails(scene(R"(, "extra": )" + deep), "", "nested deeper than 256"));
+  // 256 levels are fine as far as the parser goes (the unknown key is what is refused).
+  const std::string ok = std::string(255, '[') + std::string(255, ']');
+  EXPECT_TRUE(Fails(scene(R"(, "extra": )" + ok), "extra", "unknown key"));
+}
+
+TEST_F(SceneLoader, EchoedInputIsCutAndEscaped) {
+  const std::string key = std::string(100000, 'k') + "\\nnext";  // a JSON escape: a newline
+  const fs::path file = write_scene(scene(R"(, ")" + key + R"(": 1)"));
+  try {
+    dl::load_scene(file);
+    FAIL() << "loaded";
+  } catch (const dl::Error& e) {
+    const std::string message = e.what();
+    EXPECT_LT(message.size(), 400u) << message;
+    EXPECT_NE(message.find("kkk..."), std::string::npos) << message;
+    EXPECT_EQ(message.find('\n'), std::string::npos) << message;
+  }
+  const fs::path named = write_scene(with_shapes(
+      R"({"type": "sphere", "center": [0, 0, 0], "radius": 1, "material": "two\nlines"})"));
+
+  try {
+    dl::load_scene(named);
+    FAIL() << "loaded";
+  } catch (const dl::Error& e) {
+    const std::string message = e.what();
+    EXPECT_EQ(message.find('\n'), std::string::npos) << message;
+    EXPECT_NE(message.find("two\\nlines"), std::string::npos) << message;
+  }
+}
+
+TEST_F(SceneLoader, SymlinkLoopsAndLongPathsAreDlErrors) {
+  fs::create_symlink("loop_b.json", dir_ / "loop_a.json");
+  fs::create_symlink("loop_a.json", dir_ / "loop_b.json");
+  EXPECT_TRUE(LoadFails(dir_ / "loop_a.json", "", "cannot open file"));
+  fs::create_symlink("loop_b.obj", dir_ / "loop_a.obj");
+  fs::create_symlink("loop_a.obj", dir_ / "loop_b.obj");
+  EXPECT_TRUE(Fails(with_shapes(R"({"type": "obj", "file": "loop_a.obj"})"), "shapes[0].file",
+                    "cannot be resolved"));
+  const std::string long_name(5000, 'a');
+  EXPECT_TRUE(Fails(with_shapes(R"({"type": "obj", "file": ")" + long_name + R"(.obj"})"),
+                    "shapes[0].file", "aaa..."));
+  try {  // the message names the file by its first 240 characters
+    dl::load_scene(dir_ / (long_name + ".json"));
+    ADD_FAILURE() << "loaded";
+  } catch (const dl::Error& e) {
+    EXPECT_NE(std::string(e.what()).find("aaa...: cannot open file (File name too long)"), std::string::npos)
+        << e.what();
+  }
+}
+
+TEST_F(SceneLoader, FifosAreRefusedWithoutOpeningThem) {
+  // Opening a FIFO blocks until a writer comes: this test would hang, not fail, without the fix.
+  ASSERT_EQ(mkfifo((dir_ / "fifo.json").c_str(), 0600), 0);
+  EXPECT_TRUE(LoadFails(dir_ / "fifo.json", "", "not a regular file"));
+  ASSERT_EQ(mkfifo((dir_ / "fifo.obj").c_str(), 0600), 0);
+  EXPECT_TRUE(Fails(with_shapes(R"({"type": "obj", "file": "fifo.obj"})"), "shapes[0].file",
+                    "not a regular file"));
+}
+
+TEST_F(SceneLoader, SymlinkedFilesLeavingTheFolderAreRefused) {
+  write(root_ / "outside.obj", "v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\n");
+  fs::create_symlink(root_ / "outside.obj", dir_ / "link.obj");
+  EXPECT_TRUE(Fails(with_shapes(R"({"type": "obj", "file": "link.obj"})"), "shapes[0].file",
+                    "leaves the scene folder"));
+  // A symlink that stays inside is followed.
+  write(dir_ / "meshes" / "tri.obj", "v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\n");
+  fs::create_symlink("meshes/tri.obj", dir_ / "inside.obj");
+  EXPECT_NO_THROW(dl::load_scene(write_scene(with_shapes(R"({"type": "obj", "file": "inside.obj"})"))));
+}
+
+TEST_F(SceneLoader, GeometryBeyondTheTraceableBoundIsRefused) {
+  const std::string quad = R"({"type": "quad", "name": "lamp", "corner": [-1, 0, -1], "edge1": [0, 0, 2],
+                               "edge2": [2, 0, 0], "emission": [1, 1, 1], "transform": {"scale": )";
+  EXPECT_TRUE(Fails(with_shapes(quad + "1e20}}"), "shapes[0]", "traceable bound"));
+  EXPECT_TRUE(Fails(with_shapes(R"({"type": "sphere", "center": [0, 0, 0], "radius": 1e19})"),
+                    "shapes[0]", "traceable bound"));
+  EXPECT_NO_THROW(dl::load_scene(write_scene(with_shapes(quad + "1e3}}"))));
+}
+
+TEST_F(SceneLoader, RadiometryThatOverflowsIsRefused) {
+  EXPECT_TRUE(Fails(scene(R"(, "sun": {"direction": [0, 1, 0], "irradiance": [1e35, 1, 1]})"),
+                    "sun.irradiance", "limit"));
+  // 1e12 W m^-2 over the real sun's disc is a radiance of 1.5e16.
+  EXPECT_TRUE(Fails(scene(R"(, "sun": {"direction": [0, 1, 0], "irradiance": [1e12, 1, 1]})"),
+                    "sun.irradiance", "radiance of"));
+  EXPECT_TRUE(Fails(scene(R"(, "sun": {"direction": [0, 1, 0], "irradiance": [1, 1, 1],
+                                       "angular_diameter": 1e-20})"),
+                    "sun.angular_diameter", "delta direction"));
+  EXPECT_TRUE(Fails(with_shapes(R"({"type": "sphere", "center": [0, 0, 0], "radius": 1,
+                                    "emission": [1e16, 0, 0]})"),
+                    "shapes[0].emission", "limit"));
+  EXPECT_TRUE(Fails(animated(R"({"frames": [1, 2], "tracks": [
+      {"target": "sun.irradiance", "keys": [[1, [1, 1, 1]], [2, [1e35, 1, 1]]]}]})"),
+                    "animation.tracks[0].keys[1][1]", "limit"));
+  EXPECT_TRUE(Fails(animated(R"({"frames": [1, 2], "tracks": [
+      {"target": "lamp.emission", "keys": [[1, [1, 1, 1]], [2, [1e20, 1, 1]]]}]})"),
+                    "animation.tracks[0].keys[1][1]", "limit"));
+  // The edges themselves are accepted.
+  EXPECT_NO_THROW(dl::load_scene(write_scene(scene(
+      R"(, "sun": {"direction": [0, 1, 0], "irradiance": [1e10, 1, 1]})"))));
+  EXPECT_NO_THROW(dl::load_scene(write_scene(scene(
+      R"(, "sun": {"direction": [0, 1, 0], "irradiance": [1e5, 1, 1], "angular_diameter": 0.001})"))));
+}
+
+TEST_F(SceneLoader, StaticCameraBeyondTheTraceableBoundIsRefused) {
+  EXPECT_TRUE(Fails(R"({"directlight": 1, "camera": {"position": [0, 0, 3e38], "look_at": [0, 1, 0]}})",
+                    "camera.position", "traceable bound"));
 }
 
 }  // namespace

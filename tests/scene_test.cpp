@@ -1,6 +1,7 @@
 // The Embree scene: closest hits and occlusion, and rays spawned from hit points that neither hit
 // their own surface nor leak through touching surfaces, at scene scales from 1e-3 to 1e4.
 
+#include <directlight/error.h>
 #include <directlight/rng.h>
 #include <directlight/scene.h>
 
@@ -10,6 +11,7 @@
 #include <memory>
 #include <optional>
 #include <span>
+#include <string>
 #include <vector>
 
 namespace {
@@ -211,6 +213,69 @@ TEST(Scene, RaysInBatchesAnswerAsOneAtATime) {
     EXPECT_GT(hit_count, 40);
     EXPECT_LT(hit_count, 203);  // some rays stop short (tmax 0.5)
   }
+}
+
+// ---------------------------------------------------------------------------------------------
+// What cannot be traced is refused when the Scene is built (issue 15: Embree aborted on a quad
+// scaled by 1e20; a sun of 1e35 gave Inf pixels)
+
+// Scene(d) throws a dl::Error whose message contains `part`.
+::testing::AssertionResult BuildFails(const dl::SceneDescription& d, const std::string& part) {
+  try {
+    const Scene scene(d);
+    return ::testing::AssertionFailure() << "the scene was built";
+  } catch (const dl::Error& e) {
+    if (std::string(e.what()).find(part) == std::string::npos)
+      return ::testing::AssertionFailure() << "message \"" << e.what() << "\" lacks \"" << part << "\"";
+    return ::testing::AssertionSuccess();
+  }
+}
+
+TEST(Scene, GeometryBeyondTheTraceableBoundIsRefusedNamingTheShape) {
+  dl::SceneDescription d;
+  d.source = "big.json";
+  d.meshes.push_back(cube(glm::vec3(0), 2.0f));
+  d.meshes[0].name = "lamp";
+  d.meshes[0].transform.scale = glm::vec3(1e20f);
+  EXPECT_TRUE(BuildFails(d, "big.json: shape 'lamp': a vertex lies at"));
+  // Ordinary scenes, and large ones well inside the bound, are built.
+  d.meshes[0].transform.scale = glm::vec3(1e16f);
+  EXPECT_NO_THROW(Scene{d});
+  d.meshes[0].transform.scale = glm::vec3(1.0f);
+  EXPECT_NO_THROW(Scene{d});
+
+  dl::Sphere s;
+  s.center = glm::vec3(0.0f);
+  s.radius = 1e19f;
+  d.spheres.push_back(s);
+  EXPECT_TRUE(BuildFails(d, "spheres[0] (unnamed): the sphere at"));
+}
+
+TEST(Scene, EmittedPowerThatOverflowsIsRefused) {
+  // Radiance within its bound over an area of 1e32 m^2: a power of 1e47 W.
+  dl::SceneDescription d;
+  d.meshes.push_back(cube(glm::vec3(0), 1e16f));
+  d.meshes[0].emission.radiance = glm::vec3(1e15f);
+  EXPECT_TRUE(BuildFails(d, "shape 'cube': its emitted power"));
+  // Each triangle's power fits a float (1.6e33 W), their sum is beyond the samplers' bound.
+  d.meshes[0] = cube(glm::vec3(0), 1e9f);
+  d.meshes[0].emission.radiance = glm::vec3(1e15f);
+  EXPECT_TRUE(BuildFails(d, "total emitted power exceeds"));
+  d.meshes[0].emission.radiance = glm::vec3(1e3f);  // 2e22 W
+  EXPECT_NO_THROW(Scene{d});
+}
+
+TEST(Scene, SunRadianceThatOverflowsIsRefused) {
+  dl::SceneDescription d;
+  d.meshes.push_back(cube(glm::vec3(0), 2.0f));
+  d.sun = dl::Sun{};
+  d.sun->irradiance = glm::vec3(1e35f);
+  EXPECT_TRUE(BuildFails(d, "sun.irradiance"));
+  d.sun->irradiance = glm::vec3(1000.0f);
+  d.sun->angular_diameter = 1e-20f;  // sin^2 of the half angle underflows: NaN pixels
+  EXPECT_TRUE(BuildFails(d, "sun.angular_diameter"));
+  d.sun->angular_diameter = 0.53f;
+  EXPECT_NO_THROW(Scene{d});
 }
 
 }  // namespace

@@ -1,6 +1,8 @@
 #include <directlight/animation.h>
 #include <directlight/error.h>
 
+#include "input_checks.h"
+
 #include <glm/gtc/matrix_transform.hpp>
 #include <glm/gtc/quaternion.hpp>
 
@@ -196,17 +198,17 @@ SceneDescription at_frame(const SceneDescription& scene, double frame, double fp
   if (out.camera.node_animation) placer.place(out.camera);
   if (out.sun && out.sun->node_animation) placer.place(*out.sun);
 
-  if (!scene.animation) return out;
   using T = Track::Target;
-  for (const Track& track : scene.animation->tracks) {
+  static const std::vector<Track> kNoTracks;
+  for (const Track& track : scene.animation ? scene.animation->tracks : kNoTracks) {
     const glm::vec3 v = evaluate(track, frame);
     switch (track.target) {
       case T::CameraPosition: out.camera.position = v; break;
       case T::CameraLookAt: out.camera.look_at = v; break;
       case T::CameraUp: out.camera.up = v; break;
       case T::CameraFovY: out.camera.fov_y = v.x; break;
-      case T::SunDirection:
-        if (out.sun && glm::length(v) > 0) out.sun->direction = glm::normalize(v);
+      case T::SunDirection:  // a track through zero is refused below
+        if (out.sun) out.sun->direction = glm::length(v) > 0 ? glm::normalize(v) : v;
         break;
       case T::SunIrradiance:
         if (out.sun) out.sun->irradiance = v;
@@ -229,6 +231,14 @@ SceneDescription at_frame(const SceneDescription& scene, double frame, double fp
         break;
     }
   }
+
+  // Every frame, static or animated, must be traceable: a camera track that reaches look_at or
+  // turns up along the view would otherwise abort inside Embree.
+  const std::string at = " at frame " + number(frame) + ": ";
+  const std::string source = scene.source.empty() ? "" : detail::file_label(scene.source) + ": ";
+  if (const auto p = detail::camera_problem(out.camera)) throw Error(source + p->element + at + p->what);
+  if (out.sun)
+    if (const auto p = detail::sun_problem(*out.sun)) throw Error(source + p->element + at + p->what);
   return out;
 }
 

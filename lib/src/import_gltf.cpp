@@ -17,6 +17,7 @@
 // from the root (dl::at_frame evaluates it); all other nodes are baked as before.
 
 #include "importers.h"
+#include "input_checks.h"
 
 #include <directlight/error.h>
 
@@ -29,7 +30,6 @@
 #include <cmath>
 #include <cstdint>
 #include <cstring>
-#include <fstream>
 #include <limits>
 #include <map>
 #include <memory>
@@ -55,31 +55,9 @@ std::string idx(const char* array, size_t i) {
   return std::string(array) + "[" + std::to_string(i) + "]";
 }
 
-// Sized read rather than istreambuf_iterator, which trips GCC 12's -Wnull-dereference at -O2.
 // Returns false (and says why in `problem`) instead of throwing: tinygltf calls it back too.
 bool read_bytes(const fs::path& file, std::vector<unsigned char>* bytes, std::string* problem) {
-  std::error_code ec;
-  const bool regular = fs::is_regular_file(file, ec);
-  const std::uintmax_t size = regular ? fs::file_size(file, ec) : 0;
-  std::ifstream in(file, std::ios::binary);
-  if (!regular || ec || !in) {
-    *problem = "cannot open file";
-    return false;
-  }
-  bytes->resize(static_cast<size_t>(size));
-  in.read(reinterpret_cast<char*>(bytes->data()), static_cast<std::streamsize>(bytes->size()));
-  if (static_cast<std::uintmax_t>(in.gcount()) != size) {
-    *problem = "cannot read file";
-    return false;
-  }
-  return true;
-}
-
-bool leaves_folder(const std::string& relative) {
-  const fs::path p(relative);
-  if (p.has_root_name() || p.has_root_directory()) return true;
-  const fs::path normal = p.lexically_normal();
-  return !normal.empty() && *normal.begin() == "..";
+  return read_regular_file(file, kMaxMeshFileBytes, bytes, problem);
 }
 
 // URIs are percent-encoded; this decodes them exactly as tinygltf 2.7 does before it opens the
@@ -135,8 +113,7 @@ std::string one_line(const std::string& text) {
 // --- File access for tinygltf: only below the glTF's own folder ---
 
 struct FolderFs {
-  std::string folder;       // absolute; tinygltf joins it and the uri with '/'
-  std::string refused_uri;  // the last uri refused for leaving the folder
+  std::string folder;  // absolute; tinygltf joins it and the uri with '/'
 };
 
 // The uri part of a path tinygltf built as folder + "/" + uri; nothing for its second try,
@@ -150,13 +127,8 @@ std::optional<std::string> uri_in_folder(const std::string& path, const FolderFs
 bool fs_file_exists(const std::string& path, void* user) {
   auto& state = *static_cast<FolderFs*>(user);
   const std::optional<std::string> uri = uri_in_folder(path, state);
-  if (!uri) return false;
-  if (leaves_folder(*uri)) {
-    state.refused_uri = *uri;
-    return false;
-  }
-  std::error_code ec;
-  return fs::is_regular_file(path, ec);
+  fs::path located;
+  return uri && locate_inside(state.folder, *uri, "the scene folder", &located).empty();
 }
 
 std::string fs_expand(const std::string& path, void*) {
@@ -167,12 +139,14 @@ bool fs_read(std::vector<unsigned char>* out, std::string* err, const std::strin
              void* user) {
   auto& state = *static_cast<FolderFs*>(user);
   const std::optional<std::string> uri = uri_in_folder(path, state);
-  if (!uri || leaves_folder(*uri)) {
-    if (err) *err += "path leaves the scene folder";
+  fs::path located;
+  std::string problem = uri ? locate_inside(state.folder, *uri, "the scene folder", &located)
+                            : "path leaves the scene folder";
+  if (!problem.empty()) {
+    if (err) *err += problem;
     return false;
   }
-  std::string problem;
-  if (!read_bytes(path, out, &problem)) {
+  if (!read_bytes(located, out, &problem)) {
     if (err) *err += problem;
     return false;
   }
@@ -334,8 +308,8 @@ struct Geometry {
 
 class GltfReader {
  public:
-  GltfReader(const tinygltf::Model& model, std::string file)
-      : model_(model), file_(std::move(file)) {}
+  GltfReader(const tinygltf::Model& model, std::string file, fs::path folder)
+      : model_(model), file_(std::move(file)), folder_(std::move(folder)) {}
 
   ImportedScene read();
 
@@ -363,6 +337,7 @@ class GltfReader {
 
   const tinygltf::Model& model_;
   std::string file_;
+  fs::path folder_;  // the file's own, which its URIs may not leave
   ImportedScene scene_;
   std::vector<Emission> material_emission_;
   std::map<std::pair<size_t, size_t>, Geometry> geometry_;
@@ -395,7 +370,7 @@ void GltfReader::check_extensions() const {
     const std::string& name = model_.extensionsRequired[i];
     const bool supported = name == "KHR_lights_punctual" || name.rfind("KHR_materials_", 0) == 0 ||
                            name.rfind("KHR_texture_", 0) == 0 || name.rfind("EXT_texture_", 0) == 0;
-    if (!supported) fail(file_, idx("extensionsRequired", i), name + " is not supported");
+    if (!supported) fail(file_, idx("extensionsRequired", i), excerpt(name) + " is not supported");
   }
 }
 
@@ -450,12 +425,16 @@ void GltfReader::check_accessors() const {
   }
 }
 
+// Textures are not read, but an image's path must still follow the rule of every path (a
+// missing image only warns, as tinygltf does).
 void GltfReader::check_images() const {
   for (size_t i = 0; i < model_.images.size(); ++i) {
     const std::string& uri = model_.images[i].uri;
-    if (!uri.empty() && !is_data_uri(uri) && leaves_folder(percent_decode(uri))) {
-      fail(file_, idx("images", i) + ".uri", "path leaves the scene folder");
-    }
+    if (uri.empty() || is_data_uri(uri)) continue;
+    fs::path located;
+    bool missing = false;
+    const std::string problem = locate_inside(folder_, percent_decode(uri), "the scene folder", &located, &missing);
+    if (!problem.empty() && !missing) fail(file_, idx("images", i) + ".uri", problem);
   }
 }
 
@@ -507,10 +486,15 @@ void GltfReader::read_materials() {
       }
     }
     Emission emission;
-    emission.radiance =
-        glm::vec3(static_cast<float>(e[0] * strength), static_cast<float>(e[1] * strength),
-                  static_cast<float>(e[2] * strength));
-    if (!finite(emission.radiance)) fail(file_, element, "emitted radiance overflows a float");
+    for (int c = 0; c < 3; ++c) {
+      const double radiance = e[static_cast<size_t>(c)] * strength;  // in double: no overflow yet
+      if (!(radiance <= double{kMaxRadiance})) {
+        fail(file_, element,
+             "emissiveFactor x emissiveStrength = " + num(radiance) + " exceeds the radiance limit of " +
+                 num(kMaxRadiance));
+      }
+      emission.radiance[c] = static_cast<float>(radiance);
+    }
     emission.two_sided = m.doubleSided;
     material_emission_.push_back(emission);
   }
@@ -644,7 +628,7 @@ void GltfReader::read_animations() {
                                     [&](const auto& target) { return taken.count(target.first); });
     if (clash != targets.end()) {
       scene_.warnings.push_back(
-          file_ + ": " + element + (animation.name.empty() ? "" : " (\"" + animation.name + "\")") +
+          file_ + ": " + element + (animation.name.empty() ? "" : " (\"" + excerpt(animation.name) + "\")") +
           " ignored: it animates " + property(clash->first.first, clash->first.second) + ", as " +
           taken.at(clash->first) +
           " does (only animations that share no node property play together)");
@@ -685,7 +669,7 @@ SamplerPtr GltfReader::read_sampler(size_t a, size_t s, Path path) {
     out.interpolation = Interpolation::CubicSpline;
   } else {
     fail(file_, element + ".interpolation",
-         "'" + in.interpolation + "' is not LINEAR, STEP or CUBICSPLINE");
+         "'" + excerpt(in.interpolation) + "' is not LINEAR, STEP or CUBICSPLINE");
   }
   const bool cubic = out.interpolation == Interpolation::CubicSpline;
 
@@ -941,7 +925,7 @@ void GltfReader::read_camera(size_t node, const glm::mat4& world,
   const tinygltf::Camera& camera = model_.cameras[c];
   const std::string element = idx("cameras", c);
   if (camera.type != "perspective") {
-    scene_.warnings.push_back(file_ + ": " + element + ": a " + camera.type +
+    scene_.warnings.push_back(file_ + ": " + element + ": a " + excerpt(camera.type) +
                               " camera is not supported; ignored");
     return;
   }
@@ -1015,9 +999,15 @@ void GltfReader::read_light(size_t node, const glm::mat4& world,
   }
   Sun sun;
   sun.direction = glm::normalize(z);
-  sun.irradiance = glm::vec3(static_cast<float>(color[0] * light.intensity),
-                             static_cast<float>(color[1] * light.intensity),
-                             static_cast<float>(color[2] * light.intensity));
+  for (int c = 0; c < 3; ++c) {
+    const double irradiance = color[static_cast<size_t>(c)] * light.intensity;  // in double
+    if (!(irradiance <= double{kMaxRadiance})) {
+      fail(file_, l_element + ".intensity",
+           "color x intensity = " + num(irradiance) + " lux exceeds the irradiance limit of " +
+               num(kMaxRadiance));
+    }
+    sun.irradiance[c] = static_cast<float>(irradiance);
+  }
   sun.angular_diameter = 0.0f;  // a punctual light is a delta direction
   sun.node_animation = animation;
   scene_.sun = sun;
@@ -1106,10 +1096,123 @@ ImportedScene GltfReader::read() {
   return std::move(scene_);
 }
 
+// --- Before tinygltf sees the file ---
+
+uint32_t le32(const std::vector<unsigned char>& bytes, size_t at) {
+  return uint32_t{bytes[at]} | uint32_t{bytes[at + 1]} << 8 | uint32_t{bytes[at + 2]} << 16 |
+         uint32_t{bytes[at + 3]} << 24;
+}
+
+// A GLB's JSON chunk, after checking the header and every chunk's length against the file:
+// tinygltf 2.7 reports a cut-off GLB only as "Invalid glTF binary." and takes a BIN chunk
+// whose length runs past the end of the file.
+std::string_view glb_json(const std::vector<unsigned char>& bytes, const std::string& name) {
+  if (bytes.size() < 20) fail(name, "GLB header", "the file has " + std::to_string(bytes.size()) + " bytes, fewer than a header and a chunk header (20)");
+  const uint32_t length = le32(bytes, 8);
+  if (length > bytes.size()) {
+    fail(name, "GLB header",
+         "declares " + std::to_string(length) + " bytes but the file has " +
+             std::to_string(bytes.size()) + " (truncated)");
+  }
+  std::string_view json;
+  for (size_t offset = 12, k = 0; offset < length; ++k) {
+    const std::string element = "GLB chunk " + std::to_string(k);
+    if (length - offset < 8) fail(name, element, "its 8-byte header is cut off by the end of the file");
+    const uint32_t chunk = le32(bytes, offset);
+    const bool is_json = std::memcmp(bytes.data() + offset + 4, "JSON", 4) == 0;
+    if (chunk > length - offset - 8) {
+      fail(name, element,
+           "declares " + std::to_string(chunk) + " bytes but only " + std::to_string(length - offset - 8) +
+               " remain in the file (truncated)");
+    }
+    if (k == 0) {
+      if (!is_json) fail(name, element, "the first chunk must be the JSON chunk");
+      json = std::string_view(reinterpret_cast<const char*>(bytes.data()) + offset + 8, chunk);
+    }
+    offset += 8 + size_t{chunk};
+  }
+  return json;
+}
+
+// What tinygltf 2.7 lets pass without a word: an index of the wrong type ("mesh": "zero") is
+// dropped as if absent, a transform of the wrong type is the identity. Checked on the JSON
+// itself, with the nesting depth and duplicate keys (parse_json): tinygltf parses values
+// recursively, so deep nesting would overflow the stack before it could say anything.
+class GltfJsonCheck {
+ public:
+  explicit GltfJsonCheck(std::string name) : name_(std::move(name)) {}
+
+  nlohmann::json check(std::string_view text) const {
+    nlohmann::json root = parse_json(text, name_);
+    if (!root.is_object()) return root;  // tinygltf says what is wrong
+    index(root, "scene", "scene");
+    for (const auto& [i, scene] : objects(root, "scenes")) index_array(scene, "nodes", idx("scenes", i) + ".nodes");
+    for (const auto& [i, node] : objects(root, "nodes")) {
+      const std::string element = idx("nodes", i);
+      for (const char* key : {"mesh", "camera", "skin"}) index(node, key, element + "." + key);
+      index_array(node, "children", element + ".children");
+      for (const char* key : {"translation", "rotation", "scale", "matrix", "weights"}) {
+        if (!node.contains(key)) continue;
+        const nlohmann::json& a = node[key];
+        bool numbers = a.is_array();
+        for (size_t k = 0; numbers && k < a.size(); ++k) numbers = a[k].is_number();
+        if (!numbers) fail(name_, element + "." + key, "must be an array of numbers");
+      }
+    }
+    for (const auto& [m, mesh] : objects(root, "meshes")) {
+      for (const auto& [p, primitive] : objects(mesh, "primitives")) {
+        const std::string element = idx("meshes", m) + "." + idx("primitives", p);
+        for (const char* key : {"material", "indices", "mode"}) index(primitive, key, element + "." + key);
+        if (primitive.contains("attributes") && primitive["attributes"].is_object()) {
+          for (const auto& [attribute, value] : primitive["attributes"].items())
+            index_value(value, element + ".attributes." + excerpt(attribute));
+        }
+      }
+    }
+    return root;
+  }
+
+  // The buffers[i].uri of the JSON, "" if it has none.
+  static std::string buffer_uri(const nlohmann::json& root, size_t i) {
+    if (!root.is_object() || !root.contains("buffers") || !root["buffers"].is_array() ||
+        i >= root["buffers"].size() || !root["buffers"][i].is_object())
+      return "";
+    const nlohmann::json& b = root["buffers"][i];
+    return b.contains("uri") && b["uri"].is_string() ? b["uri"].get<std::string>() : "";
+  }
+
+ private:
+  // The objects of array `key` of `j`, with their indices (non-objects: tinygltf's business).
+  static std::vector<std::pair<size_t, const nlohmann::json&>> objects(const nlohmann::json& j, const char* key) {
+    std::vector<std::pair<size_t, const nlohmann::json&>> out;
+    if (!j.is_object() || !j.contains(key) || !j[key].is_array()) return out;
+    for (size_t i = 0; i < j[key].size(); ++i)
+      if (j[key][i].is_object()) out.emplace_back(i, j[key][i]);
+    return out;
+  }
+  void index_value(const nlohmann::json& v, const std::string& element) const {
+    // The type only: the ranges are checked where the indices are used.
+    if (!v.is_number_integer())
+      fail(name_, element, excerpt(v.dump(-1, ' ', false, nlohmann::json::error_handler_t::replace)) +
+                               " is not an index (an integer)");
+  }
+  void index(const nlohmann::json& j, const char* key, const std::string& element) const {
+    if (j.is_object() && j.contains(key)) index_value(j[key], element);
+  }
+  void index_array(const nlohmann::json& j, const char* key, const std::string& element) const {
+    if (!j.is_object() || !j.contains(key)) return;
+    const nlohmann::json& a = j[key];
+    if (!a.is_array()) fail(name_, element, "must be an array of indices");
+    for (size_t i = 0; i < a.size(); ++i) index_value(a[i], element + "[" + std::to_string(i) + "]");
+  }
+
+  std::string name_;
+};
+
 }  // namespace
 
 ImportedScene import_gltf(const std::filesystem::path& file) {
-  const std::string name = file.string();
+  const std::string name = file_label(file);
   std::vector<unsigned char> bytes;
   std::string problem;
   if (!read_bytes(file, &bytes, &problem)) throw Error(name + ": " + problem);
@@ -1117,19 +1220,13 @@ ImportedScene import_gltf(const std::filesystem::path& file) {
     fail(name, "file", "larger than 4 GiB, which tinygltf cannot read");
   }
   const bool binary = bytes.size() >= 4 && std::memcmp(bytes.data(), "glTF", 4) == 0;
-  if (binary && bytes.size() >= 12) {
-    // tinygltf reports a cut-off GLB only as "Invalid glTF binary."; say what is wrong.
-    const uint32_t length = uint32_t{bytes[8]} | uint32_t{bytes[9]} << 8 |
-                            uint32_t{bytes[10]} << 16 | uint32_t{bytes[11]} << 24;
-    if (length > bytes.size()) {
-      fail(name, "GLB header",
-           "declares " + std::to_string(length) + " bytes but the file has " +
-               std::to_string(bytes.size()) + " (truncated)");
-    }
-  }
+  const nlohmann::json json = GltfJsonCheck(name).check(
+      binary ? glb_json(bytes, name)
+             : std::string_view(reinterpret_cast<const char*>(bytes.data()), bytes.size()));
 
   FolderFs state;
-  state.folder = fs::absolute(file).lexically_normal().parent_path().string();
+  const fs::path folder = fs::absolute(file).lexically_normal().parent_path();
+  state.folder = folder.string();
   tinygltf::TinyGLTF loader;
   loader.SetFsCallbacks(
       tinygltf::FsCallbacks{&fs_file_exists, &fs_expand, &fs_read, nullptr, &state});
@@ -1146,21 +1243,26 @@ ImportedScene import_gltf(const std::filesystem::path& file) {
                                           state.folder);
   if (!ok) {
     if (is_buffer_error(err)) {
-      const std::string element = idx("buffers", model.buffers.size());
-      // Only buffers make a refused path fatal; images merely warn.
-      if (!state.refused_uri.empty() && model.images.empty()) {
-        fail(name, element + ".uri", "path leaves the scene folder");
+      const size_t b = model.buffers.size();
+      const std::string element = idx("buffers", b);
+      // A path that breaks the rule of every path says so, rather than tinygltf's "not found".
+      const std::string uri = GltfJsonCheck::buffer_uri(json, b);
+      if (!uri.empty() && !is_data_uri(uri)) {
+        fs::path located;
+        bool missing = false;
+        const std::string where = locate_inside(folder, percent_decode(uri), "the scene folder", &located, &missing);
+        if (!where.empty() && !missing) fail(name, element + ".uri", where);
       }
-      fail(name, element, one_line(err));
+      fail(name, element, excerpt(one_line(err), 300));
     }
-    fail(name, "parse error", err.empty() ? std::string("tinygltf failed") : one_line(err));
+    fail(name, "parse error", err.empty() ? std::string("tinygltf failed") : excerpt(one_line(err), 300));
   }
 
-  GltfReader reader(model, name);
+  GltfReader reader(model, name, folder);
   ImportedScene scene = reader.read();
   std::vector<std::string> warnings;
-  for (const std::string& line : lines_of(warn)) warnings.push_back(name + ": " + line);
-  for (const std::string& line : lines_of(err)) warnings.push_back(name + ": " + line);
+  for (const std::string& line : lines_of(warn)) warnings.push_back(name + ": " + excerpt(line, 200));
+  for (const std::string& line : lines_of(err)) warnings.push_back(name + ": " + excerpt(line, 200));
   warnings.insert(warnings.end(), scene.warnings.begin(), scene.warnings.end());
   scene.warnings = std::move(warnings);
   return scene;

@@ -6,6 +6,7 @@
 // line before tinyobjloader sees them, with the line number in every message.
 
 #include "importers.h"
+#include "input_checks.h"
 
 #include <directlight/error.h>
 
@@ -15,7 +16,6 @@
 #include <cmath>
 #include <cstdint>
 #include <exception>
-#include <fstream>
 #include <map>
 #include <set>
 #include <sstream>
@@ -33,26 +33,11 @@ namespace fs = std::filesystem;
   throw Error(file + ": " + element + ": " + problem);
 }
 
-// Sized read rather than istreambuf_iterator, which trips GCC 12's -Wnull-dereference at -O2.
 std::string read_text(const fs::path& file) {
-  std::error_code ec;
-  const bool regular = fs::is_regular_file(file, ec);
-  const std::uintmax_t size = regular ? fs::file_size(file, ec) : 0;
-  std::ifstream in(file, std::ios::binary);
-  if (!regular || ec || !in) throw Error(file.string() + ": cannot open file");
-  std::string text(static_cast<size_t>(size), '\0');
-  in.read(text.data(), static_cast<std::streamsize>(text.size()));
-  if (static_cast<std::uintmax_t>(in.gcount()) != size)
-    throw Error(file.string() + ": cannot read file");
+  std::string text, problem;
+  if (!read_regular_file(file, kMaxMeshFileBytes, &text, &problem))
+    throw Error(file_label(file) + ": " + problem);
   return text;
-}
-
-// A path from an OBJ's mtllib may not leave the OBJ's folder (scene files must be self-contained).
-bool leaves_folder(const std::string& relative) {
-  const fs::path p(relative);
-  if (p.has_root_name() || p.has_root_directory()) return true;
-  const fs::path normal = p.lexically_normal();
-  return !normal.empty() && *normal.begin() == "..";
 }
 
 // Lines as tinyobjloader splits them ("\n", "\r\n" or a lone "\r"), numbered from 1.
@@ -138,7 +123,7 @@ std::vector<UseMtl> check_obj(const std::vector<std::string_view>& lines, const 
       for (std::string_view arg : s.args) {
         float value = 0.0f;
         if (!parse_finite(arg, &value)) {
-          fail(file, line_element(n + 1), "v: '" + std::string(arg) + "' is not a finite number");
+          fail(file, line_element(n + 1), "v: '" + excerpt(arg) + "' is not a finite number");
         }
       }
     } else if (s.keyword == "f") {
@@ -148,7 +133,7 @@ std::vector<UseMtl> check_obj(const std::vector<std::string_view>& lines, const 
         int64_t i = 0;
         const auto [ptr, ec] = std::from_chars(index.data(), index.data() + index.size(), i);
         if (ec != std::errc() || ptr != index.data() + index.size()) {
-          fail(file, line_element(n + 1), "f: '" + std::string(arg) + "' is not a vertex index");
+          fail(file, line_element(n + 1), "f: '" + excerpt(arg) + "' is not a vertex index");
         }
         if (i == 0 || i > vertices || -i > vertices) {
           fail(file, line_element(n + 1),
@@ -165,7 +150,8 @@ std::vector<UseMtl> check_obj(const std::vector<std::string_view>& lines, const 
 
 // --- MTL files: found in the OBJ's folder, checked, then parsed by tinyobjloader ---
 
-// Kd and Ke must be exactly three finite numbers; Kd in [0, 1] (an albedo), Ke >= 0 (radiance).
+// Kd and Ke must be exactly three finite numbers; Kd in [0, 1] (an albedo), Ke >= 0 (radiance,
+// within the limit that keeps pixels finite).
 void check_mtl(const std::string& text, const std::string& file) {
   const std::vector<std::string_view> lines = split_lines(text);
   for (size_t n = 0; n < lines.size(); ++n) {
@@ -181,13 +167,17 @@ void check_mtl(const std::string& text, const std::string& file) {
       float value = 0.0f;
       if (!parse_finite(arg, &value)) {
         fail(file, line_element(n + 1),
-             key + ": '" + std::string(arg) + "' is not a finite number");
+             key + ": '" + excerpt(arg) + "' is not a finite number");
       }
       if (value < 0.0f)
-        fail(file, line_element(n + 1), key + ": " + std::string(arg) + " is negative");
+        fail(file, line_element(n + 1), key + ": " + excerpt(arg) + " is negative");
+      if (!kd && value > kMaxRadiance) {
+        fail(file, line_element(n + 1),
+             "Ke: " + excerpt(arg) + " exceeds the limit of " + number_text(kMaxRadiance) + " per channel");
+      }
       if (kd && value > 1.0f) {
         fail(file, line_element(n + 1),
-             "Kd: " + std::string(arg) + " is above 1 (an albedo is in [0, 1])");
+             "Kd: " + excerpt(arg) + " is above 1 (an albedo is in [0, 1])");
       }
     }
   }
@@ -204,16 +194,18 @@ class MtlReader : public tinyobj::MaterialReader {
                   std::map<std::string, int>* names, std::string* warn, std::string* err) override {
     if (error_) return false;
     try {
-      if (leaves_folder(name)) fail(obj_file_, "mtllib " + name, "path leaves the OBJ's folder");
-      const fs::path path = folder_ / name;
-      std::error_code ec;
-      if (!fs::is_regular_file(path, ec)) {
+      // The rule of every path a scene names: inside the naming file's folder, symlinks resolved.
+      fs::path path;
+      bool missing = false;
+      const std::string problem = locate_inside(folder_, name, "the OBJ's folder", &path, &missing);
+      if (missing) {
         // Not fatal by itself: a usemtl of a material no MTL defines is refused later.
-        if (warn) *warn += "mtllib " + name + ": cannot open " + path.string() + "\n";
+        if (warn) *warn += "mtllib " + excerpt(name) + ": cannot open " + file_label(folder_ / name) + "\n";
         return false;
       }
+      if (!problem.empty()) fail(obj_file_, "mtllib " + excerpt(name), problem);
       const std::string text = read_text(path);
-      check_mtl(text, path.string());
+      check_mtl(text, file_label(path));
       std::istringstream in(text);
       tinyobj::LoadMtl(names, materials, &in, warn, err);
       return true;
@@ -237,7 +229,7 @@ void add_warnings(const std::string& text, const std::string& file,
                   std::vector<std::string>* warnings) {
   for (std::string_view line : split_lines(text)) {
     if (line.find_first_not_of(" \t.") != std::string_view::npos) {
-      warnings->push_back(file + ": " + std::string(line));
+      warnings->push_back(file + ": " + excerpt(line, 200));
     }
   }
 }
@@ -262,7 +254,7 @@ struct MeshBuilder {
 }  // namespace
 
 ImportedScene import_obj(const std::filesystem::path& file) {
-  const std::string name = file.string();
+  const std::string name = file_label(file);
   const std::string text = read_text(file);
   const std::vector<UseMtl> usemtl = check_obj(split_lines(text), name);
 
@@ -291,7 +283,7 @@ ImportedScene import_obj(const std::filesystem::path& file) {
   for (const tinyobj::material_t& m : materials) defined.insert(m.name);
   for (const UseMtl& u : usemtl) {
     if (!defined.count(u.name)) {
-      fail(name, line_element(u.line), "usemtl " + u.name + ": no MTL file defines this material");
+      fail(name, line_element(u.line), "usemtl " + excerpt(u.name) + ": no MTL file defines this material");
     }
   }
 

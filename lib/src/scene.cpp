@@ -4,6 +4,7 @@
 #include <directlight/error.h>
 #include <directlight/scene.h>
 
+#include "input_checks.h"
 #include "sampling_math.h"
 
 #include <embree3/rtcore.h>
@@ -81,6 +82,17 @@ Scene::Scene(const SceneDescription& description, SamplingOptions sampling)
     if (mesh.node_animation)
       throw Error(description.source + ": the scene has glTF node animations: place them with "
                                        "dl::at_frame before building a dl::Scene");
+  // What cannot be traced is refused here, whoever built the description: Embree aborts on rays
+  // beyond its coordinate bound, and radiometry that overflows float gives Inf or NaN pixels.
+  const std::string source = description.source.empty() ? "" : detail::file_label(description.source) + ": ";
+  const auto shape = [&](const std::string& name, const char* kind, std::size_t i) {
+    return name.empty() ? std::string(kind) + "[" + std::to_string(i) + "] (unnamed)"
+                        : "shape '" + detail::excerpt(name) + "'";
+  };
+  if (const auto p = detail::camera_problem(description.camera))
+    throw Error(source + p->element + ": " + p->what);
+  if (description.sun)
+    if (const auto p = detail::sun_problem(*description.sun)) throw Error(source + p->element + ": " + p->what);
   Impl& s = *impl_;
   s.device = rtcNewDevice(nullptr);
   if (!s.device) throw Error("cannot create the Embree device");
@@ -94,7 +106,10 @@ Scene::Scene(const SceneDescription& description, SamplingOptions sampling)
   };
 
   std::vector<LuminaireShape> luminaires;
-  for (const TriangleMesh& mesh : description.meshes) {
+  std::vector<std::string> owner_names;  // the emissive shapes, for messages
+  std::vector<std::size_t> owners;       // per luminaire: its shape in owner_names
+  for (std::size_t mesh_index = 0; mesh_index < description.meshes.size(); ++mesh_index) {
+    const TriangleMesh& mesh = description.meshes[mesh_index];
     if (mesh.indices.empty()) continue;
     GeometryInfo info;
     info.material = material(mesh.material);
@@ -103,6 +118,10 @@ Scene::Scene(const SceneDescription& description, SamplingOptions sampling)
     const bool mirrored = glm::determinant(glm::mat3(m)) < 0;  // keep the front the front
     for (const glm::vec3& p : mesh.positions) info.positions.push_back(glm::vec3(m * glm::vec4(p, 1)));
     for (glm::uvec3 t : mesh.indices) info.indices.push_back(mirrored ? glm::uvec3(t.x, t.z, t.y) : t);
+    if (std::string p = detail::placement_problem(info.positions); !p.empty())
+      throw Error(source + shape(mesh.name, "meshes", mesh_index) + ": " + p);
+    if (std::string p = detail::radiance_problem(mesh.emission.radiance); !p.empty())
+      throw Error(source + shape(mesh.name, "meshes", mesh_index) + ": emission " + p);
 
     RTCGeometry g = rtcNewGeometry(s.device, RTC_GEOMETRY_TYPE_TRIANGLE);
     auto* v = static_cast<float*>(rtcSetNewGeometryBuffer(
@@ -120,6 +139,7 @@ Scene::Scene(const SceneDescription& description, SamplingOptions sampling)
     triangle_count_ += info.indices.size();
 
     if (mesh.emission.is_emissive()) {
+      owner_names.push_back(shape(mesh.name, "meshes", mesh_index));
       for (const glm::uvec3& t : info.indices) {
         TriangleLuminaire l;
         l.p0 = info.positions[t.x];
@@ -131,18 +151,24 @@ Scene::Scene(const SceneDescription& description, SamplingOptions sampling)
         l.normal = glm::normalize(c);
         l.emission = mesh.emission;
         luminaires.emplace_back(l);
+        owners.push_back(owner_names.size() - 1);
       }
     }
     s.geometries.push_back(std::move(info));
   }
 
-  for (const Sphere& sphere : description.spheres) {
+  for (std::size_t sphere_index = 0; sphere_index < description.spheres.size(); ++sphere_index) {
+    const Sphere& sphere = description.spheres[sphere_index];
     GeometryInfo info;
     info.is_sphere = true;
     info.material = material(sphere.material);
     info.emission = sphere.emission;
     info.center = glm::vec3(sphere.transform.matrix() * glm::vec4(sphere.center, 1));
     info.radius = sphere.radius * std::abs(sphere.transform.scale.x);
+    if (std::string p = detail::placement_problem(info.center, info.radius); !p.empty())
+      throw Error(source + shape(sphere.name, "spheres", sphere_index) + ": " + p);
+    if (std::string p = detail::radiance_problem(sphere.emission.radiance); !p.empty())
+      throw Error(source + shape(sphere.name, "spheres", sphere_index) + ": emission " + p);
     RTCGeometry g = rtcNewGeometry(s.device, RTC_GEOMETRY_TYPE_SPHERE_POINT);
     auto* v = static_cast<float*>(rtcSetNewGeometryBuffer(
         g, RTC_BUFFER_TYPE_VERTEX, 0, RTC_FORMAT_FLOAT4, 4 * sizeof(float), 1));
@@ -155,8 +181,11 @@ Scene::Scene(const SceneDescription& description, SamplingOptions sampling)
     rtcAttachGeometryByID(s.scene, g, static_cast<unsigned>(s.geometries.size()));
     rtcReleaseGeometry(g);
     ++sphere_count_;
-    if (sphere.emission.is_emissive())
+    if (sphere.emission.is_emissive()) {
       luminaires.emplace_back(SphereLuminaire{info.center, info.radius, sphere.emission});
+      owner_names.push_back(shape(sphere.name, "spheres", sphere_index));
+      owners.push_back(owner_names.size() - 1);
+    }
     s.geometries.push_back(std::move(info));
   }
 
@@ -172,6 +201,8 @@ Scene::Scene(const SceneDescription& description, SamplingOptions sampling)
     l.radiance = half > 0.0f ? sun.irradiance / (detail::kPi * std::sin(half) * std::sin(half))
                              : glm::vec3(0.0f);
     luminaires.emplace_back(l);
+    owner_names.push_back("sun");
+    owners.push_back(owner_names.size() - 1);
   }
 
   rtcCommitScene(s.scene);
@@ -182,6 +213,23 @@ Scene::Scene(const SceneDescription& description, SamplingOptions sampling)
     bounding_radius_ = 0.5f * glm::length(glm::vec3(b.upper_x - b.lower_x, b.upper_y - b.lower_y,
                                                     b.upper_z - b.lower_z));
   lights_ = LightSet(std::move(luminaires), sampling);
+  // Radiance within its bound can still give a power that overflows: radiance times a vast area.
+  // The sun counts with what it delivers over the scene's cross-section, as the estimator weighs it.
+  const double r = bounding_radius_;
+  const double sun_area = double{detail::kPi} * r * r;
+  double total = 0.0;
+  for (std::size_t i = 0; i < lights_.size(); ++i) {
+    const glm::dvec3 power = glm::dvec3(lights_.power(i)) *
+                             (std::holds_alternative<SunLuminaire>(lights_[i]) ? sun_area : 1.0);
+    for (int c = 0; c < 3; ++c) {
+      if (!(power[c] <= double{std::numeric_limits<float>::max()}))
+        throw Error(source + owner_names[owners[i]] + ": its emitted power (radiance times area) overflows a float");
+      total += power[c];
+    }
+    if (!(total <= detail::kMaxPower))
+      throw Error(source + owner_names[owners[i]] + ": the luminaires' total emitted power exceeds the limit of " +
+                  detail::number_text(detail::kMaxPower) + " W (radiance times area)");
+  }
 }
 
 Scene::~Scene() = default;

@@ -6,15 +6,18 @@
 #include <directlight/scene_loader.h>
 
 #include "importers.h"
+#include "input_checks.h"
 
 #include <OpenImageIO/hash.h>
 #include <nlohmann/json.hpp>
 
+#include <sys/stat.h>
+
 #include <algorithm>
+#include <cerrno>
 #include <cmath>
+#include <cstring>
 #include <cstdio>
-#include <fstream>
-#include <iterator>
 #include <map>
 #include <set>
 #include <sstream>
@@ -24,6 +27,7 @@ namespace {
 
 using nlohmann::json;
 namespace fs = std::filesystem;
+using detail::excerpt;
 
 std::string type_name(const json& j) {
   if (j.is_number()) return "a number";
@@ -37,13 +41,16 @@ std::string type_name(const json& j) {
 // Reads one JSON scene file; `fail` prefixes every message with the file's path.
 class JsonSceneReader {
  public:
-  explicit JsonSceneReader(fs::path file) : file_(std::move(file)) {}
+  explicit JsonSceneReader(fs::path file) : file_(std::move(file)), label_(detail::file_label(file_)) {}
 
-  SceneDescription read();
+  SceneDescription read(std::string_view text);
 
  private:
   [[noreturn]] void fail(const std::string& element, const std::string& what) const {
-    throw Error(file_.string() + ": " + element + ": " + what);
+    throw Error(label_ + ": " + element + ": " + what);
+  }
+  void fail_if(const std::optional<detail::Problem>& problem) const {
+    if (problem) fail(problem->element, problem->what);
   }
 
   void check_keys(const json& obj, const std::string& element,
@@ -53,7 +60,8 @@ class JsonSceneReader {
       if (std::find(allowed.begin(), allowed.end(), key) == allowed.end()) {
         std::string names;
         for (auto a : allowed) names += (names.empty() ? "" : ", ") + std::string(a);
-        fail(element.empty() ? key : element + "." + key, "unknown key (expected one of: " + names + ")");
+        fail(element.empty() ? excerpt(key) : element + "." + excerpt(key),
+             "unknown key (expected one of: " + names + ")");
       }
     }
   }
@@ -94,6 +102,22 @@ class JsonSceneReader {
     return v;
   }
 
+  // Radiance or irradiance: >= 0 and within the limit that keeps pixels finite.
+  glm::vec3 radiance_vec3(const json& j, const std::string& element) const {
+    const glm::vec3 v = nonnegative_vec3(j, element);
+    if (std::string p = detail::radiance_problem(v); !p.empty()) fail(element, p);
+    return v;
+  }
+
+  // The shape's world-space geometry must be traceable (Embree's coordinate bound).
+  void check_placement(const TriangleMesh& mesh, const std::string& element) const {
+    const glm::mat4 m = mesh.transform.matrix();
+    std::vector<glm::vec3> world;
+    world.reserve(mesh.positions.size());
+    for (const glm::vec3& p : mesh.positions) world.emplace_back(m * glm::vec4(p, 1.0f));
+    if (std::string p = detail::placement_problem(world); !p.empty()) fail(element, p);
+  }
+
   glm::vec3 unit_interval_vec3(const json& j, const std::string& element) const {
     glm::vec3 v = nonnegative_vec3(j, element);
     for (int c = 0; c < 3; ++c)
@@ -111,6 +135,7 @@ class JsonSceneReader {
   fs::path resolve(const json& j, const std::string& element) const;
 
   fs::path file_;
+  std::string label_;  // file_ for messages
   std::map<std::string, int, std::less<>> material_index_;
   std::map<std::string, std::size_t, std::less<>> shape_names_;  // name -> shapes[] index
   std::set<std::string, std::less<>> sphere_names_;
@@ -124,11 +149,6 @@ Camera JsonSceneReader::camera(const json& j) const {
   c.look_at = vec3(required(j, "camera", "look_at"), "camera.look_at");
   if (j.contains("up")) c.up = vec3(j["up"], "camera.up");
   if (j.contains("fov_y")) c.fov_y = number(j["fov_y"], "camera.fov_y");
-  if (!(c.fov_y > 0 && c.fov_y < 180)) fail("camera.fov_y", "must be in (0, 180) degrees");
-  const glm::vec3 forward = c.look_at - c.position;
-  if (glm::length(forward) == 0) fail("camera.look_at", "equals camera.position");
-  if (glm::length(glm::cross(forward, c.up)) <= 1e-6f * glm::length(forward) * glm::length(c.up))
-    fail("camera.up", "is zero or parallel to the viewing direction");
   if (j.contains("resolution")) {
     const json& r = j["resolution"];
     if (!r.is_array() || r.size() != 2) fail("camera.resolution", "expected [width, height]");
@@ -138,13 +158,14 @@ Camera JsonSceneReader::camera(const json& j) const {
       if (c.resolution[i] < 1 || c.resolution[i] > 16384) fail(e, "must be in [1, 16384]");
     }
   }
+  fail_if(detail::camera_problem(c));  // the same checks at_frame makes at every frame
   return c;
 }
 
 void JsonSceneReader::materials(const json& j, SceneDescription& scene) {
   if (!j.is_object()) fail("materials", "expected an object, got " + type_name(j));
   for (const auto& [name, m] : j.items()) {
-    const std::string e = "materials." + name;
+    const std::string e = "materials." + excerpt(name);
     check_keys(m, e, {"albedo", "specular", "exponent"});
     Material mat;
     mat.name = name;
@@ -187,7 +208,7 @@ Transform JsonSceneReader::transform(const json& j, const std::string& element) 
 }
 
 Emission JsonSceneReader::emission(const json& j, const std::string& element, Emission e) const {
-  if (j.contains("emission")) e.radiance = nonnegative_vec3(j["emission"], element + ".emission");
+  if (j.contains("emission")) e.radiance = radiance_vec3(j["emission"], element + ".emission");
   if (j.contains("emission_exponent")) {
     e.exponent = number(j["emission_exponent"], element + ".emission_exponent");
     if (e.exponent < 0) fail(element + ".emission_exponent", "must be >= 0");
@@ -202,14 +223,12 @@ Emission JsonSceneReader::emission(const json& j, const std::string& element, Em
 
 fs::path JsonSceneReader::resolve(const json& j, const std::string& element) const {
   if (!j.is_string()) fail(element, "expected a string, got " + type_name(j));
-  const fs::path rel = j.get<std::string>();
-  if (rel.empty()) fail(element, "is empty");
-  if (rel.is_absolute()) fail(element, "absolute path '" + rel.string() + "' leaves the scene folder");
-  const fs::path folder = fs::weakly_canonical(fs::absolute(file_).parent_path());
-  const fs::path full = fs::weakly_canonical(folder / rel);
-  auto [f, p] = std::mismatch(folder.begin(), folder.end(), full.begin(), full.end());
-  if (f != folder.end()) fail(element, "path '" + rel.string() + "' leaves the scene folder");
-  if (!fs::exists(full)) fail(element, "file '" + rel.string() + "' does not exist");
+  std::error_code ec;
+  const fs::path folder = fs::absolute(file_, ec).parent_path();
+  fs::path full;
+  const std::string problem =
+      detail::locate_inside(folder, j.get<std::string>(), "the scene folder", &full);
+  if (!problem.empty()) fail(element, problem);
   return full;
 }
 
@@ -233,7 +252,7 @@ void JsonSceneReader::shape(const json& j, std::size_t index, SceneDescription& 
     check_keys(j, e, {"type", "name", "material", "emission", "two_sided", "emission_exponent",
                       "transform", "file"});
   else
-    fail(e + ".type", "unknown shape type '" + type + "' (expected triangles, quad, sphere, obj, gltf)");
+    fail(e + ".type", "unknown shape type '" + excerpt(type) + "' (expected triangles, quad, sphere, obj, gltf)");
 
   std::string name;
   if (j.contains("name")) {
@@ -241,7 +260,7 @@ void JsonSceneReader::shape(const json& j, std::size_t index, SceneDescription& 
     name = j["name"].get<std::string>();
     if (name.empty()) fail(e + ".name", "is empty");
     if (auto it = shape_names_.find(name); it != shape_names_.end())
-      fail(e + ".name", "duplicate shape name '" + name + "' (also shapes[" +
+      fail(e + ".name", "duplicate shape name '" + excerpt(name) + "' (also shapes[" +
                             std::to_string(it->second) + "])");
     shape_names_[name] = index;
   }
@@ -251,7 +270,7 @@ void JsonSceneReader::shape(const json& j, std::size_t index, SceneDescription& 
     if (!m.is_string()) fail(e + ".material", "expected a string, got " + type_name(m));
     auto it = material_index_.find(m.get<std::string>());
     if (it == material_index_.end())
-      fail(e + ".material", "unknown material '" + m.get<std::string>() + "'");
+      fail(e + ".material", "unknown material '" + excerpt(m.get<std::string>()) + "'");
     material = it->second;
   }
   const Transform xf = j.contains("transform") ? transform(j["transform"], e + ".transform")
@@ -269,6 +288,10 @@ void JsonSceneReader::shape(const json& j, std::size_t index, SceneDescription& 
     s.material = material;
     s.emission = em;
     s.transform = xf;
+    const float radius = s.radius * std::abs(xf.scale.x);
+    if (std::string p = detail::placement_problem(glm::vec3(xf.matrix() * glm::vec4(s.center, 1.0f)), radius);
+        !p.empty())
+      fail(e, p);
     if (!name.empty()) sphere_names_.insert(name);
     scene.spheres.push_back(s);
     return;
@@ -292,6 +315,7 @@ void JsonSceneReader::shape(const json& j, std::size_t index, SceneDescription& 
       if (j.contains("emission_exponent")) mesh.emission.exponent = em.exponent;
       if (j.contains("two_sided")) mesh.emission.two_sided = em.two_sided;
       mesh.transform = xf;
+      if (!mesh.node_animation) check_placement(mesh, e);  // animated ones: at each frame
       scene.meshes.push_back(std::move(mesh));  // with its node_animation, if any
     }
     scene.gltf_animation_seconds =
@@ -336,6 +360,7 @@ void JsonSceneReader::shape(const json& j, std::size_t index, SceneDescription& 
       mesh.indices.push_back(tri);
     }
   }
+  check_placement(mesh, e);
   scene.meshes.push_back(std::move(mesh));
 }
 
@@ -351,6 +376,7 @@ Sun JsonSceneReader::sun(const json& j) const {
     if (!(s.angular_diameter >= 0 && s.angular_diameter < 180))
       fail("sun.angular_diameter", "must be in [0, 180) degrees");
   }
+  fail_if(detail::sun_problem(s));  // a disc too small for float, a radiance that overflows
   return s;
 }
 
@@ -384,14 +410,14 @@ Animation JsonSceneReader::animation(const json& j, const SceneDescription& scen
       scalar = track.target == T::CameraFovY;
       nonnegative = track.target == T::SunIrradiance;
       if ((track.target == T::SunDirection || track.target == T::SunIrradiance) && !scene.sun)
-        fail(e + ".target", "unknown animation target '" + target + "' (the scene has no sun)");
+        fail(e + ".target", "unknown animation target '" + excerpt(target) + "' (the scene has no sun)");
     } else {
       const auto dot = target.rfind('.');
       const std::string shape = dot == std::string::npos ? "" : target.substr(0, dot);
       const std::string prop = dot == std::string::npos ? "" : target.substr(dot + 1);
       if (shape.empty() || !shape_names_.contains(shape))
-        fail(e + ".target", "unknown animation target '" + target + "' (no shape named '" +
-                                shape + "')");
+        fail(e + ".target", "unknown animation target '" + excerpt(target) + "' (no shape named '" +
+                                excerpt(shape) + "')");
       track.shape = shape;
       if (prop == "translate") {
         track.target = T::ShapeTranslate;
@@ -401,7 +427,7 @@ Animation JsonSceneReader::animation(const json& j, const SceneDescription& scen
       } else if (prop == "center" && sphere_names_.contains(shape)) {
         track.target = T::SphereCenter;
       } else {
-        fail(e + ".target", "unknown animation target '" + target +
+        fail(e + ".target", "unknown animation target '" + excerpt(target) +
                                 "' (expected NAME.translate, NAME.emission or, for spheres, NAME.center)");
       }
     }
@@ -418,6 +444,14 @@ Animation JsonSceneReader::animation(const json& j, const SceneDescription& scen
                                           : vec3(keys[k][1], ke + "[1]"));
       if (scalar && !(v.x > 0 && v.x < 180)) fail(ke + "[1]", "fov_y must be in (0, 180) degrees");
       if (track.target == T::SunDirection && glm::length(v) == 0) fail(ke + "[1]", "is zero");
+      if (track.target == T::ShapeEmission) {
+        if (std::string p = detail::radiance_problem(v); !p.empty()) fail(ke + "[1]", p);
+      }
+      if (track.target == T::SunIrradiance) {  // with the scene's sun disc
+        Sun keyed = *scene.sun;
+        keyed.irradiance = v;
+        if (const auto p = detail::sun_problem(keyed)) fail(ke + "[1]", p->what);
+      }
       track.frames.push_back(frame);
       track.values.push_back(v);
     }
@@ -426,15 +460,8 @@ Animation JsonSceneReader::animation(const json& j, const SceneDescription& scen
   return a;
 }
 
-SceneDescription JsonSceneReader::read() {
-  std::ifstream in(file_, std::ios::binary);
-  if (!in) throw Error(file_.string() + ": cannot open file");
-  json root;
-  try {
-    root = json::parse(in);
-  } catch (const json::exception& e) {  // parse_error, or out_of_range.406 for 1e999
-    throw Error(file_.string() + ": invalid JSON: " + e.what());
-  }
+SceneDescription JsonSceneReader::read(std::string_view text) {
+  const json root = detail::parse_json(text, label_);
   if (!root.is_object()) fail("(top level)", "expected an object, got " + type_name(root));
   check_keys(root, "", {"directlight", "camera", "materials", "shapes", "sun", "animation"});
   const json& version = required(root, "", "directlight");
@@ -494,25 +521,44 @@ void drop_degenerate_emitters(SceneDescription& scene) {
 }  // namespace
 
 SceneDescription load_scene(const fs::path& file) {
-  if (!fs::exists(file)) throw Error(file.string() + ": no such file");
-  if (fs::is_directory(file)) throw Error(file.string() + ": is a directory, not a scene file");
+  const std::string label = detail::file_label(file);
+  // Refused before anything opens it: a missing file, a folder, a FIFO or device, a loop.
+  struct stat st {};
+  if (::stat(file.c_str(), &st) != 0) {
+    if (errno == ENOENT) throw Error(label + ": no such file");
+    throw Error(label + ": cannot open file (" + std::strerror(errno) + ")");
+  }
+  if (S_ISDIR(st.st_mode)) throw Error(label + ": is a directory, not a scene file");
   std::string ext = file.extension().string();
   std::transform(ext.begin(), ext.end(), ext.begin(), [](unsigned char c) { return std::tolower(c); });
-  SceneDescription scene;
-  if (ext == ".json") scene = JsonSceneReader(file).read();
-  else if (ext == ".obj") scene = read_imported(file, false);
-  else if (ext == ".gltf" || ext == ".glb") scene = read_imported(file, true);
-  else throw Error(file.string() + ": unknown scene file extension '" + ext +
-                   "' (expected .json, .obj, .gltf or .glb)");
-  drop_degenerate_emitters(scene);
-  // A fingerprint of the file as it was read, so a render can name the exact scene it came from.
-  std::ifstream in(file, std::ios::binary);
-  const std::string bytes{std::istreambuf_iterator<char>(in), std::istreambuf_iterator<char>()};
-  char hex[17];
-  std::snprintf(hex, sizeof hex, "%016llx",
-                static_cast<unsigned long long>(OIIO::farmhash::Fingerprint64(bytes.data(), bytes.size())));
-  scene.source_hash = hex;
-  return scene;
+  const bool json_scene = ext == ".json";
+  if (!json_scene && ext != ".obj" && ext != ".gltf" && ext != ".glb")
+    throw Error(label + ": unknown scene file extension '" + excerpt(ext) +
+                "' (expected .json, .obj, .gltf or .glb)");
+  try {
+    std::string bytes, problem;
+    if (!detail::read_regular_file(file, json_scene ? detail::kMaxSceneFileBytes : detail::kMaxMeshFileBytes,
+                                   &bytes, &problem))
+      throw Error(label + ": " + problem);
+    // A fingerprint of the file as it was read, so a render can name the exact scene it came from.
+    char hex[17];
+    std::snprintf(hex, sizeof hex, "%016llx",
+                  static_cast<unsigned long long>(OIIO::farmhash::Fingerprint64(bytes.data(), bytes.size())));
+    SceneDescription scene;
+    if (json_scene) {
+      scene = JsonSceneReader(file).read(bytes);
+    } else {
+      bytes = std::string();  // the importer reads the file itself
+      scene = read_imported(file, ext != ".obj");
+    }
+    drop_degenerate_emitters(scene);
+    scene.source_hash = hex;
+    return scene;
+  } catch (const fs::filesystem_error& e) {  // whatever path handling missed: one clear error
+    throw Error(label + ": " + excerpt(e.code().message(), 200));
+  } catch (const std::bad_alloc&) {
+    throw Error(label + ": not enough memory to load the scene");
+  }
 }
 
 }  // namespace dl

@@ -21,8 +21,11 @@ namespace dl {
 // first, tracks after (a camera.position track wins over an animated glTF camera). A scene with
 // neither is returned unchanged.
 //
-// Throws dl::Error if frame is not finite, if fps is not finite and > 0, or if a node's matrix at that time makes mesh
-// positions non-finite or a camera or sun degenerate (e.g. an animated scale of 0).
+// Throws dl::Error if frame is not finite, if fps is not finite and > 0, if a node's matrix at that time makes mesh
+// positions non-finite or a camera or sun degenerate (e.g. an animated scale of 0), or if the
+// frame's camera or sun cannot be traced, static or animated ("FILE: camera.position at frame 2:
+// ..."): a position beyond +-1e17, look_at equal to position, up zero or along the view, fov_y
+// outside (0, 180), a zero sun direction, a sun radiance above 1e15.
 DL_API SceneDescription at_frame(const SceneDescription& scene, double frame, double fps = 24.0);
 
 // The frames the scene's animation covers, inclusive: the `animation` block's [first, last] if the
