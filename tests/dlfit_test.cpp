@@ -319,3 +319,23 @@ TEST(FitTest, PoolsFilesOfDifferentLightCounts) {
 }
 
 }  // namespace
+
+// dlfit's SIGINT/SIGTERM: a stop request ends the solve at the next iteration and the fit throws
+// (no parameters are handed back, so none are written); without one the same fit runs on.
+TEST(FitTest, StopRequestEndsTheFit) {
+  const auto data = synthetic(truth_model(), Synthetic{}, 7);
+  dlfit::FitOptions options = with_threads(2);
+  int asked = 0;
+  options.stop = [&] { return ++asked >= 2; };
+  try {
+    dlfit::fit(data, options);
+    ADD_FAILURE() << "a stopped fit returned";
+  } catch (const dl::Error& e) {
+    EXPECT_STREQ(e.what(), "the fit was stopped");
+  }
+  // Stopped at the request: asked after the start point and the first step, then by fit() itself
+  // (Ceres 2.1; never more than a step later).
+  EXPECT_LE(asked, 4);
+  options.stop = [] { return false; };
+  EXPECT_GT(dlfit::fit(data, options).iterations, 2);
+}

@@ -1,16 +1,22 @@
 #pragma once
 // What dlrender and dlfit share on the command line: one-line errors "PROGRAM: error: ..." with
-// exit status 2 for a bad command line and 1 for anything else, number flags in plain decimal,
-// and output folders checked before any work.
+// exit status 2 for a bad command line and 1 for anything else (whatever exception reaches main),
+// number flags in plain decimal, output files and folders checked before any work, and
+// SIGINT/SIGTERM turned into a clean stop with exit status 130/143.
 
 #include <CLI/CLI.hpp>
 
 #include <cerrno>
 #include <charconv>
+#include <csignal>
 #include <cmath>
 #include <cstdio>
 #include <cstdlib>
+#include <cstring>
+#include <exception>
+#include <fcntl.h>
 #include <filesystem>
+#include <new>
 #include <optional>
 #include <string>
 #include <system_error>
@@ -61,17 +67,101 @@ T parse_number(const std::string& flag, const std::string& text, T lo, T hi) {
   return value;
 }
 
-// The folder a file will be written to must exist and be writable before any work is done.
-inline void check_output_folder(const char* flag, const std::filesystem::path& file) {
+// A file to be written: its folder must exist and take a new file (tried with a probe file, which
+// also catches a read-only file system, /proc, and root's writes where access() would say yes),
+// and the file itself must not be something other than a regular file (a folder, /dev/stdout):
+// all before any work, with exit status 2. For a frame pattern, `file` is one frame's name and
+// only its folder is checked (each frame's file fails that frame alone).
+inline void check_output_file(const char* flag, const std::filesystem::path& file, bool pattern = false) {
   namespace fs = std::filesystem;
   const fs::path folder = file.parent_path().empty() ? fs::path(".") : file.parent_path();
+  const std::string what = std::string(flag) + ": " + file.string() + ": ";
   std::error_code ec;
   if (!fs::is_directory(folder, ec))
-    fail(std::string(flag) + ": " + file.string() + ": output folder '" + folder.string() +
-         "' does not exist", 2);
-  if (::access(folder.c_str(), W_OK) != 0)
-    fail(std::string(flag) + ": " + file.string() + ": output folder '" + folder.string() +
-         "' is not writable", 2);
+    fail(what + "output folder '" + folder.string() + "' does not exist", 2);
+  const fs::file_status status = fs::symlink_status(file, ec);
+  if (!pattern && fs::exists(status) && !fs::is_regular_file(status))
+    fail(what + "exists and is not a regular file; it would be replaced", 2);
+  const fs::path probe = folder / (".dl-probe-" + std::to_string(::getpid()));
+  const int fd = ::open(probe.c_str(), O_WRONLY | O_CREAT | O_EXCL | O_CLOEXEC, 0600);
+  if (fd < 0)
+    fail(what + "output folder '" + folder.string() + "' is not writable: " + std::strerror(errno), 2);
+  ::close(fd);
+  ::unlink(probe.c_str());
+}
+
+// --- SIGINT and SIGTERM: the handler only records the signal (async-signal-safe); the tools look
+// at it between frames and in the renderer's progress callback, finish or abandon the current
+// step (a file is written whole or not at all, dl::write_file), and exit 128 + the signal. ---
+inline volatile std::sig_atomic_t interrupted = 0;
+
+extern "C" inline void record_signal(int signal) { interrupted = signal; }
+
+inline void catch_interrupts() {
+  struct sigaction action {};
+  action.sa_handler = record_signal;
+  sigemptyset(&action.sa_mask);
+  action.sa_flags = SA_RESTART;  // a write in progress goes on
+  sigaction(SIGINT, &action, nullptr);
+  sigaction(SIGTERM, &action, nullptr);
+  // A closed stdout is a write error to report in one line, not a death by SIGPIPE.
+  std::signal(SIGPIPE, SIG_IGN);
+}
+
+// Thrown from a progress callback to abandon a render: it unwinds through the library's threads.
+struct Interrupted : std::exception {
+  const char* what() const noexcept override { return "interrupted"; }
+};
+
+inline void throw_if_interrupted() {
+  if (interrupted) throw Interrupted();
+}
+
+// After a signal: one line, exit 130 (SIGINT) or 143 (SIGTERM).
+[[noreturn]] inline void exit_interrupted(const std::string& where) {
+  const int signal = interrupted ? static_cast<int>(interrupted) : SIGINT;
+  std::fprintf(stderr, "%s: error: interrupted by %s%s%s; no partial file left\n", program,
+               signal == SIGTERM ? "SIGTERM" : "SIGINT", where.empty() ? "" : " ", where.c_str());
+  std::exit(128 + signal);
+}
+
+inline void exit_if_interrupted(const std::string& where = "") {
+  if (interrupted) exit_interrupted(where);
+}
+
+// One line for an exception: std::bad_alloc's what() says nothing to a user.
+inline std::string describe(const std::exception& e) {
+  if (dynamic_cast<const std::bad_alloc*>(&e)) return "out of memory";
+  return e.what();
+}
+
+// main's body, with every exception that reaches it made one error line and exit status 1 (never
+// an abort), and the same for one that reaches std::terminate on another thread.
+template <typename Body>
+int run_main(Body body) {
+  std::set_terminate([] {
+    std::string why = "internal error";
+    if (const std::exception_ptr e = std::current_exception()) {
+      try {
+        std::rethrow_exception(e);
+      } catch (const std::exception& x) {
+        why = describe(x);
+      } catch (...) {
+      }
+    }
+    std::fprintf(stderr, "%s: error: %s\n", program, why.c_str());
+    std::_Exit(1);
+  });
+  try {
+    return body();
+  } catch (const Interrupted&) {
+    exit_interrupted("");
+  } catch (const std::exception& e) {
+    std::fprintf(stderr, "%s: error: %s\n", program, describe(e).c_str());
+  } catch (...) {
+    std::fprintf(stderr, "%s: error: unknown exception\n", program);
+  }
+  return 1;
 }
 
 }  // namespace dltools

@@ -7,6 +7,7 @@
 #include <OpenEXR/ImfFloatAttribute.h>
 #include <OpenEXR/ImfFrameBuffer.h>
 #include <OpenEXR/ImfHeader.h>
+#include <OpenEXR/ImfIO.h>
 #include <OpenEXR/ImfInputFile.h>
 #include <OpenEXR/ImfIntAttribute.h>
 #include <OpenEXR/ImfOutputFile.h>
@@ -15,9 +16,12 @@
 #include <OpenEXR/IlmThreadPool.h>
 
 #include <algorithm>
+#include <cstdint>
+#include <cstring>
 #include <exception>
 #include <mutex>
 #include <thread>
+#include <utility>
 #include <vector>
 
 namespace dl::detail {
@@ -37,10 +41,29 @@ int compression_threads() {
   return Imf::globalThreadCount();
 }
 
+// An OpenEXR output stream into memory; OpenEXR seeks back to write the offset table.
+class MemoryStream : public Imf::OStream {
+ public:
+  MemoryStream() : Imf::OStream("memory") {}
+  void write(const char c[], int n) override {
+    const std::size_t end = pos_ + static_cast<std::size_t>(n);
+    if (end > bytes_.size()) bytes_.resize(end);
+    std::memcpy(bytes_.data() + pos_, c, static_cast<std::size_t>(n));
+    pos_ = end;
+  }
+  std::uint64_t tellp() override { return pos_; }
+  void seekp(std::uint64_t pos) override { pos_ = static_cast<std::size_t>(pos); }
+  std::string take() { return std::move(bytes_); }
+
+ private:
+  std::string bytes_;
+  std::size_t pos_ = 0;
+};
+
 }  // namespace
 
-void write_exr(const std::filesystem::path& file, int width, int height, const float* rgb, bool half,
-               const ImageMetadata& metadata, const std::string& colorspace) {
+std::string encode_exr(int width, int height, const float* rgb, bool half, const ImageMetadata& metadata,
+                       const std::string& colorspace) {
   try {
     Imf::Header header(width, height);
     header.compression() = Imf::ZIP_COMPRESSION;
@@ -65,9 +88,14 @@ void write_exr(const std::filesystem::path& file, int width, int height, const f
     for (int c = 0; c < 3; ++c)
       frame.insert(names[c], Imf::Slice(type, const_cast<char*>(base + c * size), 3 * size,
                                         3 * size * std::size_t(width)));
-    Imf::OutputFile out(file.c_str(), header, compression_threads());
-    out.setFrameBuffer(frame);
-    out.writePixels(height);
+    MemoryStream stream;
+    {
+      // The offset table is written when `out` is destroyed: the bytes are whole after it.
+      Imf::OutputFile out(stream, header, compression_threads());
+      out.setFrameBuffer(frame);
+      out.writePixels(height);
+    }
+    return stream.take();
   } catch (const std::exception& e) {
     throw Error(e.what());
   }

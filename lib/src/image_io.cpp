@@ -1,9 +1,9 @@
 #include <directlight/error.h>
+#include <directlight/file_io.h>
 #include <directlight/image_io.h>
 
 #include "exr_image.h"
 #include "oiio_image.h"
-#include "temporary_file.h"
 
 #include <algorithm>
 #include <cmath>
@@ -50,24 +50,21 @@ void write_image(const fs::path& file, const Film& film, const ImageMetadata& me
     throw Error(file.string() + ": unknown image extension '" + ext +
                 "' (expected .exr, .png, .jpg or .tif)");
   const fs::path folder = file.parent_path().empty() ? fs::path(".") : file.parent_path();
-  if (!fs::is_directory(folder))
+  std::error_code ec;
+  if (!fs::is_directory(folder, ec))
     throw Error(file.string() + ": output folder '" + folder.string() + "' does not exist");
 
   std::vector<float> rgb(film.mean.size() * 3);
   for (std::size_t i = 0; i < film.mean.size(); ++i)
     for (int c = 0; c < 3; ++c) rgb[3 * i + c] = film.mean[i][c];
-  const fs::path tmp = detail::temporary_name(file);
-  auto fail = [&](const std::string& why) {
-    std::error_code ec;
-    fs::remove(tmp, ec);
-    throw Error(file.string() + ": cannot write image: " + why);
-  };
+  // Encoded in memory, then written whole or not at all (file_io.h).
+  std::string bytes;
   if (ext == ".exr") {
     try {
-      detail::write_exr(tmp, film.width, film.height, rgb.data(), options.half, metadata,
-                        "scene-linear Rec.709");
+      bytes = detail::encode_exr(film.width, film.height, rgb.data(), options.half, metadata,
+                                 "scene-linear Rec.709");
     } catch (const Error& e) {
-      fail(e.what());
+      throw Error(file.string() + ": cannot write image: " + e.what());
     }
   } else {
     // Display-referred: exposure, then the OCIO display/view transform, quantized on write.
@@ -81,8 +78,8 @@ void write_image(const fs::path& file, const Film& film, const ImageMetadata& me
     display.apply(rgb.data(), film.width, film.height);
     const std::string colorspace = display.display() + " / " + display.view();
     detail::DisplayImage image;
-    const std::string tmp_name = tmp.string();
-    image.file = tmp_name.c_str();
+    const std::string name = file.string();
+    image.file = name.c_str();
     image.width = film.width;
     image.height = film.height;
     image.rgb = rgb.data();
@@ -90,9 +87,9 @@ void write_image(const fs::path& file, const Film& film, const ImageMetadata& me
     image.metadata = &metadata;
     image.colorspace = colorspace.c_str();
     std::string error;
-    if (!oiio.write(image, error)) fail(error);
+    if (!oiio.encode(image, bytes, error)) throw Error(file.string() + ": cannot write image: " + error);
   }
-  detail::move_into_place(tmp, file);
+  write_file(file, bytes);
 }
 
 }  // namespace dl

@@ -11,7 +11,7 @@
 namespace dl::detail {
 
 struct DisplayImage {
-  const char* file = nullptr;  // the (temporary) file to write; the extension names the format
+  const char* file = nullptr;  // the file it is for: its extension names the format
   int width = 0, height = 0;
   const float* rgb = nullptr;  // interleaved, display-referred, in [0, 1] where it will be kept
   bool sixteen_bit = false;    // else 8-bit
@@ -22,7 +22,9 @@ struct DisplayImage {
 // The module's entry points, loaded on first use. Throws dl::Error if the module cannot be
 // loaded (naming the file looked for).
 struct OiioModule {
-  bool (*write)(const DisplayImage& image, std::string& error);  // false with `error` set
+  // The bytes of the image file, encoded in memory (dl::write_file then checks every write of
+  // them); false with `error` set.
+  bool (*encode)(const DisplayImage& image, std::string& bytes, std::string& error);
   bool (*is_complete)(const char* file);
 };
 const OiioModule& oiio_module();
@@ -30,5 +32,6 @@ const OiioModule& oiio_module();
 }  // namespace dl::detail
 
 // The module's exported functions, reached by name.
-extern "C" bool dl_oiio_write(const dl::detail::DisplayImage& image, std::string& error);
+extern "C" bool dl_oiio_encode(const dl::detail::DisplayImage& image, std::string& bytes,
+                               std::string& error);
 extern "C" bool dl_oiio_is_complete(const char* file);

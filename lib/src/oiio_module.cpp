@@ -16,7 +16,7 @@ namespace dl::detail {
 #ifdef DL_OIIO_LINKED
 
 const OiioModule& oiio_module() {
-  static const OiioModule linked{&dl_oiio_write, &dl_oiio_is_complete};
+  static const OiioModule linked{&dl_oiio_encode, &dl_oiio_is_complete};
   return linked;
 }
 
@@ -41,9 +41,9 @@ OiioModule load() {
     throw Error("cannot load libdirectlight's OpenImageIO module for display images: " +
                 std::string(dlerror()));
   OiioModule m{};
-  m.write = reinterpret_cast<decltype(m.write)>(dlsym(handle, "dl_oiio_write"));
+  m.encode = reinterpret_cast<decltype(m.encode)>(dlsym(handle, "dl_oiio_encode"));
   m.is_complete = reinterpret_cast<decltype(m.is_complete)>(dlsym(handle, "dl_oiio_is_complete"));
-  if (!m.write || !m.is_complete) throw Error(file.string() + ": not libdirectlight's OpenImageIO module");
+  if (!m.encode || !m.is_complete) throw Error(file.string() + ": not libdirectlight's OpenImageIO module");
   return m;
 }
 
@@ -54,7 +54,7 @@ const OiioModule& oiio_module() {
   static std::mutex mutex;
   static OiioModule module{};
   std::lock_guard lock(mutex);
-  if (!module.write) module = load();
+  if (!module.encode) module = load();
   return module;
 }
 

@@ -1,20 +1,16 @@
 // The .dlref file (docs/alpha_fitting.md): a 32-byte header, then fixed-size records.
 
 #include <directlight/error.h>
+#include <directlight/file_io.h>
 #include <directlight/reference_data.h>
-
-#include "temporary_file.h"
 
 #include <bit>
 #include <cmath>
 #include <cstring>
-#include <fstream>
-#include <iterator>
 
 namespace dl {
 namespace {
 
-namespace fs = std::filesystem;
 static_assert(std::endian::native == std::endian::little, "the .dlref layout is little-endian");
 
 constexpr char kMagic[8] = {'D', 'L', 'R', 'E', 'F', 'D', 'A', 'T'};
@@ -93,31 +89,12 @@ void write_reference_data(const std::string& path, const ReferenceData& data) {
       put(out, e.m2);
     }
   }
-  const fs::path file(path);
-  const fs::path tmp = detail::temporary_name(file);
-  {
-    std::ofstream f(tmp, std::ios::binary);
-    f.write(out.data(), static_cast<std::streamsize>(out.size()));
-    f.close();
-    if (!f) {
-      std::error_code ec;
-      fs::remove(tmp, ec);
-      throw Error(path + ": cannot write reference data");
-    }
-  }
-  detail::move_into_place(tmp, file);
+  write_file(path, out);
 }
 
 ReferenceData read_reference_data(const std::string& path) {
-  std::ifstream f(path, std::ios::binary);
-  if (!f) throw Error(path + ": cannot open reference data");
-  std::string bytes;
-  try {
-    bytes.assign(std::istreambuf_iterator<char>(f), std::istreambuf_iterator<char>());
-  } catch (const std::ios_base::failure&) {  // a folder, say
-    throw Error(path + ": cannot read reference data");
-  }
-  if (f.bad()) throw Error(path + ": cannot read reference data");
+  // Only a regular file, read no further than its size (file_io.h): never a FIFO or /dev/zero.
+  const std::string bytes = read_file(path);
   auto fail = [&](const std::string& what) -> Error { return Error(path + ": " + what); };
 
   if (bytes.size() < kHeaderBytes || std::memcmp(bytes.data(), kMagic, sizeof kMagic) != 0)

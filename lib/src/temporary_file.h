@@ -1,16 +1,13 @@
 #pragma once
-// Writing a file so that it appears whole or not at all (internal): write to temporary_name(file),
-// then move_into_place. A crash or a failed write leaves no partial file under the final name.
+// The names of temporary files (internal): dl::write_file (directlight/file_io.h) writes to one
+// beside its target and renames it into place.
 
 #include <filesystem>
 
 namespace dl::detail {
 
-// A name beside `file`, unique to this process and call, with the same extension (OpenImageIO
-// picks the format by it).
+// A hidden name beside `file`, unique to this process and call, with the same extension:
+// ".NAME.tmp-PID-N.EXT". Tests look for this shape to prove nothing was left behind.
 std::filesystem::path temporary_name(const std::filesystem::path& file);
-
-// Renames tmp to file; on failure removes tmp and throws dl::Error naming `file`.
-void move_into_place(const std::filesystem::path& tmp, const std::filesystem::path& file);
 
 }  // namespace dl::detail

@@ -457,15 +457,29 @@ def test_refusal(error_runs, case):
     assert written == [], f"files left although dlrender refused: {written}"
 
 
-def test_skip_existing_with_a_folder_in_the_way_fails_the_frame(dlrender, tiny_scene, folder):
-    """A folder where the .dlref should be is not a complete file: the frame is redone, fails to
-    move into place, and dlrender says so (exit 1), without crashing."""
+def test_a_folder_in_the_way_is_refused_before_any_work(dlrender, tiny_scene, folder):
+    """A folder where the one .dlref should be is a bad --reference-data: refused before the
+    scene is rendered (exit 2), with or without --skip-existing; the folder is left alone."""
     (folder / "ref.dlref").mkdir()
-    result = run(dlrender, tiny_scene, "--reference-data", folder / "ref.dlref",
-                 "--reference-pixels", 16, "--reference-samples", 1, "--skip-existing")
+    for extra in ([], ["--skip-existing"]):
+        result = run(dlrender, tiny_scene, "--reference-data", folder / "ref.dlref",
+                     "--reference-pixels", 16, "--reference-samples", 1, *extra)
+        error_line(result, "--reference-data", folder / "ref.dlref", "not a regular file")
+        assert files_in(folder) == ["ref.dlref"] and (folder / "ref.dlref").is_dir()
+
+
+def test_skip_existing_with_a_folder_in_the_way_fails_the_frame(dlrender, tiny_scene, folder):
+    """In a frame range, a folder where one frame's .dlref should be is not a complete file: that
+    frame is redone, fails to move into place, and dlrender says so (exit 1), without crashing;
+    the other frame is written."""
+    (folder / "ref.0002.dlref").mkdir()
+    result = run(dlrender, tiny_scene, "--frames", "1-2", "--reference-data", folder / "ref.####.dlref",
+                 "--reference-pixels", 16, "--reference-samples", 1, "--skip-existing", "-q")
     assert result.returncode == 1, f"exit status {result.returncode}: {result.stderr!r}"
-    assert f"{folder / 'ref.dlref'}" in result.stderr and "error" in result.stderr, result.stderr
-    assert [p for p in files_in(folder) if p != "ref.dlref"] == [], "a temporary file was left"
+    lines = result.stderr.splitlines()
+    assert len(lines) == 1 and lines[0].startswith("dlrender: error: frame 2: "), lines
+    assert str(folder / "ref.0002.dlref") in lines[0]
+    assert files_in(folder) == ["ref.0001.dlref", "ref.0002.dlref"], "a temporary file was left"
 
 
 def test_settings_word_and_the_warning_on_a_mismatch(dlrender, dlfit, tmp_path):

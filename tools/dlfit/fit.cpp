@@ -242,8 +242,18 @@ FitResult fit(std::span<const dl::ReferenceData> data, const FitOptions& options
   solver.function_tolerance = 1e-9;
   solver.logging_type = ceres::SILENT;
   solver.minimizer_progress_to_stdout = false;
+  // A stop request ends the solve between iterations (an exception must not unwind through Ceres).
+  struct StopCallback : ceres::IterationCallback {
+    const std::function<bool()>& stop;
+    explicit StopCallback(const std::function<bool()>& s) : stop(s) {}
+    ceres::CallbackReturnType operator()(const ceres::IterationSummary&) override {
+      return stop && stop() ? ceres::SOLVER_ABORT : ceres::SOLVER_CONTINUE;
+    }
+  } stop_callback(options.stop);
+  solver.callbacks.push_back(&stop_callback);
   ceres::Solver::Summary summary;
   ceres::Solve(solver, &problem, &summary);
+  if (options.stop && options.stop()) throw dl::Error("the fit was stopped");
 
   result.summary = summary.BriefReport();
   result.termination = ceres::TerminationTypeToString(summary.termination_type);

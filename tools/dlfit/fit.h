@@ -12,6 +12,7 @@
 
 #include <array>
 #include <cstddef>
+#include <functional>
 #include <span>
 #include <string>
 
@@ -32,6 +33,8 @@ struct FitOptions {
   // renderer that feature's computation.
   std::array<bool, dl::kParameterCount> hold{};
   Weighting weighting = Weighting::Absolute;
+  // Asked after every iteration; true stops the fit, which then throws dl::Error (dlfit: a signal).
+  std::function<bool()> stop;
 };
 
 // theta on some data: the sums of the objective above.

@@ -8,50 +8,39 @@
 
 #include <directlight/alpha_model.h>
 #include <directlight/error.h>
+#include <directlight/file_io.h>
 #include <directlight/reference_data.h>
 
 #include <CLI/CLI.hpp>
 #include <nlohmann/json.hpp>
 
 #include <algorithm>
+#include <cerrno>
 #include <cmath>
+#include <cstring>
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
 #include <optional>
 #include <string>
 #include <system_error>
-#include <unistd.h>
 #include <vector>
 
 namespace {
 
 namespace fs = std::filesystem;
-using dltools::check_output_folder;
+using dltools::check_output_file;
 using dltools::fail;
 using dltools::parse_number;
 
-// Written beside the destination and renamed into place: a failure leaves no partial file.
+// Written whole or not at all (dl::write_file): a failure leaves no partial file.
 void write_json(const fs::path& file, const nlohmann::json& j) {
-  const fs::path tmp =
-      file.parent_path() / ("." + file.filename().string() + ".tmp-" + std::to_string(::getpid()));
-  {
-    std::ofstream out(tmp);
+  dltools::exit_if_interrupted("before writing " + file.string());
+  try {
     // Paths need not be UTF-8: replace what JSON cannot hold rather than throw.
-    out << j.dump(2, ' ', false, nlohmann::json::error_handler_t::replace) << "\n";
-    out.close();
-    if (!out) {
-      std::error_code ec;
-      fs::remove(tmp, ec);
-      fail(file.string() + ": cannot write");
-    }
-  }
-  std::error_code ec;
-  fs::rename(tmp, file, ec);
-  if (ec) {
-    const std::string why = ec.message();
-    fs::remove(tmp, ec);
-    fail(file.string() + ": cannot move the finished file into place: " + why);
+    dl::write_file(file, j.dump(2, ' ', false, nlohmann::json::error_handler_t::replace) + "\n");
+  } catch (const dl::Error& e) {
+    fail(e.what());
   }
 }
 
@@ -78,10 +67,7 @@ void check_evaluation(const dlfit::Evaluation& e) {
     fail("the objective of these parameters is " + std::to_string(e.objective) + ", not a finite number");
 }
 
-}  // namespace
-
-int main(int argc, char** argv) {
-  dltools::program = "dlfit";
+int run(int argc, char** argv) {
   CLI::App app{"Fits the `fitted` alpha strategy's parameters to dlrender --reference-data files "
                "(Ceres, Levenberg-Marquardt), or evaluates parameters on them.",
                "dlfit"};
@@ -146,9 +132,9 @@ int main(int argc, char** argv) {
   if (!evaluating && output.empty())
     fail("-o,--output is required: where to write the fitted parameters (or --evaluate PARAMS.json)", 2);
   if (!output.empty()) {
-    check_output_folder("-o", output);
     std::error_code ec;
     if (fs::is_directory(output, ec)) fail("-o: " + output + " is a folder", 2);
+    check_output_file("-o", output);
     if (evaluating && fs::equivalent(evaluate_file, output, ec))
       fail("-o: " + output + " is the --evaluate parameters file; it would be overwritten", 2);
     for (const std::string& f : files)
@@ -159,6 +145,7 @@ int main(int argc, char** argv) {
   dl::AlphaModel evaluated;
   if (evaluating) {
     try {
+      (void)dl::read_file(evaluate_file);  // a regular file, before it is opened (not a FIFO)
       evaluated = dl::load_alpha_model(evaluate_file);
     } catch (const dl::Error& e) {
       fail(std::string("--evaluate: ") + e.what());
@@ -174,6 +161,7 @@ int main(int argc, char** argv) {
   std::optional<dl::ReferenceSettings> gathered_with;
   std::string gathered_by;
   for (const std::string& f : files) {
+    dltools::exit_if_interrupted("while reading " + f);
     try {
       data.push_back(dl::read_reference_data(f));
     } catch (const dl::Error& e) {
@@ -205,6 +193,7 @@ int main(int argc, char** argv) {
                               {"files", files}};
     if (output.empty()) {
       std::printf("%s\n", j.dump(2, ' ', false, nlohmann::json::error_handler_t::replace).c_str());
+      if (std::fflush(stdout) != 0) fail(std::string("cannot write to standard output: ") + std::strerror(errno));
     } else {
       write_json(output, j);
       if (!quiet) std::fprintf(stderr, "dlfit: wrote %s\n", output.c_str());
@@ -214,9 +203,11 @@ int main(int argc, char** argv) {
 
   // --- The fit ---
   dlfit::FitResult r;
+  options.stop = [] { return dltools::interrupted != 0; };
   try {
     r = dlfit::fit(data, options);
   } catch (const dl::Error& e) {
+    dltools::exit_if_interrupted("during the fit");
     fail(e.what());
   }
   nlohmann::json held = nlohmann::json::array();
@@ -285,4 +276,12 @@ int main(int argc, char** argv) {
     std::fprintf(stderr, "dlfit: wrote %s\n", output.c_str());
   }
   return 0;
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  dltools::program = "dlfit";
+  dltools::catch_interrupts();
+  return dltools::run_main([&] { return run(argc, argv); });
 }

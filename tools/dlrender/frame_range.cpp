@@ -1,5 +1,6 @@
 #include "frame_range.h"
 
+#include <algorithm>
 #include <charconv>
 #include <cctype>
 #include <set>
@@ -38,8 +39,12 @@ Placeholder find_placeholder(const std::string& pattern) {
       std::size_t j = i + 1;
       while (j < pattern.size() && std::isdigit(static_cast<unsigned char>(pattern[j]))) ++j;
       if (j < pattern.size() && pattern[j] == 'd') {
-        const std::string digits = pattern.substr(i + 1, j - i - 1);
-        return {i, j - i + 1, digits.empty() ? 1 : std::stoul(digits)};
+        // Digits past what any width needs stand for "too wide", never an overflow (stoul threw).
+        const std::size_t ndigits = j - i - 1;
+        std::size_t width = ndigits == 0 ? 1 : 0;
+        for (std::size_t k = i + 1; k < j; ++k)
+          width = std::min<std::size_t>(width * 10 + std::size_t(pattern[k] - '0'), kMaxFrameWidth + 1);
+        return {i, j - i + 1, width};
       }
     }
   }
@@ -55,6 +60,7 @@ std::vector<int> parse_frame_range(const std::string& spec) {
   std::vector<int> frames;
   std::set<int> seen;
   std::size_t start = 0;
+  long long count = 0;  // frames named so far, repeats included
   while (true) {
     const std::size_t comma = spec.find(',', start);
     const std::string raw = spec.substr(start, comma == std::string::npos ? std::string::npos : comma - start);
@@ -77,6 +83,10 @@ std::vector<int> parse_frame_range(const std::string& spec) {
     }
     if (last < first) throw bad("ends before it starts");
     if (step <= 0) throw bad("has a step of 0");
+    count += (static_cast<long long>(last) - first) / step + 1;
+    if (count > kMaxFrames)
+      throw std::invalid_argument("frame range '" + spec + "' has more than " + std::to_string(kMaxFrames) +
+                                  " frames");
     for (long long f = first; f <= last; f += step)
       if (seen.insert(static_cast<int>(f)).second) frames.push_back(static_cast<int>(f));
     if (comma == std::string::npos) break;
@@ -89,7 +99,16 @@ bool has_frame_placeholder(const std::string& pattern) {
   return find_placeholder(pattern).pos != std::string::npos;
 }
 
+void check_frame_pattern(const std::string& pattern) {
+  const Placeholder ph = find_placeholder(pattern);
+  if (ph.pos != std::string::npos && ph.width > kMaxFrameWidth)
+    throw std::invalid_argument("'" + pattern.substr(ph.pos, std::min<std::size_t>(ph.len, 40)) +
+                                (ph.len > 40 ? "...'" : "'") + " pads the frame number to more than " +
+                                std::to_string(kMaxFrameWidth) + " digits");
+}
+
 std::string expand_frame_pattern(const std::string& pattern, int frame) {
+  check_frame_pattern(pattern);
   const Placeholder ph = find_placeholder(pattern);
   if (ph.pos == std::string::npos) return pattern;
   std::string digits = std::to_string(frame < 0 ? -static_cast<long long>(frame) : frame);

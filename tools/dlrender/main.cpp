@@ -7,6 +7,7 @@
 #include "command_line.h"
 
 #include <directlight/directlight.h>
+#include <directlight/file_io.h>
 
 #include <CLI/CLI.hpp>
 #include <nlohmann/json.hpp>
@@ -16,7 +17,6 @@
 #include <cmath>
 #include <cstdio>
 #include <filesystem>
-#include <fstream>
 #include <limits>
 #include <optional>
 #include <string>
@@ -24,7 +24,7 @@
 namespace {
 
 namespace fs = std::filesystem;
-using dltools::check_output_folder;
+using dltools::check_output_file;
 using dltools::fail;
 using dltools::parse_number;
 
@@ -44,10 +44,16 @@ std::string seconds_text(double s) {
   return buf;
 }
 
-}  // namespace
+// An output pattern's frame number must have a sane width before anything is expanded.
+void check_pattern(const char* flag, const std::string& pattern) {
+  try {
+    dlrender::check_frame_pattern(pattern);
+  } catch (const std::invalid_argument& e) {
+    fail(std::string(flag) + ": " + e.what(), 2);
+  }
+}
 
-int main(int argc, char** argv) {
-  dltools::program = "dlrender";
+int run(int argc, char** argv) {
   CLI::App app{"Renders the direct lighting of a libdirectlight scene (Shirley & Wang 1991).",
                "dlrender"};
   app.footer(
@@ -136,6 +142,9 @@ int main(int argc, char** argv) {
   if (const auto status = dltools::parse_command_line(app, argc, argv)) return *status;
 
   // --- Everything the command line says is checked before any work ---
+  check_pattern("-o", output);
+  check_pattern("--variance-out", variance_out);
+  check_pattern("--reference-data", reference_out);
   dl::RenderOptions options;
   options.spp = parse_number("--spp", spp_text, 1, 1 << 24);
   options.seed = parse_number<std::uint64_t>("--seed", seed_text, 0,
@@ -154,7 +163,9 @@ int main(int argc, char** argv) {
   if (alpha.starts_with(fitted_prefix)) {
     const std::string params = alpha.substr(fitted_prefix.size());
     estimator.alpha = dl::AlphaStrategy::Fitted;
+    std::string params_text;
     try {
+      params_text = dl::read_file(params);  // a regular file, before it is opened (not a FIFO)
       estimator.model = dl::load_alpha_model(params);
     } catch (const dl::Error& e) {
       fail(std::string("--alpha: ") + e.what(), 2);
@@ -162,8 +173,7 @@ int main(int argc, char** argv) {
     // Parameters fitted to data of another mode or other densities are still unbiased, only
     // not fitted to this render: say so once.
     try {
-      std::ifstream in(params);
-      const auto j = nlohmann::json::parse(in, nullptr, false);
+      const auto j = nlohmann::json::parse(params_text, nullptr, false);
       const auto* g = j.is_object() && j.contains("data") && j["data"].is_object() &&
                               j["data"].contains("gathered_with") && j["data"]["gathered_with"].is_object()
                           ? &j["data"]["gathered_with"]
@@ -184,7 +194,7 @@ int main(int argc, char** argv) {
                        "render uses %s\n",
                        params.c_str(), there.c_str(), here.c_str());
       }
-    } catch (const nlohmann::json::exception&) {
+    } catch (const std::exception&) {
       // load_alpha_model has read the file; a "data" object it does not need may be anything
     }
   } else {
@@ -234,7 +244,8 @@ int main(int argc, char** argv) {
       fail("--reference-data: " + reference_out + ": reference data is written as .dlref", 2);
     if (frames.size() > 1 && !dlrender::has_frame_placeholder(reference_out))
       fail("--reference-data: '" + reference_out + "' has no frame number (####) for a frame range", 2);
-    check_output_folder("--reference-data", dlrender::expand_frame_pattern(reference_out, 0));
+    check_output_file("--reference-data", dlrender::expand_frame_pattern(reference_out, 0),
+                      dlrender::has_frame_placeholder(reference_out));
   }
   if (!variance_out.empty()) {
     if (output.empty()) fail("--variance-out: only with an image (-o)", 2);
@@ -246,14 +257,21 @@ int main(int argc, char** argv) {
   if (!output.empty()) {
     if (!dl::is_supported_image(output))
       fail("-o: " + output + ": unknown image extension (expected .exr, .png, .jpg or .tif)", 2);
-    check_output_folder("-o", dlrender::expand_frame_pattern(output, 0));
+    check_output_file("-o", dlrender::expand_frame_pattern(output, 0),
+                      dlrender::has_frame_placeholder(output));
     try {
       dl::load_image_writer(output);
     } catch (const dl::Error& e) {
       fail("-o: " + output + ": " + e.what());  // the installation, not the command line: 1
     }
   }
-  if (!variance_out.empty()) check_output_folder("--variance-out", dlrender::expand_frame_pattern(variance_out, 0));
+  if (!variance_out.empty()) check_output_file("--variance-out", dlrender::expand_frame_pattern(variance_out, 0),
+                      dlrender::has_frame_placeholder(variance_out));
+  // The figures are written after the last frame: a path that cannot take them fails now.
+  if (app.count("--stats-json")) {
+    if (stats_json.empty()) fail("--stats-json: no file given", 2);
+    check_output_file("--stats-json", stats_json);
+  }
 
   std::optional<dl::DisplayTransform> display_transform;
   if ((!output.empty() && dl::is_display_image(output)) || !ocio_config.empty() || !display.empty() ||
@@ -280,9 +298,10 @@ int main(int argc, char** argv) {
   dl::SceneDescription description;
   try {
     description = dl::load_scene(scene_file);
-  } catch (const dl::Error& e) {
-    fail(e.what());
+  } catch (const std::exception& e) {  // dl::Error, or the file system's (a symlink loop)
+    fail(dltools::describe(e));
   }
+  dltools::exit_if_interrupted("while loading " + scene_file);
   if (!quiet)
     for (const auto& w : description.warnings) std::fprintf(stderr, "dlrender: warning: %s\n", w.c_str());
   // The tree is the default; asked for by name on a scene with nothing to build it over, it is
@@ -326,20 +345,27 @@ int main(int argc, char** argv) {
     return true;
   };
 
+  auto frame_words = [](const char* where, double frame) {
+    char buf[64];
+    std::snprintf(buf, sizeof buf, "%s frame %g", where, frame);
+    return std::string(buf);
+  };
   for (const double frame : frames) {
+    dltools::exit_if_interrupted(frame_words("before", frame));
     const int frame_number = static_cast<int>(std::floor(frame));
     auto expand = [&](const std::string& p) {
       return p.empty() || !dlrender::has_frame_placeholder(p) ? p : dlrender::expand_frame_pattern(p, frame_number);
     };
-    const std::string file = expand(output), reference_file = expand(reference_out);
-    if (skip_existing && complete(file, reference_file)) {
-      ++skipped;
-      if (!quiet)
-        std::fprintf(stderr, "dlrender: frame %g: %s exists, skipped\n", frame,
-                     (file.empty() ? reference_file : file).c_str());
-      continue;
-    }
+    // Anything a frame throws fails that frame alone: one line, and the next frame is rendered.
     try {
+      const std::string file = expand(output), reference_file = expand(reference_out);
+      if (skip_existing && complete(file, reference_file)) {
+        ++skipped;
+        if (!quiet)
+          std::fprintf(stderr, "dlrender: frame %g: %s exists, skipped\n", frame,
+                       (file.empty() ? reference_file : file).c_str());
+        continue;
+      }
       dl::SceneDescription at = dl::at_frame(description, frame, fps);
       if (resolution) at.camera.resolution = *resolution;
       const dl::Scene scene(at, sampling);
@@ -349,6 +375,8 @@ int main(int argc, char** argv) {
       auto progress_lines = [&](const char* what, double total) {
         const auto start = std::chrono::steady_clock::now();
         return [=, last = start](double done) mutable {
+          // A signal abandons the frame here, between rows: nothing is written for it.
+          dltools::throw_if_interrupted();
           const auto now = std::chrono::steady_clock::now();
           if (quiet || done >= 1.0 || now - last < std::chrono::seconds(2)) return;
           last = now;
@@ -438,16 +466,23 @@ int main(int argc, char** argv) {
       }
       ++rendered;
       stats_all.push_back(std::move(frame_stats));
+    } catch (const dltools::Interrupted&) {
+      dltools::exit_interrupted(frame_words("during", frame));
     } catch (const std::exception& e) {
       ++failed;
-      std::fprintf(stderr, "dlrender: error: frame %g: %s\n", frame, e.what());
+      std::fprintf(stderr, "dlrender: error: frame %g: %s\n", frame, dltools::describe(e).c_str());
     }
+    // A signal during the frame's writes let them finish: its files are whole.
+    dltools::exit_if_interrupted(frame_words("after", frame));
   }
 
   if (!stats_json.empty()) {
-    std::ofstream f(stats_json);
-    f << stats_all.dump(2, ' ', false, nlohmann::json::error_handler_t::replace) << "\n";
-    if (!f.flush()) fail("--stats-json: cannot write " + stats_json);
+    try {
+      dl::write_file(stats_json,
+                     stats_all.dump(2, ' ', false, nlohmann::json::error_handler_t::replace) + "\n");
+    } catch (const dl::Error& e) {
+      fail(std::string("--stats-json: ") + e.what());
+    }
   }
   if (frames.size() > 1 && !quiet) {
     const double wall = std::chrono::duration<double>(std::chrono::steady_clock::now() - run_start).count();
@@ -455,4 +490,12 @@ int main(int argc, char** argv) {
                  frames.size(), rendered, skipped, failed, seconds_text(wall).c_str());
   }
   return failed > 0 ? 1 : 0;
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  dltools::program = "dlrender";
+  dltools::catch_interrupts();
+  return dltools::run_main([&] { return run(argc, argv); });
 }

@@ -3,8 +3,9 @@
 //   .exr              scene-linear Rec.709 RGB, float (or half), zip compression (OpenEXR);
 //   .png .jpg .tif    display-referred through an OpenColorIO display/view transform, 8-bit
 //                     (.tif: 16-bit) (OpenImageIO, loaded on the first such image).
-// A file is written to a temporary name in its destination folder and renamed into place, so a
-// failed write leaves no partial file and a reader never sees half an image.
+// A file is encoded in memory and written by dl::write_file (file_io.h): to a temporary name in
+// its destination folder, every write and the close checked, then renamed into place, so a
+// failed write (a full disk) leaves no partial file and a reader never sees half an image.
 
 #include <directlight/export.h>
 #include <directlight/render.h>

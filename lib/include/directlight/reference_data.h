@@ -56,9 +56,9 @@ struct DL_API ReferenceData {
   }
 };
 
-// Written to a temporary file beside `path` and renamed into place. Throws dl::Error.
+// Written whole or not at all (dl::write_file, file_io.h). Throws dl::Error.
 DL_API void write_reference_data(const std::string& path, const ReferenceData& data);
-// Checks everything: the magic and version, the sizes against the file's length, finite and
+// Reads only a regular file, no further than its size (dl::read_file). Checks everything: the magic and version, the sizes against the file's length, finite and
 // non-negative numbers, m2 >= m1^2 (up to rounding), flags. Throws dl::Error naming the file, the
 // record and what is wrong.
 DL_API ReferenceData read_reference_data(const std::string& path);
