@@ -87,6 +87,7 @@ int main(int argc, char** argv) {
   for (std::size_t s = 0; s < scenes.size(); ++s)
     for (const Variant& v : variants) {
       dl::EstimatorOptions o;
+      o.mode = dl::EstimatorMode::Union;  // auto would be per-light on the few-luminaire scenes
       o.alpha = v.alpha;
       o.model = v.model;
       const Points& p = scenes[s];

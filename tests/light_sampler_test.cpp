@@ -384,16 +384,25 @@ TEST(LightTree, SceneWithoutLuminairesChoosesNothing) {
   }
 }
 
-TEST(EstimatorMode, AutoIsSunPlusUnionWithASunAndUnionWithout) {
+TEST(EstimatorMode, AutoIsSunPlusUnionWithASunElsePerLightUpTo32Luminaires) {
   const dl::Scene with_sun(paper_scene("sunroom.json", {4, 4}));
   const dl::Scene without(paper_scene("cornell32.json", {4, 4}));
+  const dl::Scene many(many_lights(6, 6));
+  ASSERT_EQ(without.lights().size(), dl::kAutoPerLightMax);
+  ASSERT_GT(many.lights().size(), dl::kAutoPerLightMax);
   EXPECT_EQ(dl::resolve_mode(EstimatorMode::Auto, with_sun.lights()), EstimatorMode::SunPlusUnion);
-  EXPECT_EQ(dl::resolve_mode(EstimatorMode::Auto, without.lights()), EstimatorMode::Union);
+  EXPECT_EQ(dl::resolve_mode(EstimatorMode::Auto, without.lights()), EstimatorMode::PerLight);
+  EXPECT_EQ(dl::resolve_mode(EstimatorMode::Auto, many.lights()), EstimatorMode::Union);
+  // Another alpha than the default asks for the union that uses it.
+  EXPECT_EQ(dl::resolve_mode(EstimatorMode::Auto, without.lights(), AlphaStrategy::Estimate),
+            EstimatorMode::Union);
+  EXPECT_EQ(dl::resolve_mode(EstimatorMode::Auto, with_sun.lights(), AlphaStrategy::Estimate),
+            EstimatorMode::SunPlusUnion);
   EXPECT_EQ(dl::resolve_mode(EstimatorMode::Union, with_sun.lights()), EstimatorMode::Union);
   dl::EstimatorOptions o;
   EXPECT_EQ(o.mode, EstimatorMode::Auto);
   EXPECT_EQ(dl::DirectLighting(with_sun, o).options().mode, EstimatorMode::SunPlusUnion);
-  EXPECT_EQ(dl::DirectLighting(without, o).options().mode, EstimatorMode::Union);
+  EXPECT_EQ(dl::DirectLighting(without, o).options().mode, EstimatorMode::PerLight);
   EXPECT_EQ(dl::parse_estimator_mode("auto"), EstimatorMode::Auto);
   EXPECT_EQ(dl::parse_alpha_strategy("tree"), AlphaStrategy::Tree);
   EXPECT_THROW(dl::parse_alpha_strategy("trees"), dl::Error);

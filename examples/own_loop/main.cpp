@@ -16,7 +16,7 @@ int main(int argc, char** argv) {
   const int samples = argc > 2 ? std::atoi(argv[2]) : 16;
   try {
     const dl::Scene scene(dl::load_scene(argv[1]));
-    dl::EstimatorOptions options;  // union, estimated alpha, false-zero guard on
+    dl::EstimatorOptions options;  // the defaults: mode auto, the light tree, the false-zero guard
     const dl::DirectLighting direct(scene, options);
 
     // The application's own camera: 32 x 16 characters looking along the scene camera.

@@ -31,14 +31,16 @@ EstimatorMode parse_estimator_mode(std::string_view name) {
 }
 std::string_view to_string(EstimatorMode m) { return detail::name_of(kModeNames, m); }
 
-EstimatorMode resolve_mode(EstimatorMode m, const LightSet& lights) {
+EstimatorMode resolve_mode(EstimatorMode m, const LightSet& lights, AlphaStrategy alpha) {
   if (m != EstimatorMode::Auto) return m;
-  return find_sun(lights) >= 0 ? EstimatorMode::SunPlusUnion : EstimatorMode::Union;
+  if (find_sun(lights) >= 0) return EstimatorMode::SunPlusUnion;
+  return alpha == AlphaStrategy::Tree && lights.size() <= kAutoPerLightMax ? EstimatorMode::PerLight
+                                                                             : EstimatorMode::Union;
 }
 
 DirectLighting::DirectLighting(const Scene& scene, EstimatorOptions options)
     : scene_(&scene), options_(options), sun_(find_sun(scene.lights())) {
-  options_.mode = resolve_mode(options_.mode, scene.lights());
+  options_.mode = resolve_mode(options_.mode, scene.lights(), options_.alpha);
   options_.shadow_rays = std::max(1, options_.shadow_rays);
   options_.alpha_floor = std::clamp(options_.alpha_floor, 1e-6f, 1.0f);
   LightSamplerOptions& s = sampler_options_;

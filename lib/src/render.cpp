@@ -235,7 +235,11 @@ ReferenceData gather_reference(const Scene& scene, const ReferenceOptions& optio
   const PinholeCamera camera(scene.camera());
   const std::size_t lights = scene.lights().size();
   const int n = std::max(0, options.pixels), samples = std::max(1, options.samples);
-  const DirectLighting direct(scene, options.estimator);
+  // The data is for fitting the union's alpha: `auto` stands for the union mode that a render
+  // with `--alpha fitted` would pick, not for per-light.
+  EstimatorOptions estimator = options.estimator;
+  estimator.mode = resolve_mode(estimator.mode, scene.lights(), AlphaStrategy::Fitted);
+  const DirectLighting direct(scene, estimator);
 
   // Every record in its slot, so that the file does not depend on the threads; misses dropped.
   std::vector<ReferencePoint> points(n);

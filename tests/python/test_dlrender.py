@@ -186,7 +186,9 @@ def test_repo_scene_renders(repo_renders, scene, ext):
         assert image.meta["dl:spp"] == SPP
         assert image.meta["dl:seed"] == "7"
         has_sun = "sun" in json.loads((REPO_ROOT / "scenes" / scene).read_text())
-        assert image.meta["dl:mode"] == ("sun+union" if has_sun else "union")  # --mode auto
+        # --mode auto: sun+union with a sun, else per-light up to 32 luminaires, else union
+        expected = "sun+union" if has_sun else "union" if scene == "manylights.json" else "per-light"
+        assert image.meta["dl:mode"] == expected
         assert image.meta["dl:alpha"] == "tree"
         assert image.meta["dl:sampler"] == "sobol"  # the default
         assert image.meta["dl:shadowRays"] == 1
@@ -601,16 +603,17 @@ def test_auto_mode_says_what_it_chose(dlrender, tiny_description, tmp_path):
     with_sun["sun"] = {"direction": [0.2, 1, 0.1], "irradiance": [2, 2, 2]}
     sunny = write_scene(tmp_path / "sunny.json", with_sun)
     plain = write_scene(tmp_path / "plain.json", tiny_description())
-    a, b, c = tmp_path / "a.exr", tmp_path / "b.exr", tmp_path / "c.exr"
-    ra, rb, rc = run_many([[dlrender, sunny, "-o", a, "--spp", 1],
-                           [dlrender, plain, "-o", b, "--spp", 1],
-                           [dlrender, sunny, "-o", c, "--spp", 1, "--mode", "union"]])
+    a, b, c, d = (tmp_path / f"{name}.exr" for name in "abcd")
+    ra, rb, rc, rd = run_many([[dlrender, sunny, "-o", a, "--spp", 1],
+                               [dlrender, plain, "-o", b, "--spp", 1],
+                               [dlrender, sunny, "-o", c, "--spp", 1, "--mode", "union"],
+                               [dlrender, plain, "-o", d, "--spp", 1, "--alpha", "estimate"]])
     assert ", 1 spp, sun+union (--mode auto), " in ra.stderr, ra.stderr
-    assert ", 1 spp, union (--mode auto), " in rb.stderr, rb.stderr
+    assert ", 1 spp, per-light (--mode auto), " in rb.stderr, rb.stderr  # 2 luminaires
     assert ", 1 spp, union, " in rc.stderr and "(--mode auto)" not in rc.stderr, rc.stderr
-    ia, ib, ic = read_images(a, b, c)
-    assert (ia.meta["dl:mode"], ib.meta["dl:mode"], ic.meta["dl:mode"]) == (
-        "sun+union", "union", "union")
+    assert ", 1 spp, union (--mode auto), " in rd.stderr, rd.stderr  # another alpha: its union
+    images = read_images(a, b, c, d)
+    assert [image.meta["dl:mode"] for image in images] == ["sun+union", "per-light", "union", "union"]
 
 
 def test_default_tree_renders_a_scene_without_luminaires(dlrender, tiny_description, tmp_path):

@@ -370,7 +370,7 @@ int run(int argc, char** argv) {
       if (resolution) at.camera.resolution = *resolution;
       const dl::Scene scene(at, sampling);
       // `auto` becomes sun+union or union by the scene's luminaires; the "wrote" line says which.
-      const std::string mode_name(dl::to_string(dl::resolve_mode(estimator.mode, scene.lights())));
+      const std::string mode_name(dl::to_string(dl::resolve_mode(estimator.mode, scene.lights(), estimator.alpha)));
       // A line every 2 s of a long frame; the "wrote" line closes every phase.
       auto progress_lines = [&](const char* what, double total) {
         const auto start = std::chrono::steady_clock::now();

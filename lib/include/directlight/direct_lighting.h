@@ -37,14 +37,21 @@ struct DL_API ShadowRay {
   glm::vec3 value{0.0f};
 };
 
-// `auto` is `sun+union` when the scene has a sun, else `union` (resolve_mode).
+// `auto` (resolve_mode) is `sun+union` when the scene has a sun; else, with the default `tree`
+// alpha, `per-light` for at most kAutoPerLightMax luminaires and `union` beyond. Measured with the
+// Sobol sampler (README, "Which estimator auto picks"): one ray to every luminaire shares the
+// viewing ray, needs no choice and stratifies each luminaire's points, and was 1.2-40x as efficient
+// as the union on every scene of 2-256 luminaires without a sun; its cost per sample grows with N,
+// which the bound keeps to 32 shadow rays. Any other alpha means a union that uses it.
 enum class EstimatorMode { PerLight, Union, SunPlusUnion, Auto };
+inline constexpr std::size_t kAutoPerLightMax = 32;
 
 DL_API EstimatorMode parse_estimator_mode(std::string_view name);  // "per-light", "union", "sun+union",
                                                             // "auto"
 DL_API std::string_view to_string(EstimatorMode m);
-// The mode `auto` stands for with these luminaires (any other mode is itself).
-DL_API EstimatorMode resolve_mode(EstimatorMode m, const LightSet& lights);
+// The mode `auto` stands for with these luminaires and this alpha (any other mode is itself).
+DL_API EstimatorMode resolve_mode(EstimatorMode m, const LightSet& lights,
+                                  AlphaStrategy alpha = AlphaStrategy::Tree);
 
 struct DL_API EstimatorOptions {
   EstimatorMode mode = EstimatorMode::Auto;
