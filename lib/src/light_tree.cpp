@@ -259,6 +259,10 @@ class TreeSampler final : public LightSampler {
     f4 importances = top.root;
     for (;;) {
       const WideNode& node = wide_[w];
+      // The next level is one of these children: fetch them all while this one is weighed (a
+      // large tree's deep levels are not in the cache).
+      for (int j = 0; j < node.width; ++j)
+        if (node.count[j] == 0) prefetch(wide_[node.child[j]]);
       std::array<double, kWidth> share;
       choose(importances, node.width, share);
       int k = -1;
@@ -337,6 +341,10 @@ class TreeSampler final : public LightSampler {
   };
 
   static f4 splat(float x) { return f4{x, x, x, x}; }
+  static void prefetch(const WideNode& node) {
+    const char* bytes = reinterpret_cast<const char*>(&node);
+    for (std::size_t line = 0; line < sizeof(WideNode); line += 64) __builtin_prefetch(bytes + line);
+  }
 
   // The importances at ctx of the node's children, lane by lane: >= 0, or -1 where the child's
   // bounds prove that none of its luminaires can contribute. Lanes past node.width are garbage.
