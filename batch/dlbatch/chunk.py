@@ -2,7 +2,8 @@
 
 This module is the only dlbatch code that runs on workers. It uses nothing but the standard
 library, and dlbatch sends its functions to the workers by value (cloudpickle), so a farm worker
-needs Python, distributed and the dlrender binary, not dlbatch. For the same reason results and
+needs Python, distributed, the dlrender binary and oiiotool (to read the frames back), not
+dlbatch. For the same reason results and
 errors are plain dicts and RuntimeErrors, never classes of this module.
 
 Every try of a chunk has a log file of its own in the job's log folder (which, like the output
@@ -12,12 +13,15 @@ died, knows it is one and what the tries before it did.
 
 The outcome of a try:
 
-* dlrender exited 0: every frame is done; returns a ChunkResult.
+* dlrender exited 0, and every frame it wrote or skipped reads back as a whole image (oiiotool
+  reads all its pixels; reference data must exist): returns a ChunkResult. A frame that does
+  not is undone, however dlrender exited: a file positively incomplete is removed, and the try
+  fails as below.
 * dlrender exited 2 (a usage error: a bad flag, an unusable output folder): no try would do
   better; returns a ChunkResult with ``usage_error`` set, so that Dask does not retry it.
-* anything else (exit 1, a signal, killed after the timeout): raises RuntimeError, which Dask
-  retries up to the job's ``--retries``; retries pass ``--skip-existing`` to dlrender, so the
-  frames already written are kept.
+* anything else (exit 1, a signal, killed after the timeout, a frame undone): raises
+  RuntimeError, which Dask retries up to the job's ``--retries``; retries pass
+  ``--skip-existing`` to dlrender, so the frames already written whole are kept.
 """
 
 from __future__ import annotations
@@ -26,6 +30,7 @@ import ctypes
 import json
 import os
 import re
+import shutil
 import signal
 import socket
 import subprocess
@@ -90,14 +95,33 @@ def has_placeholder(pattern: str) -> bool:
     return _PLACEHOLDER.search(pattern) is not None
 
 
+# Widths above this are refused before any work (cli.py), as dlrender refuses them
+# (kMaxFrameWidth in tools/dlrender/frame_range.h): a frame number has at most 10 digits, and a
+# width of billions would be a string of gigabytes.
+MAX_FRAME_WIDTH = 32
+
+
+def placeholder_width(pattern: str) -> int | None:
+    """The zero-padded width of the first ``####`` or ``%04d`` of ``pattern``; None without one.
+    A width of 10 digits or more is returned as 10**9 (more than any limit), since Python's
+    int() refuses strings of more than 4300 digits."""
+    m = _PLACEHOLDER.search(pattern)
+    if not m:
+        return None
+    if m.group(0)[0] == "#":
+        return len(m.group(0))
+    if not m.group(1):
+        return 1
+    digits = m.group(1).lstrip("0") or "0"
+    return int(digits) if len(digits) < 10 else 10 ** 9
+
+
 def expand_pattern(pattern: str, frame: int) -> str:
     """``pattern`` with its first ``####`` or ``%04d`` replaced by ``frame``, zero-padded."""
     m = _PLACEHOLDER.search(pattern)
     if not m:
         return pattern
-    token = m.group(0)
-    width = len(token) if token[0] == "#" else int(m.group(1) or 1)
-    digits = str(abs(frame)).rjust(width, "0")
+    digits = str(abs(frame)).rjust(placeholder_width(pattern) or 0, "0")
     return pattern[: m.start()] + ("-" if frame < 0 else "") + digits + pattern[m.end():]
 
 
@@ -167,6 +191,82 @@ def _read_stats(path: Path) -> list[dict[str, Any]]:
 
 
 # ------------------------------------------------------------------------------------------------
+# Reading the frames back: dlrender's word that it wrote or skipped a frame is not taken for it
+
+# The last bytes of a whole PNG (its IEND chunk) and JPEG (the EOI marker): readers return the
+# pixels of a file cut inside these, so they are checked apart.
+_TRAILERS = {".png": b"\x00\x00\x00\x00IEND\xaeB`\x82", ".jpg": b"\xff\xd9",
+             ".jpeg": b"\xff\xd9"}
+_READ_BACK_TIMEOUT = 600.0  # seconds for oiiotool to read one chunk's frames
+
+
+def _trailer_missing(path: Path) -> bool:
+    trailer = _TRAILERS.get(path.suffix.lower())
+    if trailer is None:
+        return False
+    try:
+        with open(path, "rb") as f:
+            f.seek(max(0, path.stat().st_size - len(trailer)))
+            return f.read() != trailer
+    except OSError:
+        return True
+
+
+def _oiiotool_error(oiiotool: str, paths: list[str]) -> tuple[str, bool] | None:
+    """None when oiiotool reads every pixel of every one of ``paths`` (--stats reads them all;
+    --info alone reads only the header, which a truncated file still has), else its words and
+    whether they are a verdict on the files (not a timeout or an oiiotool that cannot run)."""
+    try:
+        result = subprocess.run([oiiotool, "--stats", *paths], stdin=subprocess.DEVNULL,
+                                stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True,
+                                errors="replace", timeout=_READ_BACK_TIMEOUT)
+    except subprocess.TimeoutExpired:
+        return f"oiiotool still reading after {_READ_BACK_TIMEOUT:g} s", False
+    except OSError as e:
+        return f"cannot run {oiiotool}: {e.strerror or e}", False
+    if result.returncode == 0:
+        return None
+    lines = [line.strip() for line in result.stderr.splitlines() if line.strip()]
+    return next((line for line in lines if "ERROR" in line),
+                lines[0] if lines else f"oiiotool exited with status {result.returncode}"), True
+
+
+def check_frames(files: dict[int, str], images: bool) -> dict[int, tuple[str, bool]]:
+    """The frames of ``files`` that are not complete on disk: frame -> (why, whether the file
+    is positively incomplete, so that it should go). A frame must be a non-empty regular file
+    and, when ``images``, an image whose every pixel oiiotool reads (and, for PNG and JPEG,
+    whose last bytes are there); other files (.dlref) are only checked to exist."""
+    bad: dict[int, tuple[str, bool]] = {}
+    present: dict[int, str] = {}
+    for frame, file in files.items():
+        path = Path(file)
+        if not path.is_file():
+            bad[frame] = (f"{file}: not there", False)
+        elif path.stat().st_size == 0:
+            bad[frame] = (f"{file}: empty", True)
+        elif images and _trailer_missing(path):
+            bad[frame] = (f"{file}: not a complete image (it ends early)", True)
+        else:
+            present[frame] = file
+    if not images or not present:
+        return bad
+    oiiotool = shutil.which("oiiotool")
+    if oiiotool is None:  # cannot tell: say so, and leave the files alone
+        for frame, file in present.items():
+            bad[frame] = (f"{file}: cannot read it back: oiiotool is not on PATH on "
+                          f"{socket.gethostname()}", False)
+        return bad
+    # One oiiotool run for the chunk; one per frame only to name the bad ones.
+    if _oiiotool_error(oiiotool, list(present.values())) is not None:
+        for frame, file in present.items():
+            if (error := _oiiotool_error(oiiotool, [file])) is not None:
+                why, verdict = error
+                bad[frame] = (f"{file}: " + ("not a complete image: " if verdict else
+                                             "cannot read it back: ") + why, verdict)
+    return dict(sorted(bad.items()))
+
+
+# ------------------------------------------------------------------------------------------------
 # Running dlrender
 
 
@@ -184,23 +284,29 @@ def _claim_try(log_dir: Path, label: str) -> tuple[int, Path]:
         return attempt, path
 
 
-def _die_with_parent() -> Any:
-    """A preexec_fn making the child get SIGKILL when the thread that started it dies (Linux's
-    PR_SET_PDEATHSIG): a worker killed with SIGKILL takes its dlrender along. The worker thread
-    that starts dlrender waits for it, so the thread lives as long as the process."""
-    if not sys.platform.startswith("linux"):
-        return None
+def _child_setup() -> Any:
+    """A preexec_fn for dlrender. It puts SIGINT back to its default: the workers of dlbatch's
+    LocalCluster ignore it (cluster.py), and an ignored signal stays ignored across exec. On
+    Linux it also makes the child get SIGKILL when the thread that started it dies
+    (PR_SET_PDEATHSIG): a worker killed with SIGKILL takes its dlrender along. The worker thread
+    that starts dlrender waits for it, so the thread lives as long as the process. (ctypes, as
+    the signal module only works in the main thread, and the child is a copy of a worker
+    thread.)"""
     try:
         libc = ctypes.CDLL(None, use_errno=True)
     except OSError:
         return None
+    linux = sys.platform.startswith("linux")
     parent = os.getpid()
     pr_set_pdeathsig = 1
+    sig_dfl = 0
 
     def preexec() -> None:
-        libc.prctl(pr_set_pdeathsig, signal.SIGKILL, 0, 0, 0)
-        if os.getppid() != parent:  # the parent died before prctl
-            os._exit(1)
+        libc.signal(signal.SIGINT, sig_dfl)
+        if linux:
+            libc.prctl(pr_set_pdeathsig, signal.SIGKILL, 0, 0, 0)
+            if os.getppid() != parent:  # the parent died before prctl
+                os._exit(1)
 
     return preexec
 
@@ -287,7 +393,7 @@ def run_chunk(spec: ChunkSpec) -> ChunkResult:
         try:
             process = subprocess.Popen(command, stdin=subprocess.DEVNULL, stdout=log,
                                        stderr=subprocess.STDOUT, start_new_session=True,
-                                       preexec_fn=_die_with_parent())
+                                       preexec_fn=_child_setup())
         except OSError as e:
             message = f"cannot run {spec['dlrender']} on {host}: {e.strerror or e}"
             log.write(f"dlbatch: {message}\n")
@@ -320,14 +426,31 @@ def run_chunk(spec: ChunkSpec) -> ChunkResult:
     wrote = set(this_try["wrote"])
     wrote.update(f for s in stats if (f := _frame_number(str(s.get("frame")))) is not None)
     rendered = wrote | (earlier_wrote - set(this_try["failed"]))
-    if returncode == 0:
-        skipped = [f for f in frames if f not in rendered]
-    else:
-        skipped = [f for f in this_try["skipped"] if f in files and f not in rendered]
+    skipped = {f for f in this_try["skipped"] if f in files and f not in rendered}
     failed = {f: why for f, why in this_try["failed"].items() if f in files}
-    done = rendered | set(skipped)
-
     if returncode == 0 and not timed_out:
+        # dlrender exits 0 when it has done every frame: one it neither wrote nor skipped is
+        # not done, whatever the status says.
+        for f in frames:
+            if f not in rendered and f not in skipped and f not in failed:
+                failed[f] = f"{files[f]}: neither written nor skipped by dlrender ({status})"
+    # Every frame counted as done must read back whole, else it is not done (the try fails and
+    # is retried); a file positively incomplete goes, so that nothing partial keeps its name.
+    unreadable = check_frames({f: files[f] for f in frames if f in rendered or f in skipped},
+                              images=spec["output_flag"] == "-o")
+    if unreadable:
+        with open(log_path, "a", errors="replace") as log:
+            for f, (why, incomplete) in unreadable.items():
+                if incomplete:
+                    Path(files[f]).unlink(missing_ok=True)
+                    why += " (removed)"
+                failed[f] = why
+                log.write(f"dlbatch: frame {f}: {why}\n")
+        rendered -= unreadable.keys()
+        skipped -= unreadable.keys()
+    done = rendered | skipped
+
+    if not failed and returncode == 0 and not timed_out:
         error = ""
     elif failed:
         error = "; ".join(f"frame {f}: {why}" for f, why in sorted(failed.items()))
@@ -338,8 +461,8 @@ def run_chunk(spec: ChunkSpec) -> ChunkResult:
         error = f"{status} with {len(undone)} of {len(frames)} frames undone"
     usage_error = returncode == 2 and not timed_out
     result = _result(spec, attempt, host, worker, returncode,
-                     [f for f in frames if f in rendered], skipped, failed, render_seconds,
-                     process_seconds, log_path, error, usage_error)
+                     [f for f in frames if f in rendered], [f for f in frames if f in skipped],
+                     failed, render_seconds, process_seconds, log_path, error, usage_error)
     if error and not usage_error:
         raise chunk_error(error, result)
     return result

@@ -4,17 +4,22 @@
 from __future__ import annotations
 
 import argparse
+import errno
 import os
 import re
 import shutil
+import signal
+import stat
 import sys
+import tempfile
+import threading
 import time
 from collections.abc import Iterator, Sequence
 from contextlib import AbstractContextManager, ExitStack, contextmanager
 from pathlib import Path
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, NoReturn
 
-from dlbatch.chunk import has_placeholder
+from dlbatch.chunk import MAX_FRAME_WIDTH, has_placeholder, placeholder_width
 from dlbatch.frames import FrameRangeError, parse_frames
 
 if TYPE_CHECKING:
@@ -40,6 +45,7 @@ _FIT_MANAGED_FLAGS = {
 }
 _IMAGE_EXTENSIONS = {".exr", ".png", ".jpg", ".jpeg", ".tif", ".tiff"}
 _MAX_SPP = 1 << 24  # dlrender's --spp limit
+_CONNECT_TIMEOUT = 10.0  # seconds to reach a --scheduler
 
 EPILOG = """\
 Everything after '--' goes to every dlrender run, e.g. -- --spp 64 --resolution 960x540.
@@ -55,8 +61,10 @@ Cluster (one of):
 The output and log folders must be the same paths on every worker (shared storage), and so
 must the scene and dlrender (found on PATH, or --dlrender).
 
-Exit status: 0 when every frame exists at the end, 1 when some are missing (listed), 2 for a
-command-line error (dlbatch's, or dlrender's for the flags after '--'), 130 when interrupted.
+Exit status: 0 when every frame exists at the end and reads back whole, 1 when some do not
+(listed) or the scheduler cannot be reached, 2 for a command-line error (dlbatch's: a bad flag,
+frame range, scene or output folder; or dlrender's for the flags after '--'), 130 when
+interrupted (Ctrl-C).
 
 Examples:
   dlbatch render scenes/cornell2_anim.json --frames 1-24 -o renders/shot.####.exr
@@ -94,6 +102,14 @@ Examples:
   dlbatch fit shot.json --frames 1-240x10 -o /farm/fits/shot.json --resolution 960x540 \\
       --spp-list 1,4,16 --ground-truth-spp 4096 --scheduler tcp://farm-head:8786
 """
+
+
+class _Parser(argparse.ArgumentParser):
+    """argparse with its errors as one "dlbatch: error:" line, exit status 2 (--help has the
+    usage)."""
+
+    def error(self, message: str) -> NoReturn:
+        self.exit(2, f"dlbatch: error: {message}\n")
 
 
 class UsageError(Exception):
@@ -205,6 +221,9 @@ def _add_cluster_options(parser: argparse.ArgumentParser) -> None:
                               "least 2, at most the cores)")
     cluster.add_argument("--dashboard", metavar="ADDR",
                          help="LocalCluster dashboard address, e.g. :8787 (default: none)")
+    cluster.add_argument("--connect-timeout", type=_seconds, metavar="S",
+                         help=f"give up on a --scheduler not reached in S seconds (default "
+                              f"{_CONNECT_TIMEOUT:g})")
 
     batch = parser.add_argument_group("--slurm / --pbs (dask-jobqueue)")
     batch.add_argument("--queue", help="queue or partition")
@@ -225,7 +244,7 @@ def _add_cluster_options(parser: argparse.ArgumentParser) -> None:
 
 
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(
+    parser = _Parser(
         prog="dlbatch", description="Renders libdirectlight frame ranges on a Dask cluster.")
     commands = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
     render = commands.add_parser(
@@ -341,6 +360,56 @@ def _job_name(output: str) -> str:
     return name.strip("._- ") or "job"
 
 
+def _check_scene(scene: str) -> None:
+    """The scene must be a regular file dlbatch can read (stat, not open: a FIFO would block)."""
+    try:
+        mode = os.stat(scene).st_mode
+    except OSError as e:
+        if e.errno == errno.ENOENT:
+            raise UsageError(f"scene {scene} does not exist") from None
+        raise UsageError(f"scene {scene}: {e.strerror}") from None
+    if stat.S_ISDIR(mode):
+        raise UsageError(f"scene {scene} is a directory, not a scene file")
+    if not stat.S_ISREG(mode):
+        raise UsageError(f"scene {scene} is not a regular file")
+    if not os.access(scene, os.R_OK):
+        raise UsageError(f"scene {scene} cannot be read (permission denied)")
+
+
+def _make_folders(folders: list[tuple[str, Path]]) -> None:
+    """Creates each folder (with its parents) and checks that a file can be created in it, by
+    creating and removing one: access() says yes to root even on /proc. When one cannot be
+    made, the folders made before it go again, and the UsageError names its flag."""
+    made: list[Path] = []
+    try:
+        for flag, folder in folders:
+            try:
+                if folder.exists() and not folder.is_dir():
+                    raise UsageError(f"{flag}: {folder} is not a folder")
+                top = next((p for p in reversed([folder, *folder.parents]) if not p.exists()),
+                           None)
+            except OSError as e:  # e.g. a name too long
+                raise UsageError(f"{flag}: {folder}: {e.strerror}") from None
+            try:
+                folder.mkdir(parents=True, exist_ok=True)
+            except OSError as e:
+                raise UsageError(f"{flag}: cannot create the folder {folder}: "
+                                 f"{e.strerror}") from None
+            if top is not None:
+                made.append(top)
+            try:
+                fd, probe = tempfile.mkstemp(dir=folder, prefix=".dlbatch-probe-")
+            except OSError as e:
+                raise UsageError(f"{flag}: cannot write in the folder {folder}: "
+                                 f"{e.strerror}") from None
+            os.close(fd)
+            os.unlink(probe)
+    except UsageError:
+        for top in reversed(made):
+            shutil.rmtree(top, ignore_errors=True)  # made just now, holding only folders
+        raise
+
+
 def _parse_frames(flag: str, spec: str) -> list[int]:
     try:
         return parse_frames(spec)
@@ -354,6 +423,8 @@ def _validate_cluster(args: argparse.Namespace) -> None:
         raise UsageError("--workers is for the LocalCluster (with --slurm/--pbs: --jobs)")
     if args.dashboard is not None and (args.scheduler or jobqueue):
         raise UsageError("--dashboard is for the LocalCluster")
+    if args.connect_timeout is not None and not args.scheduler:
+        raise UsageError("--connect-timeout: only with --scheduler")
     given = [f"--{name.replace('_', '-')}" for name in
              ("queue", "account", "cores", "memory", "walltime", "interface", "job_extra",
               "print_job_script") if getattr(args, name)]
@@ -379,8 +450,10 @@ def _validate(args: argparse.Namespace, extra: list[str]) -> list[int]:
     if Path(args.output).suffix.lower() not in _IMAGE_EXTENSIONS:
         raise UsageError(f"-o: {args.output}: unknown image extension (expected .exr, .png, "
                          ".jpg or .tif)")
-    if not os.path.isfile(args.scene):
-        raise UsageError(f"scene {args.scene} does not exist")
+    if (placeholder_width(args.output) or 0) > MAX_FRAME_WIDTH:
+        raise UsageError(f"-o: {args.output}: the frame number is padded to more than "
+                         f"{MAX_FRAME_WIDTH} digits")
+    _check_scene(args.scene)
     _check_extra(extra, _MANAGED_FLAGS)
     _validate_cluster(args)
     return frames
@@ -390,7 +463,9 @@ def _open_cluster(args: argparse.Namespace, log_root: Path) -> AbstractContextMa
     from dlbatch import cluster
 
     if args.scheduler:
-        return cluster.scheduler_cluster(args.scheduler, args.threads)
+        return cluster.scheduler_cluster(
+            args.scheduler, args.threads,
+            _CONNECT_TIMEOUT if args.connect_timeout is None else args.connect_timeout)
     if args.slurm or args.pbs:
         return cluster.jobqueue_cluster(_jobqueue_options(args, log_root), args.retries)
     return cluster.local_cluster(
@@ -449,9 +524,8 @@ def render(args: argparse.Namespace, extra: list[str]) -> int:
     dlrender = _find_binary(args.dlrender, "dlrender")
     from dlbatch.job import Job, Progress, run_job, summary_lines
 
-    Path(output).parent.mkdir(parents=True, exist_ok=True)
     log_dir = log_root / _run_name(output)
-    log_dir.mkdir(parents=True, exist_ok=True)
+    _make_folders([("-o", Path(output).parent), ("--log-dir", log_dir)])
     started = time.monotonic()
     with _connected(args, log_root) as cluster:
         if not args.quiet:
@@ -483,8 +557,7 @@ def fit(args: argparse.Namespace, extra: list[str]) -> int:
                          "the frames")
     if os.path.isdir(args.output):
         raise UsageError(f"-o: {args.output} is a folder")
-    if not os.path.isfile(args.scene):
-        raise UsageError(f"scene {args.scene} does not exist")
+    _check_scene(args.scene)
     for flag, value, suffix in (("--report", args.report, ".json"),
                                 ("--plot", args.plot, ".png")):
         if value is not None and Path(value).suffix.lower() != suffix:
@@ -514,8 +587,8 @@ def fit(args: argparse.Namespace, extra: list[str]) -> int:
         objective=args.objective, emitted=args.with_emitted,
         chunk_size=args.chunk, retries=args.retries, timeout=args.timeout, extra=extra,
         quiet=args.quiet)
-    for folder in (output.parent, workdir, Path(settings.log_dir)):
-        folder.mkdir(parents=True, exist_ok=True)
+    _make_folders([("-o", output.parent), ("--workdir", workdir),
+                   ("--log-dir", Path(settings.log_dir))])
     started = time.monotonic()
     with _connected(args, log_root) as cluster:
         if not args.quiet:
@@ -528,10 +601,25 @@ def fit(args: argparse.Namespace, extra: list[str]) -> int:
             raise Failure(str(e)) from None
 
 
+def _catch_ctrl_c() -> None:
+    """Ctrl-C (SIGINT) raises KeyboardInterrupt, however dlbatch was started. Python installs
+    that handler only when SIGINT is at its default on start-up; a SIGINT ignored by whoever
+    started dlbatch is inherited as ignored (a shell without job control, a script, runs
+    `cmd &` with SIGINT and SIGQUIT ignored), and then neither a Ctrl-C nor `kill -INT` would
+    stop dlbatch, its cluster and its dlrender processes. An ignored SIGINT is taken as a
+    side effect of how dlbatch was started, not as a wish: `nohup` ignores SIGHUP only, and a
+    job that must not be stopped by SIGINT can be started with `setsid`, away from the
+    terminal. A handler set by a program that calls main() itself is kept."""
+    if threading.current_thread() is threading.main_thread() and \
+            signal.getsignal(signal.SIGINT) in (signal.SIG_IGN, signal.SIG_DFL):
+        signal.signal(signal.SIGINT, signal.default_int_handler)
+
+
 def main(argv: Sequence[str] | None = None) -> int:
-    own, extra = split_extra(sys.argv[1:] if argv is None else argv)
-    args = build_parser().parse_args(own)
+    _catch_ctrl_c()
     try:
+        own, extra = split_extra(sys.argv[1:] if argv is None else argv)
+        args = build_parser().parse_args(own)
         if args.command == "render":
             return render(args, extra)
         if args.command == "fit":
@@ -546,3 +634,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     except KeyboardInterrupt:
         print("dlbatch: interrupted", file=sys.stderr)
         return 130
+    except Exception as e:  # noqa: BLE001  (never a traceback: one line, as for the others)
+        why = " ".join(str(e).split()) or "no message"
+        print(f"dlbatch: error: {type(e).__name__}: {why[:300]}", file=sys.stderr)
+        return 1

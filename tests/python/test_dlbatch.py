@@ -265,8 +265,9 @@ def test_worker_killed_mid_chunk(dlrender, tmp_path):
             if logs and "dlrender: wrote" in logs[0].read_text():
                 renderer = next(p for p in psutil.Process(process.pid).children(recursive=True)
                                 if p.name() == "dlrender")
-                victim = renderer.parent()  # the Dask worker process, a child of dlbatch
-                assert victim.parent().pid == process.pid
+                victim = renderer.parent()  # the Dask worker process, forked by
+                # multiprocessing's forkserver, a child of dlbatch (cluster.py says why)
+                assert victim.parent().parent().pid == process.pid
                 victim.send_signal(signal.SIGKILL)
             time.sleep(0.01)
         assert victim is not None, "dlrender never wrote frame 1"
