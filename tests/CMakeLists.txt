@@ -41,6 +41,14 @@ add_test(NAME consumer.find_package
       "-DCMAKE_CXX_FLAGS=${_dl_consumer_flags}"
     --test-command consumer ${CMAKE_CURRENT_SOURCE_DIR}/consumer/scene.json)
 set_tests_properties(consumer.find_package PROPERTIES FIXTURES_REQUIRED dl_installed)
+# The installed tools start and render with nothing but their RUNPATH (no LD_LIBRARY_PATH).
+add_test(NAME consumer.installed_tools
+  COMMAND sh -c "env -u LD_LIBRARY_PATH ${DL_INSTALL_TREE}/${CMAKE_INSTALL_BINDIR}/dlrender --version \
+    && env -u LD_LIBRARY_PATH ${DL_INSTALL_TREE}/${CMAKE_INSTALL_BINDIR}/dlfit --version \
+    && env -u LD_LIBRARY_PATH ${DL_INSTALL_TREE}/${CMAKE_INSTALL_BINDIR}/dlrender \
+       ${CMAKE_CURRENT_SOURCE_DIR}/consumer/scene.json --spp 1 --resolution 8x8 -q \
+       -o ${CMAKE_BINARY_DIR}/consumer/installed_tools.png")
+set_tests_properties(consumer.installed_tools PROPERTIES FIXTURES_REQUIRED dl_installed)
 add_test(NAME example.own_loop
   COMMAND ${CMAKE_CTEST_COMMAND} --build-and-test ${PROJECT_SOURCE_DIR}/examples/own_loop
     ${CMAKE_BINARY_DIR}/examples/own_loop --build-generator ${CMAKE_GENERATOR}

@@ -12,3 +12,8 @@ add_executable(dlfit dlfit/main.cpp)
 target_link_libraries(dlfit PRIVATE dlfit_fit CLI11::CLI11 nlohmann_json::nlohmann_json dl_warnings)
 target_include_directories(dlfit PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})  # command_line.h
 install(TARGETS dlfit RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
+
+# Installed tools find the installed library beside them (PREFIX/bin -> PREFIX/lib), so that
+# `cmake --install` gives a dlrender that starts without LD_LIBRARY_PATH; the build tree keeps
+# its own RUNPATH to the build's library.
+set_target_properties(dlrender dlfit PROPERTIES INSTALL_RPATH "$ORIGIN/../${CMAKE_INSTALL_LIBDIR}")
