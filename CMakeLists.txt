@@ -28,6 +28,7 @@ else()
 endif()
 option(DL_WARNINGS_AS_ERRORS "Treat compiler warnings as errors" ${_dl_werror})
 set(DL_SANITIZE "" CACHE STRING "Sanitizers to build with, e.g. address;undefined")
+option(DL_FUZZ "Build the libFuzzer targets in fuzz/ (clang; the fuzz preset)" OFF)
 
 # --- Dependencies (Debian 12 packages; scripts/install-deps.sh installs them) ---
 find_package(glm CONFIG REQUIRED)
@@ -56,15 +57,16 @@ add_library(dl_warnings INTERFACE)
 target_compile_options(dl_warnings INTERFACE
   -Wall -Wextra -Wpedantic -Wshadow -Wnon-virtual-dtor -Wold-style-cast -Wcast-align
   -Woverloaded-virtual -Wdouble-promotion -Wimplicit-fallthrough
-  # GCC 12 reports -Wrestrict false positives inside libstdc++'s std::string (GCC bug 105329).
-  -Wno-restrict
+  # GCC 12 reports -Wrestrict false positives inside libstdc++'s std::string (GCC bug 105329);
+  # clang (the fuzz preset) has no such warning and refuses to name it.
+  $<$<CXX_COMPILER_ID:GNU>:-Wno-restrict>
   $<$<BOOL:${DL_WARNINGS_AS_ERRORS}>:-Werror>)
 if(DL_SANITIZE)
   list(JOIN DL_SANITIZE "," _dl_san)
   # The sanitizers' instrumentation makes GCC 12's -Wmaybe-uninitialized report libstdc++
   # internals (std::optional of a shared_ptr holder, std::regex) that are initialized.
   target_compile_options(dl_warnings INTERFACE -fsanitize=${_dl_san} -fno-omit-frame-pointer
-                         -fno-sanitize-recover=all -Wno-maybe-uninitialized)
+                         -fno-sanitize-recover=all $<$<CXX_COMPILER_ID:GNU>:-Wno-maybe-uninitialized>)
   target_link_options(dl_warnings INTERFACE -fsanitize=${_dl_san})
 endif()
 
@@ -77,6 +79,10 @@ endif()
 if(DL_BUILD_TESTS)
   enable_testing()
   add_subdirectory(tests)
+endif()
+if(DL_FUZZ)
+  enable_testing()
+  add_subdirectory(fuzz)
 endif()
 if(DL_BUILD_BENCH)
   find_package(benchmark CONFIG)

@@ -12,6 +12,7 @@ packages=(
   libglm-dev libceres-dev
   nlohmann-json3-dev libtinyobjloader-dev libtinygltf-dev libstb-dev libcli11-dev
   libgtest-dev libgmock-dev libbenchmark-dev libboost-dev
+  clang-16 libclang-rt-16-dev  # the fuzz preset: libFuzzer, ASan and UBSan runtimes for clang
   python3 python3-venv python3-pip
 )
 

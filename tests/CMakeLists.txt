@@ -18,6 +18,14 @@ foreach(name IN LISTS DL_TESTS)
     gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 300)
   endif()
 endforeach()
+# Tests that take minutes under the sanitizers (10-20x slower there): labelled `slow`, which the
+# asan test preset leaves out; every other preset runs them. Discovered tests exist only when
+# CTest reads them, so the label is set by a file it reads after the discovered lists.
+set(DL_SLOW_TESTS LightSampler.ChoiceFitsThePmf LightTree.EveryLuminaireThatCanContributeHasAPositivePmf
+  LightTree.UnionOnManyLuminairesMatchesPerLight)
+file(WRITE ${CMAKE_CURRENT_BINARY_DIR}/slow_tests.cmake
+  "set_tests_properties(${DL_SLOW_TESTS} PROPERTIES LABELS slow)\n")
+set_property(DIRECTORY APPEND PROPERTY TEST_INCLUDE_FILES ${CMAKE_CURRENT_BINARY_DIR}/slow_tests.cmake)
 # Tests of internals the library does not export: their own copy of the sources they test.
 target_sources(luminaire_sampling_test PRIVATE
   ${PROJECT_SOURCE_DIR}/lib/src/triangle_sampling.cpp ${PROJECT_SOURCE_DIR}/lib/src/sphere_sampling.cpp)
@@ -70,7 +78,10 @@ if(EXISTS ${DL_PYTHON})
   add_test(NAME python.pytest
     COMMAND ${DL_PYTHON} -m pytest -q -p no:cacheprovider ${CMAKE_CURRENT_SOURCE_DIR}/python
     WORKING_DIRECTORY ${PROJECT_SOURCE_DIR})
-  set_tests_properties(python.pytest PROPERTIES TIMEOUT 900
+  # Labelled `python`, which the asan test preset leaves out: the release suite runs them, they
+  # take 5 minutes against the sanitized tools, and their memory-limit test (ulimit -v) cannot
+  # run under ASan, whose shadow memory needs terabytes of address space.
+  set_tests_properties(python.pytest PROPERTIES TIMEOUT 900 LABELS python
     ENVIRONMENT "DLRENDER=$<TARGET_FILE:dlrender>")
 else()
   message(WARNING "No ${DL_PYTHON}: run scripts/install-deps.sh; the Python tests are not registered")

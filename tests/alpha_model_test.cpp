@@ -26,6 +26,8 @@
 
 #include <gtest/gtest.h>
 
+#include <sys/stat.h>
+
 #include <algorithm>
 #include <array>
 #include <bit>
@@ -760,6 +762,18 @@ TEST(LoadAlphaModel, EveryErrorNamesTheFileAndTheParameter) {
       EXPECT_NE(message.find(name), std::string::npos)
           << c.name << ": the message does not name '" << name << "': " << message;
   }
+  // Issue 15: a 5,000-character unknown key is echoed cut, a duplicate key is refused, and a FIFO
+  // is refused without blocking.
+  const std::string long_key(5000, 'k');
+  const fs::path long_file = write_file(dir, "long-key.json", params_json("{\"" + long_key + "\": 1}"));
+  const std::string long_message = error_of([&] { dl::load_alpha_model(long_file.string()); });
+  EXPECT_LT(long_message.size(), 600u) << long_message.substr(0, 600);
+  EXPECT_NE(long_message.find("kkk..."), std::string::npos) << long_message.substr(0, 600);
+  const fs::path twice = write_file(dir, "twice.json", R"({"parameters": {}, "parameters": {}})");
+  EXPECT_NE(error_of([&] { dl::load_alpha_model(twice.string()); }).find("parameters"), std::string::npos);
+  const fs::path fifo = dir / "fifo.json";
+  ASSERT_EQ(::mkfifo(fifo.c_str(), 0600), 0);
+  EXPECT_NE(error_of([&] { dl::load_alpha_model(fifo.string()); }).find("FIFO"), std::string::npos);
   const fs::path missing = dir / "nowhere.json";
   const std::string message = error_of([&] { dl::load_alpha_model(missing.string()); });
   EXPECT_NE(message.find(missing.string()), std::string::npos) << message;

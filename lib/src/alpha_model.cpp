@@ -1,10 +1,10 @@
 #include <directlight/alpha_model.h>
 #include <directlight/error.h>
+#include <directlight/file_io.h>
+
+#include "input_checks.h"
 
 #include <nlohmann/json.hpp>
-
-#include <fstream>
-#include <ios>
 
 namespace dl {
 
@@ -33,44 +33,39 @@ void log_features(std::span<const LuminaireFeatures> f, std::span<LogFeatures> g
 }
 
 AlphaModel load_alpha_model(const std::string& path) {
-  std::ifstream in(path);
-  if (!in) throw Error(path + ": cannot open the alpha parameters");
-  nlohmann::json j;
-  try {
-    j = nlohmann::json::parse(in);
-  } catch (const nlohmann::json::exception& e) {  // syntax, or a number out of range (1e999)
-    throw Error(path + ": not valid JSON: " + e.what());
-  } catch (const std::ios_base::failure&) {  // a folder, say
-    throw Error(path + ": cannot read the alpha parameters");
-  }
+  // Only a regular file (never a FIFO or /dev/zero), parsed as every scene is: bounded nesting,
+  // no duplicate keys, and a parser message that echoes a few hundred bytes of the input at most
+  // (a 5,000-byte key made a 5,000-byte error line).
+  const std::string label = detail::file_label(path);
+  const nlohmann::json j = detail::parse_json(read_file(path), label);
   if (!j.is_object() || !j.contains("parameters") || !j["parameters"].is_object())
-    throw Error(path + ": no \"parameters\" object (a params.json written by dlfit has one)");
+    throw Error(label + ": no \"parameters\" object (a params.json written by dlfit has one)");
   const nlohmann::json& p = j["parameters"];
   for (const auto& [key, value] : p.items()) {
     bool known = false;
     for (std::string_view name : kParameterNames) known |= key == name;
-    if (!known) throw Error(path + ": parameters: unknown parameter '" + key + "'");
+    if (!known) throw Error(label + ": parameters: unknown parameter '" + excerpt(key) + "'");
   }
   AlphaModel model;
   for (std::size_t k = 0; k < kParameterCount; ++k) {
     const std::string name(kParameterNames[k]);
-    if (!p.contains(name)) throw Error(path + ": parameters: '" + name + "' is missing");
-    if (!p[name].is_number()) throw Error(path + ": parameters: '" + name + "' is not a number");
+    if (!p.contains(name)) throw Error(label + ": parameters: '" + name + "' is missing");
+    if (!p[name].is_number()) throw Error(label + ": parameters: '" + name + "' is not a number");
     const double v = p[name].get<double>();
-    if (!std::isfinite(v)) throw Error(path + ": parameters: '" + name + "' is not finite");
+    if (!std::isfinite(v)) throw Error(label + ": parameters: '" + name + "' is not finite");
     model.theta[k] = v;
   }
   for (std::size_t k = 0; k < kParameterCount; ++k) {
     if (k == kParameterFloor) continue;
     const double bound = k == kParameterSun ? kMaxSunBias : kMaxExponent;
     if (std::abs(model.theta[k]) > bound)
-      throw Error(path + ": parameters: '" + std::string(kParameterNames[k]) + "' is " +
+      throw Error(label + ": parameters: '" + std::string(kParameterNames[k]) + "' is " +
                   std::to_string(model.theta[k]) + ", outside [-" + std::to_string(int(bound)) +
                   ", " + std::to_string(int(bound)) + "]");
   }
   const double floor = model.theta[kParameterFloor];
   if (!(floor >= kMinFloor && floor <= 1.0))
-    throw Error(path + ": parameters: 'floor' is " + std::to_string(floor) +
+    throw Error(label + ": parameters: 'floor' is " + std::to_string(floor) +
                 ", outside [0.001, 1] (a floor of 0 would break the false-zero rule)");
   return model;
 }

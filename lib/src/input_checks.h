@@ -57,32 +57,6 @@ inline constexpr std::uintmax_t kMaxMeshFileBytes = std::uintmax_t{2} << 30;
 
 // --- Messages ---
 
-// Input text as a message echoes it: control characters escaped (\n, \t, \xNN) and cut to
-// `max_chars` with "...", so that a 50 MB key or a name with a newline still makes one short line.
-inline std::string excerpt(std::string_view text, std::size_t max_chars = 80) {
-  std::string out;
-  for (std::size_t i = 0; i < text.size(); ++i) {
-    if (out.size() >= max_chars) {
-      // Do not stop inside a UTF-8 sequence.
-      while (!out.empty() && (static_cast<unsigned char>(out.back()) & 0xC0) == 0x80) out.pop_back();
-      if (!out.empty() && static_cast<unsigned char>(out.back()) >= 0xC0) out.pop_back();
-      return out + "...";
-    }
-    const auto c = static_cast<unsigned char>(text[i]);
-    if (c == '\n') out += "\\n";
-    else if (c == '\r') out += "\\r";
-    else if (c == '\t') out += "\\t";
-    else if (c < 0x20 || c == 0x7F) {
-      char hex[8];
-      std::snprintf(hex, sizeof hex, "\\x%02X", c);
-      out += hex;
-    } else {
-      out.push_back(static_cast<char>(c));
-    }
-  }
-  return out;
-}
-
 // A file's path as the prefix of messages: longer than excerpt's default, as paths are.
 inline std::string file_label(const std::filesystem::path& file) {
   return excerpt(file.string(), 240);

@@ -59,8 +59,9 @@ struct Prim {
   std::uint32_t index;       // in the LightSet
 };
 
-// One cache line: a descent reads two sibling nodes per level, stored side by side.
-struct alignas(64) Node {
+// A node of the binary tree the build makes (then collapsed into WideNodes, which the descent
+// reads).
+struct Node {
   glm::vec3 centre;          // of the box of the luminaires' points
   float radius;              // of the box's bounding sphere, |half|
   glm::vec3 half;            // the box's half extent
@@ -74,7 +75,6 @@ struct alignas(64) Node {
   std::uint16_t count;       // leaf: number of luminaires; 0 for interior nodes
   std::uint16_t two_sided;   // 1 if some luminaire emits from both sides
 };
-static_assert(sizeof(Node) == 64);
 
 // Four lanes of floats (GCC/Clang vector extensions: the arithmetic and comparisons are lane-wise;
 // a comparison gives a mask of -1/0 lanes).

@@ -87,7 +87,7 @@ Scene::Scene(const SceneDescription& description, SamplingOptions sampling)
   const std::string source = description.source.empty() ? "" : detail::file_label(description.source) + ": ";
   const auto shape = [&](const std::string& name, const char* kind, std::size_t i) {
     return name.empty() ? std::string(kind) + "[" + std::to_string(i) + "] (unnamed)"
-                        : "shape '" + detail::excerpt(name) + "'";
+                        : "shape '" + excerpt(name) + "'";
   };
   if (const auto p = detail::camera_problem(description.camera))
     throw Error(source + p->element + ": " + p->what);

@@ -27,7 +27,6 @@ namespace {
 
 using nlohmann::json;
 namespace fs = std::filesystem;
-using detail::excerpt;
 
 std::string type_name(const json& j) {
   if (j.is_number()) return "a number";

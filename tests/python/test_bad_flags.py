@@ -170,6 +170,15 @@ def test_dlrender_refuses_before_any_work(dlrender, paths, case):
     assert time.monotonic() - start < 20
 
 
+def test_a_huge_frame_range_is_echoed_cut_and_escaped(dlrender, paths):
+    """A 12 KB frame range with a newline in it: one short error line, the echo cut and the
+    newline escaped (issue 15, item 10)."""
+    spec = "1," * 6000 + "x\ny"
+    result = run(dlrender, paths.scene, "--frames", spec, "-o", paths.out / "f.####.exr", "-q")
+    line = error_line(result, "--frames", exit_code=2)
+    assert len(line) < 400 and "..." in line, line
+
+
 # ------------------------------------------------------------------------------------------------
 # dlrender: a failing frame fails alone; no exception ever aborts
 

@@ -1,5 +1,7 @@
 #include "frame_range.h"
 
+#include <directlight/error.h>
+
 #include <algorithm>
 #include <charconv>
 #include <cctype>
@@ -56,7 +58,7 @@ Placeholder find_placeholder(const std::string& pattern) {
 std::vector<int> parse_frame_range(const std::string& spec) {
   if (trim(spec).empty()) throw std::invalid_argument("frame range is empty");
   if (spec.find(':') != std::string::npos)
-    throw std::invalid_argument("frame range '" + spec + "': ':' is ambiguous, write 1-10x2");
+    throw std::invalid_argument("frame range '" + dl::excerpt(spec) + "': ':' is ambiguous, write 1-10x2");
   std::vector<int> frames;
   std::set<int> seen;
   std::size_t start = 0;
@@ -66,7 +68,7 @@ std::vector<int> parse_frame_range(const std::string& spec) {
     const std::string raw = spec.substr(start, comma == std::string::npos ? std::string::npos : comma - start);
     const std::string part = trim(raw);
     const auto bad = [&](const std::string& why) {
-      return std::invalid_argument("frame range '" + spec + "': '" + raw + "' " + why);
+      return std::invalid_argument("frame range '" + dl::excerpt(spec) + "': '" + dl::excerpt(raw) + "' " + why);
     };
     // N, N-M or N-MxS; N and M may be negative ("-5--1").
     std::size_t pos = 0;
@@ -85,7 +87,7 @@ std::vector<int> parse_frame_range(const std::string& spec) {
     if (step <= 0) throw bad("has a step of 0");
     count += (static_cast<long long>(last) - first) / step + 1;
     if (count > kMaxFrames)
-      throw std::invalid_argument("frame range '" + spec + "' has more than " + std::to_string(kMaxFrames) +
+      throw std::invalid_argument("frame range '" + dl::excerpt(spec) + "' has more than " + std::to_string(kMaxFrames) +
                                   " frames");
     for (long long f = first; f <= last; f += step)
       if (seen.insert(static_cast<int>(f)).second) frames.push_back(static_cast<int>(f));
