@@ -109,7 +109,7 @@ class _Parser(argparse.ArgumentParser):
     usage)."""
 
     def error(self, message: str) -> NoReturn:
-        self.exit(2, f"dlbatch: error: {message}\n")
+        self.exit(2, f"dlbatch: error: {one_line(message)}\n")
 
 
 class UsageError(Exception):
@@ -615,6 +615,14 @@ def _catch_ctrl_c() -> None:
         signal.signal(signal.SIGINT, signal.default_int_handler)
 
 
+def one_line(message: object, longest: int = 240) -> str:
+    """An error message as one readable line: control characters escaped (a newline in a path
+    would split it) and every run of more than `longest` characters without a space (a pasted
+    50 MB path, say) cut to that with "...", so that the reason after it stays in view."""
+    text = "".join(c if c.isprintable() else repr(c)[1:-1] for c in str(message))
+    return re.sub(r"\S{%d,}" % (longest + 1), lambda m: m.group(0)[:longest] + "...", text)
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     _catch_ctrl_c()
     try:
@@ -626,15 +634,15 @@ def main(argv: Sequence[str] | None = None) -> int:
             return fit(args, extra)
         raise AssertionError(args.command)
     except UsageError as e:
-        print(f"dlbatch: error: {e}", file=sys.stderr)
+        print(f"dlbatch: error: {one_line(e)}", file=sys.stderr)
         return 2
     except Failure as e:
-        print(f"dlbatch: error: {e}", file=sys.stderr)
+        print(f"dlbatch: error: {one_line(e)}", file=sys.stderr)
         return 1
     except KeyboardInterrupt:
         print("dlbatch: interrupted", file=sys.stderr)
         return 130
     except Exception as e:  # noqa: BLE001  (never a traceback: one line, as for the others)
         why = " ".join(str(e).split()) or "no message"
-        print(f"dlbatch: error: {type(e).__name__}: {why[:300]}", file=sys.stderr)
+        print(f"dlbatch: error: {type(e).__name__}: {one_line(why[:300])}", file=sys.stderr)
         return 1

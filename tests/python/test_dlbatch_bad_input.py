@@ -125,6 +125,16 @@ def test_refused(dlrender, tmp_path, make_args, exit_code, words):
     assert files_in(tmp_path) == before, "a refusal created files"
 
 
+def test_a_huge_echo_is_one_short_line(dlrender, tmp_path):
+    """A scene path of 5,000 characters with a newline in it (issue 15, item 10): one line, the
+    echo cut and the newline escaped, the reason still at its end."""
+    scene = tmp_path / ("s" * 5000 + "\nx.json")
+    result = run_dlbatch(*render(dlrender, tmp_path / "o" / "s.####.exr", scene=scene), timeout=30)
+    line = error_line(result, "scene", "File name too long", exit_code=2, program="dlbatch")
+    assert len(line) < 600 and "..." in line, line
+    no_traceback(result)
+
+
 def regular_files(folder: Path) -> list[Path]:
     return sorted(p for p in folder.rglob("*") if not p.is_dir())
 
