@@ -335,22 +335,43 @@ def _check_extra(extra: list[str], managed: dict[str, str]) -> None:
                              f"{managed[flag]}")
 
 
+# The build folders of the checkout this package runs from (an editable install from batch/),
+# so that the README's commands work from a fresh checkout once it is built.
+_CHECKOUT = Path(__file__).resolve().parents[2]
+_BUILD_TREES = ("build/release", "build/debug")
+
+
+def _executable(path: str) -> bool:
+    return os.path.isfile(path) and os.access(path, os.X_OK)
+
+
 def _find_binary(path: str | None, name: str, beside: str | None = None) -> str:
-    """``path`` (a file, or a name on PATH) if given, else ``name`` on PATH, else ``name`` in
-    the folder of ``beside`` (dlfit beside the dlrender being used)."""
+    """The first of: ``path`` (--NAME: a file, or a name on PATH); $NAME in capitals (DLRENDER,
+    DLFIT); ``name`` on PATH; beside ``beside`` (dlfit beside the dlrender in use) and beside
+    the Python running dlbatch (an installed prefix); the checkout's build trees."""
     if path is not None:
         found = shutil.which(path) if os.sep not in path else path
-        if not found or not os.path.isfile(found) or not os.access(found, os.X_OK):
+        if not found or not _executable(found):
             raise UsageError(f"--{name}: {path} is not an executable file")
         return os.path.abspath(found)
+    variable = name.upper()
+    if os.environ.get(variable):
+        if not _executable(os.environ[variable]):
+            raise UsageError(f"${variable}: {os.environ[variable]} is not an executable file")
+        return os.path.abspath(os.environ[variable])
     found = shutil.which(name)
-    if not found and beside is not None:
-        candidate = os.path.join(os.path.dirname(beside), name)
-        if os.path.isfile(candidate) and os.access(candidate, os.X_OK):
+    folders = [os.path.dirname(beside)] if beside is not None else []
+    folders.append(os.path.dirname(sys.executable))
+    folders += [str(_CHECKOUT / tree / "tools") for tree in _BUILD_TREES]
+    for folder in folders:
+        if found:
+            break
+        candidate = os.path.join(folder, name)
+        if _executable(candidate):
             found = candidate
     if not found:
-        where = f" nor beside {beside}" if beside else ""
-        raise UsageError(f"{name} is not on PATH{where}; put it there or give --{name} PATH")
+        raise UsageError(f"{name} is not on PATH, in ${variable}, beside dlbatch nor in "
+                         f"{_CHECKOUT}/build/*/tools; build it or give --{name} PATH")
     return os.path.abspath(found)
 
 

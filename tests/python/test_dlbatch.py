@@ -424,3 +424,29 @@ def test_job_scripts(dlrender, tmp_path, system, extra, expected):
     assert "--nthreads 6" in worker and "--nanny" in worker
     assert "--resources dlrender=1" in worker
     assert not list((tmp_path / "out").glob("*.exr"))
+
+
+def test_dlrender_found_without_a_flag(dlrender, tmp_path):
+    """Issue 13: with no --dlrender, dlbatch takes $DLRENDER, else dlrender on PATH, else the one
+    of the checkout's build tree, so that the README's commands run as written; a $DLRENDER that
+    is not an executable is refused, naming the variable."""
+    env = {k: v for k, v in os.environ.items() if k != "DLRENDER"}
+    env["PATH"] = "/usr/bin:/bin"  # no dlrender on it
+    args = ["render", SCENE, "--frames", "1", "-o", tmp_path / "a" / "s.####.exr", "--workers", "1",
+            "--", *TINY]
+    built = Path(__file__).resolve().parents[2] / "build" / "release" / "tools" / "dlrender"
+    if built.is_file():
+        result = subprocess.run([sys.executable, "-m", "dlbatch", *map(str, args)], env=env,
+                                capture_output=True, text=True, timeout=120)
+        assert result.returncode == 0, result.stderr
+        assert (tmp_path / "a" / "s.0001.exr").is_file()
+    env["DLRENDER"] = str(dlrender)
+    args[5] = tmp_path / "b" / "s.####.exr"
+    result = subprocess.run([sys.executable, "-m", "dlbatch", *map(str, args)], env=env,
+                            capture_output=True, text=True, timeout=120)
+    assert result.returncode == 0, result.stderr
+    assert (tmp_path / "b" / "s.0001.exr").is_file()
+    env["DLRENDER"] = str(tmp_path)
+    result = subprocess.run([sys.executable, "-m", "dlbatch", *map(str, args)], env=env,
+                            capture_output=True, text=True, timeout=120)
+    assert result.returncode == 2 and "$DLRENDER" in result.stderr, result.stderr
