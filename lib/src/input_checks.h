@@ -74,6 +74,16 @@ inline std::string vec3_text(const glm::vec3& v) {
 
 // --- Files ---
 
+// What a file that is not a regular one is, for messages.
+inline const char* file_type(mode_t mode) {
+  if (S_ISDIR(mode)) return "a folder";
+  if (S_ISFIFO(mode)) return "a FIFO";
+  if (S_ISCHR(mode)) return "a character device";
+  if (S_ISBLK(mode)) return "a block device";
+  if (S_ISSOCK(mode)) return "a socket";
+  return "not a regular file";
+}
+
 // Reads a whole regular file of at most `max_bytes` into `bytes` (std::string or a vector of
 // bytes); false, with the reason in `problem`, otherwise. stat comes before open, as opening a
 // FIFO blocks and /dev/zero never ends; the file is then opened non-blocking and checked again,
@@ -87,8 +97,8 @@ bool read_regular_file(const std::filesystem::path& file, std::uintmax_t max_byt
     return false;
   };
   if (::stat(file.c_str(), &st) != 0) return refuse(std::string("cannot open file (") + std::strerror(errno) + ")");
-  if (S_ISDIR(st.st_mode)) return refuse("cannot open file (is a directory)");
-  if (!S_ISREG(st.st_mode)) return refuse("cannot open file (not a regular file)");
+  if (!S_ISREG(st.st_mode))
+    return refuse(std::string("cannot open file (is ") + file_type(st.st_mode) + ", not a regular file)");
   const auto too_large = [&](std::uintmax_t size) {
     return refuse("the file has " + std::to_string(size) + " bytes, more than the limit of " +
                   std::to_string(max_bytes));

@@ -3,12 +3,15 @@
 
 #include "temporary_file.h"
 
+#include "input_checks.h"
+
 #include <directlight/error.h>
 #include <directlight/file_io.h>
 
 #include <atomic>
 #include <cerrno>
 #include <cstring>
+#include <limits>
 #include <fcntl.h>
 #include <string>
 #include <sys/stat.h>
@@ -30,15 +33,6 @@ fs::path temporary_name(const fs::path& file) {
 
 namespace {
 
-const char* file_type(mode_t mode) {
-  if (S_ISDIR(mode)) return "a folder";
-  if (S_ISFIFO(mode)) return "a FIFO";
-  if (S_ISCHR(mode)) return "a character device";
-  if (S_ISBLK(mode)) return "a block device";
-  if (S_ISSOCK(mode)) return "a socket";
-  return "not a regular file";
-}
-
 Error system_error(const fs::path& file, const std::string& what, int err) {
   return Error(file.string() + ": " + what + ": " + std::strerror(err));
 }
@@ -46,35 +40,11 @@ Error system_error(const fs::path& file, const std::string& what, int err) {
 }  // namespace
 
 std::string read_file(const fs::path& file) {
-  // stat before open: opening a FIFO for reading blocks until a writer comes.
-  struct stat before{};
-  if (::stat(file.c_str(), &before) != 0) throw system_error(file, "cannot open", errno);
-  if (!S_ISREG(before.st_mode))
-    throw Error(file.string() + ": is " + file_type(before.st_mode) + ", not a regular file");
-  // O_NONBLOCK: should the name have been replaced by a FIFO since, open still returns, and
-  // fstat tells.
-  const int fd = ::open(file.c_str(), O_RDONLY | O_NONBLOCK | O_CLOEXEC);
-  if (fd < 0) throw system_error(file, "cannot open", errno);
-  struct stat st{};
-  if (::fstat(fd, &st) != 0 || !S_ISREG(st.st_mode)) {
-    ::close(fd);
-    throw Error(file.string() + ": is not a regular file");
-  }
-  // Bounded by the size: a file that grows while it is read is read as it was.
-  std::string bytes(static_cast<std::size_t>(st.st_size), '\0');
-  std::size_t done = 0;
-  while (done < bytes.size()) {
-    const ssize_t n = ::read(fd, bytes.data() + done, bytes.size() - done);
-    if (n < 0 && errno == EINTR) continue;
-    if (n <= 0) {
-      const int err = n < 0 ? errno : 0;
-      ::close(fd);
-      if (err) throw system_error(file, "cannot read", err);
-      throw Error(file.string() + ": cannot read: it shrank while it was read");
-    }
-    done += static_cast<std::size_t>(n);
-  }
-  ::close(fd);
+  // The scene readers' reader: stat before open (opening a FIFO blocks until a writer comes), an
+  // O_NONBLOCK open checked again with fstat, and no more read than the size.
+  std::string bytes, problem;
+  if (!detail::read_regular_file(file, std::numeric_limits<std::uintmax_t>::max(), &bytes, &problem))
+    throw Error(file.string() + ": " + problem);
   return bytes;
 }
 
