@@ -25,6 +25,7 @@ namespace {
 struct Points {
   std::unique_ptr<dl::Scene> scene;
   std::vector<dl::ShadingPoint> points;
+  std::vector<dl::PhongBsdf> bsdfs;  // the points' (reserved: the points refer to them)
 };
 
 // Shading points where camera rays through random image positions first hit the scene.
@@ -38,6 +39,7 @@ Points shading_points(const std::string& file) {
   const float t = std::tan(glm::radians(0.5f * c.fov_y));
   const float aspect = static_cast<float>(c.resolution.x) / static_cast<float>(c.resolution.y);
   dl::Rng rng(99, 1);
+  p.bsdfs.reserve(4096);
   while (p.points.size() < 4096) {
     const glm::vec2 s = rng.uniform2() * 2.0f - 1.0f;
     const glm::vec3 dir = glm::normalize(f + s.x * t * aspect * r + s.y * t * u);
@@ -47,7 +49,7 @@ Points shading_points(const std::string& file) {
     sp.point = hit->point;
     sp.normal = glm::dot(hit->normal, dir) <= 0.0f ? hit->normal : -hit->normal;
     sp.wo = -dir;
-    sp.material = hit->material;
+    sp.bsdf = &p.bsdfs.emplace_back(*hit->material);
     p.points.push_back(sp);
   }
   return p;

@@ -52,6 +52,7 @@ const dl::LightSet& lights(int n) {
 
 std::vector<dl::LightSampleContext> contexts() {
   static const dl::Material white{"white", glm::vec3(0.7f), glm::vec3(0.0f), 0.0f};
+  static const dl::PhongBsdf white_bsdf(white);
   std::vector<dl::LightSampleContext> out;
   dl::Rng rng(5, 1);
   for (int k = 0; k < 4096; ++k) {
@@ -61,7 +62,7 @@ std::vector<dl::LightSampleContext> contexts() {
     const float r = std::sqrt(std::max(0.0f, 1.0f - z * z));
     ctx.n = {r * std::cos(phi), z, r * std::sin(phi)};
     ctx.wo = ctx.n;
-    ctx.material = &white;
+    ctx.bsdf = &white_bsdf;
     out.push_back(ctx);
   }
   return out;

@@ -1,7 +1,7 @@
 add_library(directlight
   src/alpha_model.cpp
   src/animation.cpp
-  src/brdf.cpp
+  src/bsdf.cpp
   src/direct_lighting.cpp
   src/display_transform.cpp
   src/exr_image.cpp

@@ -347,9 +347,9 @@ TEST(FittedAlphas, ScalingAFeatureAcrossLuminairesChangesNothing) {
 
 // --- 2. Features, and the default model on the scenes ---------------------------------------
 
-dl::ShadingPoint shading_point(const vec3& x, const vec3& n, const vec3& eye,
-                               const dl::Material& m) {
-  return {x, glm::normalize(n), glm::normalize(eye - x), &m};
+dltest::PhongPoint shading_point(const vec3& x, const vec3& n, const vec3& eye,
+                                 const dl::Material& m) {
+  return {x, glm::normalize(n), glm::normalize(eye - x), m};
 }
 
 std::vector<std::string> all_scene_files() {
@@ -389,7 +389,7 @@ TEST(FittedAlphasOnTheScenes, TheDefaultModelIsTheEstimateStrategy) {
       double worst = 0;
       for (std::size_t k = 0; k < points.size(); ++k) {
         const auto& [x, n] = points[k];
-        const dl::ShadingPoint sp = shading_point(x, n, x + n, white);
+        const auto sp = shading_point(x, n, x + n, white);
         dl::Rng r1(7, k), r2(7, k), r3(7, k);
         fit.alphas(sp, a);
         est.alphas(sp, b);
@@ -444,7 +444,7 @@ TEST(FittedAlphasOnTheScenes, TheRenderersAlphasAreTheFamilyOfTheFeatures) {
         const dl::DirectLighting direct(scene, o);
         for (std::size_t k = 0; k < points.size(); ++k) {
           const auto& [x, n] = points[k];
-          const dl::ShadingPoint sp = shading_point(x, n, x + n, white);
+          const auto sp = shading_point(x, n, x + n, white);
           dl::Rng r1(11, k), r2(11, k);
           direct.alphas(sp, alpha);
           direct.features(sp, f);
@@ -539,7 +539,7 @@ TEST(AlphaFeatures, MatchClosedFormsOnAHandMadeScene) {
            {{-1.5f, 0.0f, 0.0f}, {0, 1, 0}},
            {{0.6f, 0.0f, -0.5f}, glm::normalize(vec3(0.2f, 1.0f, -0.3f))},
            {{0.2f, 0.3f, 0.1f}, glm::normalize(vec3(-1.0f, -0.1f, -0.2f))}}) {
-    const dl::ShadingPoint sp = shading_point(x, n, {0, 2, 3}, h.grey);
+    const auto sp = shading_point(x, n, {0, 2, 3}, h.grey);
     std::vector<LuminaireFeatures> f(lights.size());
     direct.features(sp, f);
     const std::string at = "at (" + std::to_string(x.x) + ", " + std::to_string(x.y) + ", " +
@@ -559,7 +559,7 @@ TEST(AlphaFeatures, MatchClosedFormsOnAHandMadeScene) {
       const dl::LightSample s = lights.sample_for_estimate(i, sp.point, dl::estimate_u(sp.point, i));
       const float cos_theta = glm::dot(sp.normal, s.wi);
       const double estimate = s.pdf > 0 && cos_theta > 0
-                                  ? luminance(dl::eval_brdf(h.grey, sp.normal, s.wi, sp.wo) * s.Le *
+                                  ? luminance(dl::PhongBsdf(h.grey).eval(sp.normal, s.wi, sp.wo) * s.Le *
                                               (cos_theta / s.pdf))
                                   : 0.0;
       EXPECT_TRUE(near(l.value[dl::kFeatureEstimate], estimate))
@@ -645,7 +645,7 @@ TEST(AlphaFeatures, TheSunIsNotInTheUnionOfSunPlusUnion) {
   const HandMade h;
   const dl::DirectLighting direct(h.scene,
                                   options(EstimatorMode::SunPlusUnion, AlphaStrategy::Fitted));
-  const dl::ShadingPoint sp = shading_point({0.1f, 0, 0.05f}, {0, 1, 0}, {0, 2, 3}, h.grey);
+  const auto sp = shading_point({0.1f, 0, 0.05f}, {0, 1, 0}, {0, 2, 3}, h.grey);
   ASSERT_TRUE(h.scene.lights().can_contribute(4, sp.point, sp.normal));
   std::vector<LuminaireFeatures> f(5);
   std::vector<float> alpha(5);

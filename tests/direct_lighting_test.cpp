@@ -7,6 +7,8 @@
 
 #include <gtest/gtest.h>
 
+#include "test_support.h"
+
 #include <cmath>
 #include <numbers>
 #include <vector>
@@ -43,7 +45,7 @@ constexpr int kReplicates = 16;
 // error of their mean.
 Estimate estimate(const dl::Scene& scene, const dl::Material& m, const glm::vec3& x,
                   const glm::vec3& n, int count, std::uint64_t seed, dl::SamplerType type) {
-  dl::ShadingPoint sp{x, n, n, &m};
+  const dltest::PhongPoint sp(x, n, n, m);
   std::uint64_t rays = 0;
   if (type == dl::SamplerType::Independent) {
     double sum = 0, sum2 = 0;
@@ -177,9 +179,9 @@ TEST(DirectLighting, PhongLobeIsNormalizedAndPeaksAtTheMirrorDirection) {
   const glm::vec3 n{0, 1, 0};
   const glm::vec3 wo = glm::normalize(glm::vec3(1, 1, 0));
   const glm::vec3 mirror = glm::normalize(glm::vec3(-1, 1, 0));
-  const float peak = dl::eval_brdf(m, n, mirror, wo).x;
+  const float peak = dl::PhongBsdf(m).eval(n, mirror, wo).x;
   EXPECT_NEAR(peak, (20.0 + 2.0) / (2.0 * kPi), 1e-4);
-  EXPECT_LT(dl::eval_brdf(m, n, glm::normalize(glm::vec3(-1, 2, 0.3f)), wo).x, peak);
+  EXPECT_LT(dl::PhongBsdf(m).eval(n, glm::normalize(glm::vec3(-1, 2, 0.3f)), wo).x, peak);
   // Normal incidence: the reflected energy integral of f cos over the hemisphere is <= 1.
   const glm::vec3 up{0, 1, 0};
   double integral = 0;
@@ -189,7 +191,7 @@ TEST(DirectLighting, PhongLobeIsNormalizedAndPeaksAtTheMirrorDirection) {
       const double ct = (i + 0.5) / k, phi = 2 * kPi * (j + 0.5) / k;
       const double st = std::sqrt(1 - ct * ct);
       const glm::vec3 wi(float(st * std::cos(phi)), float(ct), float(st * std::sin(phi)));
-      integral += double(dl::eval_brdf(m, n, wi, up).x) * ct * (2 * kPi / k) * (1.0 / k);
+      integral += double(dl::PhongBsdf(m).eval(n, wi, up).x) * ct * (2 * kPi / k) * (1.0 / k);
     }
   EXPECT_LE(integral, 1.0 + 1e-3);
   EXPECT_GT(integral, 0.9);

@@ -344,12 +344,12 @@ vec3 one_light(const dl::Scene& scene, std::size_t i, const dl::ShadingPoint& sp
                         ? dl::Scene::spawn(sp.point, sp.normal, s.wi)
                         : dl::Scene::spawn_to(sp.point, sp.normal, s.point, s.normal);
   if (scene.occluded(r)) return vec3(0.0f);
-  return dl::eval_brdf(*sp.material, sp.normal, s.wi, sp.wo) * s.Le * (cos_theta / s.pdf);
+  return sp.bsdf->eval(sp.normal, s.wi, sp.wo) * s.Le * (cos_theta / s.pdf);
 }
 
-dl::ShadingPoint shading_point(const vec3& x, const vec3& n, const vec3& eye,
-                               const dl::Material& m) {
-  return {x, glm::normalize(n), glm::normalize(eye - x), &m};
+dltest::PhongPoint shading_point(const vec3& x, const vec3& n, const vec3& eye,
+                                 const dl::Material& m) {
+  return {x, glm::normalize(n), glm::normalize(eye - x), m};
 }
 
 // The fraction of a triangle's area strictly in front of the plane through x with unit normal n.
@@ -596,7 +596,7 @@ struct Figure10 {
   }
 
   // A point on the partition 0.1 below its top, seen from the camera.
-  dl::ShadingPoint partition_point(float x = 0.0f, float y = 1.5f) const {
+  dltest::PhongPoint partition_point(float x = 0.0f, float y = 1.5f) const {
     return shading_point({x, y, -1.0f}, {0, 0, 1}, description.camera.position, white);
   }
 
@@ -635,7 +635,7 @@ TEST(Figure10, TheSceneHasTheFlaw) {
   const Figure10 f;
   ASSERT_EQ(f.straddle.size(), 2u);
   ASSERT_EQ(f.front.size(), 2u);
-  const dl::ShadingPoint sp = f.partition_point();
+  const auto sp = f.partition_point();
   const dvec3 x(sp.point), n(sp.normal);
   for (std::size_t i : f.straddle) {
     const auto& t = std::get<dl::TriangleLuminaire>(f.scene.lights()[i]);
@@ -729,7 +729,7 @@ TEST(Figure10, UnguardedExpectationIsTheContributionsWeightedByTheChanceOfANonze
   constexpr int n = 100000;
   const std::size_t count = f.scene.lights().size();
   for (const float y : {1.55f, 1.2f}) {
-    const dl::ShadingPoint sp = f.partition_point(0.1f, y);
+    const auto sp = f.partition_point(0.1f, y);
     const std::string at = "at y = " + std::to_string(y) + ": ";
     // Each luminaire's contribution on its own, and the prediction.
     PointEstimate total, kept_estimate, kept_center;
@@ -821,7 +821,7 @@ TEST(SunPlusUnion, AgreesWithUnionAndTheSunInsideTheUnionWithPerLight) {
   constexpr int n = 40000;
   for (const vec3& x :
        {vec3(0.0f, 0.0f, -0.635f), vec3(-0.6f, 0.0f, -0.64f), vec3(0.0f, 0.0f, -0.3f)}) {
-    const dl::ShadingPoint sp = shading_point(x, {0, 1, 0}, eye, floor);
+    const auto sp = shading_point(x, {0, 1, 0}, eye, floor);
     const std::string at = "at (" + std::to_string(x.x) + ", 0, " + std::to_string(x.z) + "): ";
     const PointEstimate per_light = point_estimate(scene, kPerLight, sp, n, 1);
     std::printf("  %sper-light %.3f\n", at.c_str(), per_light.mean.x);
@@ -889,7 +889,7 @@ TEST(EstimatorDegenerate, NoLuminairesGiveABlackImage) {
   const dl::Scene scene(floor_from_above(false));
   ASSERT_TRUE(scene.lights().empty());
   const dl::Material grey{"grey", vec3(0.5f), vec3(0.0f), 0.0f};
-  const dl::ShadingPoint sp = shading_point({0.5f, 0, 0.5f}, {0, 1, 0}, {0, 3, 0}, grey);
+  const auto sp = shading_point({0.5f, 0, 0.5f}, {0, 1, 0}, {0, 3, 0}, grey);
   for (const EstimatorOptions& e : every_estimator()) {
     const dl::Film f = render(scene, e, 4, 1);
     std::size_t nonzero = 0;
@@ -941,7 +941,7 @@ TEST(EstimatorDegenerate, LuminairesThatCannotContributeGiveZero) {
   }
   // The same at a floor point under the lamp, and the alphas are all 0.
   const dl::Material grey{"grey", vec3(0.5f), vec3(0.0f), 0.0f};
-  const dl::ShadingPoint sp = shading_point({0.1f, 0, 0.2f}, {0, 1, 0}, {0, 3, 0}, grey);
+  const auto sp = shading_point({0.1f, 0, 0.2f}, {0, 1, 0}, {0, 3, 0}, grey);
   for (const EstimatorOptions& e : every_estimator()) {
     const dl::DirectLighting direct(scene, e);
     std::vector<float> alpha(scene.lights().size(), -1.0f);
@@ -1031,7 +1031,7 @@ TEST(EstimatorDegenerate, ShadingPointOnALuminaire) {
     const auto& t = std::get<dl::TriangleLuminaire>(scene.lights()[0]);
     for (const vec3& x : {t.p0 + (t.e1 + t.e2) / 3.0f, t.p0, t.p0 + 0.5f * t.e1}) {
       for (const vec3& n : {t.normal, -t.normal}) {
-        const dl::ShadingPoint sp = shading_point(x, n, x + n + vec3(0.1f, 0, 0.2f), white);
+        const auto sp = shading_point(x, n, x + n + vec3(0.1f, 0, 0.2f), white);
         for (const EstimatorOptions& e : every_estimator()) {
           const dl::DirectLighting direct(scene, e);
           std::uint64_t rays = 0;
@@ -1086,7 +1086,7 @@ TEST(EstimatorDegenerate, ShadingPointOnALuminaire) {
     for (const auto& [x, n] : points)
       for (const EstimatorOptions& e : every_estimator()) {
         const dl::DirectLighting direct(scene, e);
-        const dl::ShadingPoint sp = shading_point(x, n, eye, grey);
+        const auto sp = shading_point(x, n, eye, grey);
         std::uint64_t rays = 0;
         for (int k = 0; k < 64; ++k) {
           dl::Sampler rng(dl::Rng(11, k));
@@ -1097,7 +1097,7 @@ TEST(EstimatorDegenerate, ShadingPointOnALuminaire) {
       }
     // On the sphere's top the triangle lamp is above the horizon: union and per-light agree.
     // (Nothing of the sphere itself is above its own tangent plane.)
-    const dl::ShadingPoint top = shading_point(points[4].first, points[4].second, eye, grey);
+    const auto top = shading_point(points[4].first, points[4].second, eye, grey);
     constexpr int n = 40000;
     const PointEstimate per_light = point_estimate(scene, kPerLight, top, n, 1);
     EXPECT_GT(per_light.mean.x, 0.0);
@@ -1140,7 +1140,7 @@ TEST(AlphaDistribution, SumToOneAndRespectTheGuard) {
           for (std::size_t i = 0; i < lights.size(); ++i) members += in_union(i);
           for (std::size_t k = 0; k < points.size(); ++k) {
             const auto& [x, n] = points[k];
-            const dl::ShadingPoint sp = shading_point(x, n, x + n, white);
+            const auto sp = shading_point(x, n, x + n, white);
             direct.alphas(sp, alpha);
             int contributing = 0;
             double sum = 0;
@@ -1253,24 +1253,33 @@ TEST(ShadowRays, AreTheEstimateInTwoSteps) {
     const auto points = surface_points(scene, 2);
     dl::Material m;
     for (EstimatorMode mode : {EstimatorMode::PerLight, EstimatorMode::Union, EstimatorMode::SunPlusUnion})
-      for (int k : {1, 3}) {
-        const dl::DirectLighting direct(scene, estimator(mode, AlphaStrategy::Tree, true, k));
+      for (int k : {1, 3})
+      for (bool mis : {false, true}) {
+        dl::EstimatorOptions options = estimator(mode, AlphaStrategy::Tree, true, k);
+        options.mis = mis;
+        const dl::DirectLighting direct(scene, options);
         std::vector<dl::ShadowRay> queries;
         int nonzero = 0;
         for (std::size_t p = 0; p < points.size(); ++p) {
-          const dl::ShadingPoint sp{points[p].first, points[p].second, points[p].second, &m};
+          const dltest::PhongPoint sp(points[p].first, points[p].second, points[p].second, m);
           dl::Sampler a(dl::SamplerType::Sobol, 4), b(dl::SamplerType::Sobol, 4);
           a.start_pixel_sample(p, 1);
           b.start_pixel_sample(p, 1);
           std::uint64_t rays = 0;
           const vec3 one = direct.estimate(sp, a, rays);
           queries.clear();
-          direct.shadow_rays(sp, b, queries);
+          std::uint64_t traced = 0;
+          const vec3 resolved = direct.shadow_rays(sp, b, queries, traced);
           vec3 two(0.0f);
           for (const dl::ShadowRay& q : queries)
             if (!scene.occluded(q.ray)) two += q.value;
-          ASSERT_EQ(one, two) << file << ", " << label(direct.options()) << ", point " << p;
-          EXPECT_EQ(rays, queries.size());
+          two += resolved;
+          ASSERT_EQ(one, two) << file << ", " << label(direct.options()) << ", mis " << mis
+                              << ", point " << p;
+          EXPECT_EQ(rays, queries.size() + traced);
+          if (!mis) {
+            EXPECT_EQ(traced, 0u);
+          }
           EXPECT_EQ(a.get1d(), b.get1d()) << "the two ways draw different numbers";
           nonzero += one != vec3(0.0f);
         }

@@ -48,12 +48,12 @@ dl::LightSamplerOptions sampler_options(const dl::Scene& scene, AlphaStrategy s,
   return o;
 }
 
-dl::LightSampleContext context(const vec3& p, const vec3& n, const dl::Material* m) {
+dl::LightSampleContext context(const vec3& p, const vec3& n, const dl::Bsdf* f) {
   dl::LightSampleContext ctx;
   ctx.p = p;
   ctx.n = n;
   ctx.wo = n;
-  ctx.material = m;
+  ctx.bsdf = f;
   return ctx;
 }
 
@@ -148,6 +148,7 @@ void check_distribution(const dl::Scene& scene, const std::vector<std::pair<vec3
                         const std::string& name) {
   const dl::LightSet& lights = scene.lights();
   const dl::Material glossy{"glossy", vec3(0.5f), vec3(0.3f), 20.0f};
+  const dl::PhongBsdf glossy_bsdf(glossy);
   std::vector<float> pmf(lights.size());
   for (bool exclude_sun : {false, true})
     for (AlphaStrategy s : kStrategies) {
@@ -156,7 +157,7 @@ void check_distribution(const dl::Scene& scene, const std::vector<std::pair<vec3
                                (exclude_sun ? ", sun+union" : ", union");
       for (std::size_t k = 0; k < points.size(); ++k) {
         const auto& [x, n] = points[k];
-        const dl::LightSampleContext ctx = context(x, n, k % 2 ? &glossy : nullptr);
+        const dl::LightSampleContext ctx = context(x, n, k % 2 ? &glossy_bsdf : nullptr);
         sampler->pmfs(ctx, pmf);
         double sum = 0;
         for (float p : pmf) {
@@ -201,6 +202,7 @@ TEST(LightTree, EveryLuminaireThatCanContributeHasAPositivePmf) {
   const dl::LightSet& lights = scene.lights();
   ASSERT_EQ(lights.size(), 65536u + 3u);
   const dl::Material glossy{"glossy", vec3(0.5f), vec3(0.5f), 200.0f};
+  const dl::PhongBsdf glossy_bsdf(glossy);
   for (int leaf : {1, 8, 16}) {
     const auto tree = dl::create_light_sampler(
         lights, sampler_options(scene, AlphaStrategy::Tree, false, leaf));
@@ -208,7 +210,7 @@ TEST(LightTree, EveryLuminaireThatCanContributeHasAPositivePmf) {
     int contributing = 0, refused = 0, points = 0;
     for (const auto& [x, n] : room_points(24, 9)) {
       ++points;
-      tree->pmfs(context(x, n, points % 2 ? &glossy : nullptr), pmf);
+      tree->pmfs(context(x, n, points % 2 ? &glossy_bsdf : nullptr), pmf);
       double sum = 0;
       const int before = contributing;
       for (std::size_t i = 0; i < lights.size(); ++i) {
@@ -240,6 +242,7 @@ TEST(LightSampler, ChoiceFitsThePmf) {
   const dl::Scene scene(many_lights(12, 12, true));  // 288 triangles, 2 spheres and a sun
   const dl::LightSet& lights = scene.lights();
   const dl::Material glossy{"glossy", vec3(0.5f), vec3(0.3f), 20.0f};
+  const dl::PhongBsdf glossy_bsdf(glossy);
   const auto points = room_points(6, 21);
   constexpr int kSamples = 100000;
   constexpr AlphaStrategy kTested[] = {AlphaStrategy::Power, AlphaStrategy::Estimate,
@@ -249,7 +252,7 @@ TEST(LightSampler, ChoiceFitsThePmf) {
     const auto sampler = dl::create_light_sampler(lights, sampler_options(scene, s, false));
     for (std::size_t k = 0; k < points.size(); ++k) {
       const auto& [x, n] = points[k];
-      const dl::LightSampleContext ctx = context(x, n, &glossy);
+      const dl::LightSampleContext ctx = context(x, n, &glossy_bsdf);
       std::vector<double> observed(lights.size(), 0.0), expected(lights.size());
       std::vector<float> pmf(lights.size());
       sampler->pmfs(ctx, pmf);
@@ -328,7 +331,8 @@ TEST(LightTree, UnionOnManyLuminairesMatchesPerLight) {
     sp.point = points[k].p;
     sp.normal = points[k].n;
     sp.wo = glm::normalize(vec3(0.2f, 0.9f, 0.3f) + points[k].n);
-    sp.material = points[k].m;
+    const dl::PhongBsdf phong(*points[k].m);
+    sp.bsdf = &phong;
     auto moments = [&](const dl::DirectLighting& d, int n, std::uint64_t seed) {
       glm::dvec3 sum(0.0), sum2(0.0);
       std::uint64_t rays = 0;

@@ -3,6 +3,8 @@
 // a chosen resolution, surface points from them, the Sidak-corrected bound of a suite, and
 // Pearson's chi-square test.
 
+#include <directlight/bsdf.h>
+#include <directlight/direct_lighting.h>
 #include <directlight/rng.h>
 #include <directlight/scene.h>
 #include <directlight/scene_loader.h>
@@ -20,6 +22,16 @@
 #include <vector>
 
 namespace dltest {
+
+// A shading point that reflects by the library's PhongBsdf of a material (which must outlive it),
+// holding the Bsdf itself: not copyable, since the point refers to its own member.
+struct PhongPoint : dl::ShadingPoint {
+  dl::PhongBsdf phong;
+  PhongPoint(const glm::vec3& x, const glm::vec3& n, const glm::vec3& to_viewer, const dl::Material& m)
+      : dl::ShadingPoint{x, n, to_viewer, &phong}, phong(m) {}
+  PhongPoint(const PhongPoint&) = delete;
+  PhongPoint& operator=(const PhongPoint&) = delete;
+};
 
 inline std::filesystem::path scene_file(const std::string& name) {
   return std::filesystem::path(DL_SOURCE_DIR) / "scenes" / name;

@@ -1,12 +1,29 @@
-// own_loop: a renderer's own camera loop and shading code, calling libdirectlight's union
-// estimator (one shadow ray per viewing ray) for the direct light, and printing a tiny ASCII
-// image. Usage: own_loop SCENE.json [SAMPLES]
+// own_loop: a renderer's own camera loop and shading code, calling libdirectlight's estimators
+// for the direct light with a BSDF of its own, and printing a tiny ASCII image.
+// Usage: own_loop SCENE.json [SAMPLES]
 #include <directlight/directlight.h>
 
 #include <cmath>
 #include <cstdio>
 #include <cstdlib>
 #include <string>
+
+// The application's own reflection: Lambertian with a checker texture over the material's albedo
+// (one Bsdf per hit, on the stack). It implements only eval(); the library's defaults of sample()
+// and pdf() (the cosine-weighted hemisphere) serve MIS.
+class CheckerLambert final : public dl::Bsdf {
+ public:
+  CheckerLambert(const dl::Material& m, const glm::vec3& p) {
+    const int cell = static_cast<int>(std::floor(4 * p.x) + std::floor(4 * p.y) + std::floor(4 * p.z));
+    albedo_ = m.albedo * (cell % 2 ? 1.0f : 0.4f);
+  }
+  glm::vec3 eval(const glm::vec3&, const glm::vec3&, const glm::vec3&) const override {
+    return albedo_ * 0.31830988f;  // 1 / pi
+  }
+
+ private:
+  glm::vec3 albedo_;
+};
 
 int main(int argc, char** argv) {
   if (argc < 2) {
@@ -17,6 +34,7 @@ int main(int argc, char** argv) {
   try {
     const dl::Scene scene(dl::load_scene(argv[1]));
     dl::EstimatorOptions options;  // the defaults: mode auto, the light tree, the false-zero guard
+    options.mis = true;            // with one sample of the BSDF beside each light sample
     const dl::DirectLighting direct(scene, options);
 
     // The application's own camera: 32 x 16 characters looking along the scene camera.
@@ -47,7 +65,8 @@ int main(int argc, char** argv) {
           sp.point = hit->point;
           sp.normal = glm::dot(hit->normal, dir) < 0 ? hit->normal : -hit->normal;
           sp.wo = -dir;
-          sp.material = hit->material;
+          const CheckerLambert bsdf(*hit->material, hit->point);
+          sp.bsdf = &bsdf;
           sum += scene.emitted(*hit, dir) + direct.estimate(sp, sampler, shadow_rays);
         }
         const float v = (sum.x + sum.y + sum.z) / (3.0f * samples);

@@ -18,6 +18,22 @@ constexpr std::pair<EstimatorMode, std::string_view> kModeNames[] = {
     {EstimatorMode::SunPlusUnion, "sun+union"},
     {EstimatorMode::Auto, "auto"}};
 
+// f = 1/pi: what a shading point without a Bsdf reflects.
+class WhiteLambert final : public Bsdf {
+ public:
+  glm::vec3 eval(const glm::vec3&, const glm::vec3&, const glm::vec3&) const override {
+    return glm::vec3(1.0f / detail::kPi);
+  }
+};
+const WhiteLambert kWhite;
+
+// Veach's power heuristic (beta = 2) for a sample of density a against the other strategy's b,
+// each already multiplied by its number of samples.
+float power_heuristic(float a, float b) {
+  const float a2 = a * a, b2 = b * b;
+  return a2 / (a2 + b2);
+}
+
 std::ptrdiff_t find_sun(const LightSet& lights) {
   for (std::size_t i = 0; i < lights.size(); ++i)
     if (std::holds_alternative<SunLuminaire>(lights[i])) return static_cast<std::ptrdiff_t>(i);
@@ -60,15 +76,20 @@ LightSampleContext DirectLighting::context(const ShadingPoint& sp) {
   ctx.p = sp.point;
   ctx.n = sp.normal;
   ctx.wo = sp.wo;
-  ctx.material = sp.material;
+  ctx.bsdf = sp.bsdf;
   return ctx;
 }
 
 bool DirectLighting::shadow_ray(std::size_t i, const LightSampleContext& ctx, glm::vec2 u,
-                                float weight, ShadowRay& out) const {
+                                float weight, ShadowRay& out, float strategy) const {
   const LightSample s = scene_->lights().sample(i, ctx.p, ctx.n, u);
   const glm::vec3 value = detail::unoccluded(s, ctx);
   if (value == glm::vec3(0.0f)) return false;
+  if (strategy > 0.0f && options_.mis && !s.is_delta) {
+    const Bsdf& f = ctx.bsdf ? *ctx.bsdf : kWhite;
+    const float k = static_cast<float>(options_.shadow_rays);
+    weight *= power_heuristic(strategy * s.pdf, k * f.pdf(ctx.n, s.wi, ctx.wo));
+  }
   out.ray = std::isinf(s.distance) ? Scene::spawn(ctx.p, ctx.n, s.wi)
                                    : Scene::spawn_to(ctx.p, ctx.n, s.point, s.normal);
   out.value = value * weight;
@@ -78,7 +99,7 @@ bool DirectLighting::shadow_ray(std::size_t i, const LightSampleContext& ctx, gl
 glm::vec3 DirectLighting::light_estimate(std::size_t i, const ShadingPoint& sp, glm::vec2 u,
                                          std::uint64_t& rays) const {
   ShadowRay q;
-  if (!shadow_ray(i, context(sp), u, 1.0f, q)) return glm::vec3(0.0f);
+  if (!shadow_ray(i, context(sp), u, 1.0f, q, 0.0f)) return glm::vec3(0.0f);
   ++rays;
   return scene_->occluded(q.ray) ? glm::vec3(0.0f) : q.value;
 }
@@ -91,12 +112,51 @@ void DirectLighting::alphas(const ShadingPoint& sp, std::span<float> out) const 
   sampler_->pmfs(context(sp), out);
 }
 
+glm::vec3 DirectLighting::bsdf_samples(const LightSampleContext& ctx, Sampler& sampler,
+                                       std::uint64_t& traced) const {
+  const LightSet& lights = scene_->lights();
+  const Bsdf& bsdf = ctx.bsdf ? *ctx.bsdf : kWhite;
+  const int k = options_.shadow_rays;
+  const float kf = static_cast<float>(k);
+  glm::vec3 sum(0.0f);
+  for (int j = 0; j < k; ++j) {
+    const BsdfSample b = bsdf.sample(ctx.n, ctx.wo, sampler.get2d());
+    const float cos_theta = glm::dot(ctx.n, b.wi);
+    if (!(b.pdf > 0.0f) || cos_theta <= 0.0f || b.f == glm::vec3(0.0f)) continue;
+    ++traced;
+    const std::optional<SurfaceHit> hit = scene_->intersect(Scene::spawn(ctx.p, ctx.n, b.wi));
+    std::size_t i;
+    glm::vec3 Le;
+    if (hit) {
+      if (hit->luminaire < 0) continue;
+      i = static_cast<std::size_t>(hit->luminaire);
+      Le = scene_->emitted(*hit, b.wi);
+    } else {
+      if (sun_ < 0) continue;  // the sky is black
+      i = static_cast<std::size_t>(sun_);
+      Le = std::get<SunLuminaire>(lights[i]).radiance;
+    }
+    // The light strategy that draws luminaire i: with its number of samples and the choice's
+    // probability (the union's pmf; 1 for per-light and sun+union's sun).
+    const float light_pdf = lights.pdf(i, ctx.p, ctx.n, b.wi);
+    if (Le == glm::vec3(0.0f) || (hit == std::nullopt && !(light_pdf > 0.0f))) continue;
+    float light = kf * light_pdf;
+    if (options_.mode == EstimatorMode::SunPlusUnion && i == static_cast<std::size_t>(sun_))
+      light = light_pdf;
+    else if (options_.mode != EstimatorMode::PerLight)
+      light *= sampler_->pmf(ctx, i);
+    sum += b.f * Le * (cos_theta / b.pdf * power_heuristic(kf * b.pdf, light) / kf);
+  }
+  return sum;
+}
+
 template <typename Emit>
-void DirectLighting::generate(const ShadingPoint& sp, Sampler& sampler, Emit&& emit) const {
+glm::vec3 DirectLighting::generate(const ShadingPoint& sp, Sampler& sampler, std::uint64_t& traced,
+                                   Emit&& emit) const {
   const LightSet& lights = scene_->lights();
   const LightSampleContext ctx = context(sp);
   const int k = options_.shadow_rays;
-  const float inv_k = 1.0f / static_cast<float>(k);
+  const float kf = static_cast<float>(k), inv_k = 1.0f / kf;
   ShadowRay q;
 
   if (options_.mode == EstimatorMode::PerLight) {
@@ -105,17 +165,18 @@ void DirectLighting::generate(const ShadingPoint& sp, Sampler& sampler, Emit&& e
       const bool contributes = lights.can_contribute(i, sp.point, sp.normal);
       for (int j = 0; j < k; ++j) {
         const glm::vec2 u = sampler.get2d();  // drawn even when skipped: dimensions stay put
-        if (contributes && shadow_ray(i, ctx, u, inv_k, q)) emit(q);
+        if (contributes && shadow_ray(i, ctx, u, inv_k, q, kf)) emit(q);
       }
     }
-    return;
+    return options_.mis ? bsdf_samples(ctx, sampler, traced) : glm::vec3(0.0f);
   }
 
   // sec. 5: the sun on its own, then the union of the rest.
   if (options_.mode == EstimatorMode::SunPlusUnion && sun_ >= 0) {
     const glm::vec2 u = sampler.get2d();
     const auto sun = static_cast<std::size_t>(sun_);
-    if (lights.can_contribute(sun, sp.point, sp.normal) && shadow_ray(sun, ctx, u, 1.0f, q)) emit(q);
+    if (lights.can_contribute(sun, sp.point, sp.normal) && shadow_ray(sun, ctx, u, 1.0f, q, 1.0f))
+      emit(q);
   }
 
   // Eq. 7 and 8: K luminaires from the sampler, each with a point of its own density, weighed
@@ -134,24 +195,26 @@ void DirectLighting::generate(const ShadingPoint& sp, Sampler& sampler, Emit&& e
     }
     sampler_->sample_many(ctx, std::span<const float>(u_select, m), std::span<SampledLight>(chosen, m));
     for (int j = 0; j < m; ++j)
-      if (chosen[j].p > 0.0f && shadow_ray(chosen[j].index, ctx, u_point[j], inv_k / chosen[j].p, q))
+      if (chosen[j].p > 0.0f && shadow_ray(chosen[j].index, ctx, u_point[j], inv_k / chosen[j].p, q,
+                                           kf * chosen[j].p))
         emit(q);
   }
+  return options_.mis ? bsdf_samples(ctx, sampler, traced) : glm::vec3(0.0f);
 }
 
-void DirectLighting::shadow_rays(const ShadingPoint& sp, Sampler& sampler,
-                                 std::vector<ShadowRay>& out) const {
-  generate(sp, sampler, [&](const ShadowRay& q) { out.push_back(q); });
+glm::vec3 DirectLighting::shadow_rays(const ShadingPoint& sp, Sampler& sampler,
+                                      std::vector<ShadowRay>& out, std::uint64_t& traced) const {
+  return generate(sp, sampler, traced, [&](const ShadowRay& q) { out.push_back(q); });
 }
 
 glm::vec3 DirectLighting::estimate(const ShadingPoint& sp, Sampler& sampler,
                                    std::uint64_t& rays) const {
   glm::vec3 sum(0.0f);
-  generate(sp, sampler, [&](const ShadowRay& q) {
+  const glm::vec3 traced = generate(sp, sampler, rays, [&](const ShadowRay& q) {
     ++rays;
     if (!scene_->occluded(q.ray)) sum += q.value;
   });
-  return sum;
+  return sum + traced;
 }
 
 glm::vec3 estimate_direct_per_light(const Scene& scene, const ShadingPoint& sp, Sampler& sampler,

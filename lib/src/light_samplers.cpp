@@ -263,8 +263,7 @@ glm::vec3 unoccluded(const LightSample& s, const LightSampleContext& ctx) {
   if (s.pdf <= 0.0f || s.Le == glm::vec3(0.0f)) return glm::vec3(0.0f);
   const float cos_theta = glm::dot(ctx.n, s.wi);
   if (cos_theta <= 0.0f) return glm::vec3(0.0f);
-  const glm::vec3 f = ctx.material ? eval_brdf(*ctx.material, ctx.n, s.wi, ctx.wo)
-                                   : glm::vec3(1.0f / kPi);
+  const glm::vec3 f = ctx.bsdf ? ctx.bsdf->eval(ctx.n, s.wi, ctx.wo) : glm::vec3(1.0f / kPi);
   return f * s.Le * (cos_theta / s.pdf);
 }
 

@@ -318,16 +318,17 @@ class TreeSampler final : public LightSampler {
 
   // What the lobe bound needs of the shading point, computed once per call.
   struct Shading {
-    float diffuse = 1.0f;   // luminance of albedo / pi, or 1 without a material
-    float specular = 0.0f;  // luminance of the Phong peak (m + 2) / (2 pi) ks; 0: no lobe
+    float diffuse = 1.0f;   // the bound's (bsdf.h), or 1 without one
+    float specular = 0.0f;  // the lobe's peak; 0: no lobe
     float exponent = 0.0f;
     glm::vec3 mirror{0.0f};  // wo mirrored about n
     explicit Shading(const LightSampleContext& ctx) {
-      if (!ctx.material) return;
-      diffuse = luminance(ctx.material->albedo) / kPi;
-      if (ctx.material->specular == glm::vec3(0.0f) || ctx.wo == glm::vec3(0.0f)) return;
-      exponent = ctx.material->exponent;
-      specular = luminance(ctx.material->specular) * (exponent + 2.0f) / (2.0f * kPi);
+      const std::optional<ReflectionBound> b = ctx.bsdf ? ctx.bsdf->bound() : std::nullopt;
+      if (!b) return;
+      diffuse = b->diffuse;
+      if (b->specular <= 0.0f || ctx.wo == glm::vec3(0.0f)) return;
+      exponent = b->exponent;
+      specular = b->specular;
       mirror = 2.0f * glm::dot(ctx.wo, ctx.n) * ctx.n - ctx.wo;
     }
     // A bound of the BRDF over the directions within the angle (cos_b, sin_b) of unit wi.

@@ -43,13 +43,14 @@ struct PinholeCamera {
   }
 };
 
-// The shading point of a camera ray's hit: the normal turned towards the viewer.
-ShadingPoint shading_point(const SurfaceHit& hit, const glm::vec3& dir) {
+// The shading point of a camera ray's hit, reflecting by `bsdf`: the normal turned towards the
+// viewer.
+ShadingPoint shading_point(const SurfaceHit& hit, const glm::vec3& dir, const Bsdf& bsdf) {
   ShadingPoint sp;
   sp.point = hit.point;
   sp.normal = glm::dot(hit.normal, dir) <= 0.0f ? hit.normal : -hit.normal;
   sp.wo = -dir;
-  sp.material = hit.material;
+  sp.bsdf = &bsdf;
   return sp;
 }
 
@@ -118,16 +119,19 @@ class Batch {
   // Traces the batch: radiance[j] is sample j's estimate. Returns the shadow rays cast.
   std::size_t trace(const Scene& scene, const DirectLighting& direct, bool emitted) {
     const std::size_t n = size();
+    std::uint64_t traced = 0;  // by the estimator itself (MIS's BSDF samples)
     hits_.resize(n);
-    emitted_.assign(n, glm::vec3(0.0f));
+    resolved_.assign(n, glm::vec3(0.0f));
     scene.intersect(camera_rays, hits_, true);
     queries_.clear();
     owners_.clear();
     for (std::size_t j = 0; j < n; ++j) {
       if (!hits_[j]) continue;
       const glm::vec3 dir = camera_rays[j].direction;
-      if (emitted) emitted_[j] = scene.emitted(*hits_[j], dir);
-      direct.shadow_rays(shading_point(*hits_[j], dir), samplers_[j], queries_);
+      if (emitted) resolved_[j] += scene.emitted(*hits_[j], dir);
+      const PhongBsdf bsdf(*hits_[j]->material);
+      resolved_[j] += direct.shadow_rays(shading_point(*hits_[j], dir, bsdf), samplers_[j], queries_,
+                                        traced);
       owners_.resize(queries_.size(), static_cast<std::uint32_t>(j));
     }
     shadow_.resize(queries_.size());
@@ -142,8 +146,8 @@ class Batch {
     radiance.assign(n, glm::vec3(0.0f));
     for (std::size_t q = 0; q < queries_.size(); ++q)
       if (!blocked[q]) radiance[owners_[q]] += queries_[q].value;
-    for (std::size_t j = 0; j < n; ++j) radiance[j] += emitted_[j];
-    return queries_.size();
+    for (std::size_t j = 0; j < n; ++j) radiance[j] += resolved_[j];
+    return queries_.size() + traced;
   }
 
   std::vector<int> x;  // the pixel column of each sample
@@ -153,7 +157,7 @@ class Batch {
  private:
   std::vector<Sampler> samplers_;
   std::vector<std::optional<SurfaceHit>> hits_;
-  std::vector<glm::vec3> emitted_;
+  std::vector<glm::vec3> resolved_;  // per sample: what needs no shadow ray (emission, MIS)
   std::vector<ShadowRay> queries_;
   std::vector<std::uint32_t> owners_;
   std::vector<Ray> shadow_;
@@ -269,7 +273,8 @@ ReferenceData gather_reference(const Scene& scene, const ReferenceOptions& optio
         progress.add(1);
         continue;
       }
-      const ShadingPoint sp = shading_point(*hit, dir);
+      const PhongBsdf bsdf(*hit->material);
+      const ShadingPoint sp = shading_point(*hit, dir, bsdf);
       direct.features(sp, f);
       for (std::size_t i = 0; i < lights; ++i) {
         ReferenceEntry& e = entries[std::size_t(p) * lights + i];

@@ -27,6 +27,9 @@ struct GeometryInfo {
   std::vector<glm::uvec3> indices;
   glm::vec3 center{0.0f};            // world space (spheres)
   float radius = 0.0f;
+  // The luminaire of each triangle (-1 for a degenerate one), or the sphere's; empty if it does
+  // not emit.
+  std::vector<std::int32_t> luminaires;
 };
 
 // Moves p off its surface along n by an amount that grows with |p|'s float spacing: integer
@@ -147,9 +150,13 @@ Scene::Scene(const SceneDescription& description, SamplingOptions sampling)
         l.e2 = info.positions[t.z] - l.p0;
         const glm::vec3 c = glm::cross(l.e1, l.e2);
         l.area = 0.5f * glm::length(c);
-        if (!(l.area > 0.0f)) continue;  // degenerate after the transform: carries nothing
+        if (!(l.area > 0.0f)) {  // degenerate after the transform: carries nothing
+          info.luminaires.push_back(-1);
+          continue;
+        }
         l.normal = glm::normalize(c);
         l.emission = mesh.emission;
+        info.luminaires.push_back(static_cast<std::int32_t>(luminaires.size()));
         luminaires.emplace_back(l);
         owners.push_back(owner_names.size() - 1);
       }
@@ -182,6 +189,7 @@ Scene::Scene(const SceneDescription& description, SamplingOptions sampling)
     rtcReleaseGeometry(g);
     ++sphere_count_;
     if (sphere.emission.is_emissive()) {
+      info.luminaires.push_back(static_cast<std::int32_t>(luminaires.size()));
       luminaires.emplace_back(SphereLuminaire{info.center, info.radius, sphere.emission});
       owner_names.push_back(shape(sphere.name, "spheres", sphere_index));
       owners.push_back(owner_names.size() - 1);
@@ -276,6 +284,7 @@ std::optional<SurfaceHit> surface_hit(const std::vector<GeometryInfo>& geometrie
   hit.primitive = rh.hit.primID;
   hit.material = g.material;
   hit.emission = &g.emission;
+  if (!g.luminaires.empty()) hit.luminaire = g.luminaires[g.is_sphere ? 0 : rh.hit.primID];
   if (g.is_sphere) {
     // Re-project onto the sphere: o + t d carries the error of t times |d|.
     const glm::vec3 p = ray.origin + hit.t * ray.direction;

@@ -70,7 +70,7 @@ int run(int argc, char** argv) {
   std::string sampler = "sobol", mode = "auto", alpha = "tree", shadow_rays_text = "1", tree_leaf_size_text = "1";
   std::string variance_out, stats_json, ocio_config, display, view;
   std::string reference_out, reference_pixels_text = "4096", reference_samples_text = "64";
-  bool no_guard = false, quiet = false, half = false, skip_existing = false, no_emitted = false;
+  bool no_guard = false, mis = false, quiet = false, half = false, skip_existing = false, no_emitted = false;
 
   app.add_option("scene", scene_file, "Scene file (.json, .obj, .gltf, .glb)")->required();
   app.add_option("-o,--output", output,
@@ -105,6 +105,9 @@ int run(int argc, char** argv) {
       ->capture_default_str();
   app.add_flag("--no-false-zero-guard", no_guard,
                "Let alpha be 0 for luminaires that can contribute (biased: shows Figure 10)");
+  app.add_flag("--mis", mis,
+               "Multiple importance sampling: one BSDF sample beside each light sample (power "
+               "heuristic)");
   app.add_flag("--no-emitted", no_emitted,
                "Leave out luminaires seen directly: reflected direct light only (what alpha changes)");
   app.add_option("--shadow-rays", shadow_rays_text, "Shadow rays per viewing ray, 1 to 1024")
@@ -206,6 +209,7 @@ int run(int argc, char** argv) {
   if (app.count("--tree-leaf-size") && estimator.alpha != dl::AlphaStrategy::Tree)
     fail("--tree-leaf-size: only with --alpha tree (--alpha is " + alpha + ")", 2);
   estimator.false_zero_guard = !no_guard;
+  estimator.mis = mis;
   options.emitted = !no_emitted;
   estimator.shadow_rays = parse_number("--shadow-rays", shadow_rays_text, 1, 1024);
 
@@ -402,6 +406,7 @@ int run(int argc, char** argv) {
                         {"dl:mode", mode_name},
                         {"dl:alpha", alpha},
                         {"dl:falseZeroGuard", estimator.false_zero_guard ? "on" : "off"},
+                        {"dl:mis", estimator.mis ? "on" : "off"},
                         {"dl:emitted", options.emitted ? "on" : "off"},
                         {"dl:triangleSampling", std::string(dl::to_string(sampling.triangles))},
                         {"dl:sphereSampling", std::string(dl::to_string(sampling.spheres))},
@@ -432,6 +437,7 @@ int run(int argc, char** argv) {
                             {"mode", mode_name},
                             {"alpha", alpha},
                             {"shadow_rays_per_sample", estimator.shadow_rays},
+                            {"mis", estimator.mis},
                             {"render_seconds", stats.seconds},
                             {"camera_rays", stats.camera_rays},
                             {"shadow_rays", stats.shadow_rays},

@@ -9,7 +9,7 @@
 // choice of luminaire is a LightSampler's (light_sampler.h); nothing else picks luminaires.
 
 #include <directlight/export.h>
-#include <directlight/brdf.h>
+#include <directlight/bsdf.h>
 #include <directlight/light_sampler.h>
 #include <directlight/sampler.h>
 #include <directlight/scene.h>
@@ -28,7 +28,9 @@ struct DL_API ShadingPoint {
   glm::vec3 point{0.0f};    // on the surface
   glm::vec3 normal{0.0f};   // unit geometric normal, on the side the viewer is (-wo . normal <= 0)
   glm::vec3 wo{0.0f};       // unit direction towards the viewer
-  const Material* material = nullptr;
+  // The reflection (bsdf.h): the caller's own, or the library's PhongBsdf of a hit's material;
+  // null: Lambertian of albedo 1. Used only during the call it is passed to.
+  const Bsdf* bsdf = nullptr;
 };
 
 // One shadow ray of an estimate, and what it adds to the estimate if nothing blocks it.
@@ -63,6 +65,10 @@ struct DL_API EstimatorOptions {
   int shadow_rays = 1;       // K >= 1: union samples per estimate (per-light: rays per luminaire)
   AlphaModel model;          // the parameters of `fitted` (load_alpha_model reads dlfit's file)
   int tree_leaf_size = 1;    // `tree`: luminaires per cluster, in [1, 64] (1: measured best)
+  // Multiple importance sampling (Veach 1995): beside each light sample one sample of the Bsdf,
+  // traced to the first surface it hits, the two combined by the power heuristic with the light
+  // sampler's pmf and the luminaire's pdf. A delta sun is light-sampled alone.
+  bool mis = false;
 };
 
 class DL_API DirectLighting {
@@ -77,9 +83,12 @@ class DL_API DirectLighting {
 
   // The estimate in two steps, for a renderer that traces rays in batches: appends the shadow
   // rays of one estimate to `out`, drawing the same numbers from `sampler` as estimate() does;
-  // the estimate is the sum of the values of those that nothing blocks. (estimate() is this
-  // with each ray traced at once.) Never throws but for out of memory.
-  void shadow_rays(const ShadingPoint& sp, Sampler& sampler, std::vector<ShadowRay>& out) const;
+  // the estimate is the returned value plus the values of those rays that nothing blocks.
+  // (estimate() is this with each ray traced at once.) The returned value is what needs no ray
+  // from the caller: with MIS the BSDF samples, traced here because what they hit decides their
+  // value (`traced` counts them); else 0. Never throws but for out of memory.
+  glm::vec3 shadow_rays(const ShadingPoint& sp, Sampler& sampler, std::vector<ShadowRay>& out,
+                        std::uint64_t& traced) const;
 
   // The union's selection probabilities at sp, one per luminaire (the sun's is 0 in sun+union):
   // the light sampler's pmf of each, summing to 1, or all 0 if it chooses none.
@@ -101,13 +110,20 @@ class DL_API DirectLighting {
   static LightSampleContext context(const ShadingPoint& sp);
 
  private:
-  // Luminaire i's shadow ray for the point u, its value times `weight`; false if it carries
-  // nothing (no ray is needed).
+  // Luminaire i's shadow ray for the point u, its value times `weight`, and with MIS times the
+  // power heuristic's weight of a light strategy of density `strategy` times the luminaire's pdf
+  // (its number of samples times the choice's probability; 0: no MIS weight); false if it
+  // carries nothing (no ray is needed).
   bool shadow_ray(std::size_t i, const LightSampleContext& ctx, glm::vec2 u, float weight,
-                  ShadowRay& out) const;
-  // The shadow rays of one estimate, each handed to emit(const ShadowRay&).
+                  ShadowRay& out, float strategy) const;
+  // The shadow rays of one estimate, each handed to emit(const ShadowRay&); returns the BSDF
+  // samples' part.
   template <typename Emit>
-  void generate(const ShadingPoint& sp, Sampler& sampler, Emit&& emit) const;
+  glm::vec3 generate(const ShadingPoint& sp, Sampler& sampler, std::uint64_t& traced,
+                     Emit&& emit) const;
+  // MIS: K BSDF samples, each traced to what it hits, weighed against the light strategies.
+  glm::vec3 bsdf_samples(const LightSampleContext& ctx, Sampler& sampler,
+                         std::uint64_t& traced) const;
 
   const Scene* scene_;
   EstimatorOptions options_;

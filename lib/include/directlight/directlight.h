@@ -3,7 +3,7 @@
 
 #include <directlight/alpha_model.h>
 #include <directlight/animation.h>
-#include <directlight/brdf.h>
+#include <directlight/bsdf.h>
 #include <directlight/direct_lighting.h>
 #include <directlight/error.h>
 #include <directlight/image_io.h>

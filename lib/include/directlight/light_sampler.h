@@ -11,7 +11,7 @@
 
 #include <directlight/export.h>
 #include <directlight/alpha_model.h>
-#include <directlight/brdf.h>
+#include <directlight/bsdf.h>
 #include <directlight/luminaire.h>
 
 #include <glm/glm.hpp>
@@ -48,7 +48,7 @@ struct DL_API LightSampleContext {
   glm::vec3 n{0.0f};    // unit geometric normal, on the viewer's side
   glm::vec3 ns{0.0f};   // unit shading normal (0: the same as n); not used yet
   glm::vec3 wo{0.0f};   // unit direction towards the viewer (0: unknown); needed for Phong lobes
-  const Material* material = nullptr;  // the surface's BRDF for the estimates (null: Lambertian)
+  const Bsdf* bsdf = nullptr;  // the surface's reflection for the estimates (null: Lambertian)
 };
 
 struct DL_API SampledLight {

@@ -31,6 +31,7 @@ struct DL_API SurfaceHit {
   std::uint32_t primitive = 0;        // triangle index within the mesh (0 for spheres)
   const Material* material = nullptr; // never null
   const Emission* emission = nullptr; // never null; radiance 0 for non-emitters
+  std::int32_t luminaire = -1;        // the luminaire hit (an index into lights()), -1 if none
 };
 
 class DL_API Scene {
