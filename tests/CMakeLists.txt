@@ -2,8 +2,8 @@ find_package(GTest CONFIG REQUIRED)
 include(GoogleTest)
 
 # One GoogleTest binary per subject, named after it.
-set(DL_TESTS alpha_model_test animation_test direct_lighting_test estimator_test import_test light_sampler_test
-  sampler_test
+set(DL_TESTS alpha_model_test animation_test bsdf_test direct_lighting_test estimator_test import_test light_sampler_test
+  mis_test sampler_test
   luminaire_sampling_test
   render_test scene_loader_test scene_test)
 foreach(name IN LISTS DL_TESTS)
