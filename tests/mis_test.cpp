@@ -231,6 +231,35 @@ TEST(Mis, CallerBsdfMatchesThePhongOfItsAlbedo) {
   }
 }
 
+// What MIS weighs a BSDF sample with, LightSet::pdf(wi), is the pdf its light sample returned:
+// for every luminaire of the glossy room and every density, all but a few in 10^4 of the samples
+// that carry light agree to 1e-3 (the rest: float directions that graze a sphere's silhouette
+// and miss it, where a sample carries almost nothing).
+TEST(Mis, LuminairePdfAgreesWithItsSamples) {
+  const dl::Material matte{"matte", vec3(0.6f), vec3(0.0f), 0.0f};
+  for (dl::TriangleSampling t : {dl::TriangleSampling::Area, dl::TriangleSampling::UnitTriangle,
+                                 dl::TriangleSampling::Spherical})
+    for (dl::SphereSampling sph : {dl::SphereSampling::Area, dl::SphereSampling::Visible,
+                                   dl::SphereSampling::SolidAngle}) {
+      const dl::Scene scene(glossy_room(matte), {t, sph});
+      const dl::LightSet& lights = scene.lights();
+      for (const FloorPoint& p : kFloorPoints)
+        for (std::size_t i = 0; i < lights.size(); ++i) {
+          dl::Rng rng(31, i);
+          int carrying = 0, differ = 0;
+          for (int k = 0; k < 4000; ++k) {
+            const dl::LightSample s = lights.sample(i, p.x, {0, 1, 0}, rng.uniform2());
+            if (!(s.pdf > 0) || s.Le == vec3(0.0f) || s.is_delta || s.wi.y <= 0) continue;
+            ++carrying;
+            differ += !(std::abs(lights.pdf(i, p.x, {0, 1, 0}, s.wi) - s.pdf) <= 1e-3f * s.pdf);
+          }
+          EXPECT_LE(differ, 2 + carrying / 2000)
+              << dl::to_string(t) << "/" << dl::to_string(sph) << ", luminaire " << i << ": "
+              << differ << " of " << carrying;
+        }
+    }
+}
+
 // MIS leaves the numbers of the light samples where they were and asks for more after them.
 TEST(Mis, DrawsTheBsdfDimensionsAfterTheLightSamples) {
   const dl::Material glossy{"glossy", vec3(0.3f), vec3(0.5f), 60.0f};

@@ -44,6 +44,19 @@ LightSample area_record(const SphereLuminaire& s, const glm::vec3& x, const glm:
   if (cos_l == 0.0f) return out;
   out.Le = emitted_radiance(s.emission, cos_l);
   out.pdf = pdf_area * dist2 / std::abs(cos_l);
+  if (cos_l > 0.0f) {
+    // A point facing x: the pdf as pdf_sphere() finds it along wi, from the point first hit (the
+    // sampled point to float rounding), so that MIS weighs a light sample with the density a
+    // BSDF sample in the same direction is given. Near the silhouette the two formulas differ
+    // by far more than rounding (cos_l is small there); where the float ray misses the sphere,
+    // the sample keeps its own.
+    const float hit = intersect_sphere(x, out.wi, s.center, s.radius);
+    if (hit > 0.0f) {
+      const glm::vec3 first = (x + hit * out.wi - s.center) / s.radius;
+      const float c = std::abs(glm::dot(first, out.wi));
+      if (c > 0.0f) out.pdf = pdf_area * hit * hit / c;
+    }
+  }
   return out;
 }
 
