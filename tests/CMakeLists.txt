@@ -18,6 +18,16 @@ foreach(name IN LISTS DL_TESTS)
     gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 300)
   endif()
 endforeach()
+# The library's defaults against dlrender's: needs the tool.
+if(TARGET dlrender)
+  add_executable(defaults_test defaults_test.cpp)
+  target_link_libraries(defaults_test PRIVATE directlight::directlight GTest::gtest_main dl_warnings
+    OpenImageIO::OpenImageIO)
+  target_compile_definitions(defaults_test PRIVATE DL_SOURCE_DIR="${PROJECT_SOURCE_DIR}"
+    DLRENDER="$<TARGET_FILE:dlrender>")
+  add_dependencies(defaults_test dlrender)
+  gtest_discover_tests(defaults_test DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 300)
+endif()
 # Tests that take minutes under the sanitizers (10-20x slower there): labelled `slow`, which the
 # asan test preset leaves out; every other preset runs them. Discovered tests exist only when
 # CTest reads them, so the label is set by a file it reads after the discovered lists.

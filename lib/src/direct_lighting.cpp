@@ -137,9 +137,12 @@ glm::vec3 DirectLighting::bsdf_samples(const LightSampleContext& ctx, Sampler& s
       Le = std::get<SunLuminaire>(lights[i]).radiance;
     }
     // The light strategy that draws luminaire i: with its number of samples and the choice's
-    // probability (the union's pmf; 1 for per-light and sun+union's sun).
+    // probability (the union's pmf; 1 for per-light and sun+union's sun). A ray that hits a
+    // luminaire whose pdf() along it is 0 grazes its edge or silhouette, within float rounding,
+    // where the light samples' density is not 0: weighed 1 it would carry a whole sample's
+    // value (seen: fireflies at sphere silhouettes); dropped, it loses a set of measure zero.
     const float light_pdf = lights.pdf(i, ctx.p, ctx.n, b.wi);
-    if (Le == glm::vec3(0.0f) || (hit == std::nullopt && !(light_pdf > 0.0f))) continue;
+    if (Le == glm::vec3(0.0f) || !(light_pdf > 0.0f)) continue;
     float light = kf * light_pdf;
     if (options_.mode == EstimatorMode::SunPlusUnion && i == static_cast<std::size_t>(sun_))
       light = light_pdf;

@@ -42,9 +42,10 @@ DL_API SphereSampling parse_sphere_sampling(std::string_view name);
 DL_API std::string_view to_string(TriangleSampling s);
 DL_API std::string_view to_string(SphereSampling s);
 
+// The defaults are dlrender's, so that a Scene built with them renders what dlrender does.
 struct DL_API SamplingOptions {
-  TriangleSampling triangles = TriangleSampling::Area;
-  SphereSampling spheres = SphereSampling::Area;
+  TriangleSampling triangles = TriangleSampling::Spherical;
+  SphereSampling spheres = SphereSampling::SolidAngle;
 };
 
 // World-space luminaire shapes.

@@ -36,6 +36,10 @@ struct DL_API SurfaceHit {
 
 class DL_API Scene {
  public:
+  // The description as it stands: a scene with JSON animation tracks is built from the values
+  // its shapes, camera and sun are written with, which is no particular frame (the tracks are
+  // not applied); build at_frame(description, frame) (animation.h) for a frame. glTF node
+  // animations are refused with that advice. Throws dl::Error for what cannot be traced.
   explicit Scene(const SceneDescription& description, SamplingOptions sampling = {});
   ~Scene();
   Scene(Scene&&) noexcept;

@@ -1,0 +1,47 @@
+// The same defaults everywhere: a Scene and a render built by the library with nothing set render
+// the image dlrender renders with nothing set (bit for bit, through the EXR it writes).
+#include <directlight/animation.h>
+#include <directlight/render.h>
+#include <directlight/scene.h>
+#include <directlight/scene_loader.h>
+
+#include <OpenImageIO/imagebuf.h>
+
+#include <gtest/gtest.h>
+
+#include <cstdlib>
+#include <filesystem>
+#include <string>
+
+#include <unistd.h>
+
+namespace {
+
+namespace fs = std::filesystem;
+
+TEST(Defaults, LibraryRendersWhatDlrenderRenders) {
+  // spheres.json has triangles and spheres (both densities' defaults matter); the resolution is
+  // the one setting both sides are given, to keep the test small.
+  const fs::path scene = fs::path(DL_SOURCE_DIR) / "scenes" / "spheres.json";
+  const fs::path out = fs::temp_directory_path() / ("dl_defaults_" + std::to_string(::getpid()) + ".exr");
+  const std::string command = std::string(DLRENDER) + " '" + scene.string() + "' -q --resolution 40x30 -o '" +
+                              out.string() + "'";
+  ASSERT_EQ(std::system(command.c_str()), 0) << command;
+
+  dl::SceneDescription d = dl::load_scene(scene);
+  d.camera.resolution = {40, 30};
+  const dl::Film film = dl::render(dl::Scene(dl::at_frame(d, 1)), dl::RenderOptions{});
+
+  OIIO::ImageBuf image(out.string());
+  ASSERT_TRUE(image.read(0, 0, true, OIIO::TypeDesc::FLOAT)) << image.geterror();
+  ASSERT_EQ(image.spec().width, film.width);
+  ASSERT_EQ(image.spec().height, film.height);
+  int differ = 0;
+  for (int y = 0; y < film.height; ++y)
+    for (int x = 0; x < film.width; ++x)
+      for (int c = 0; c < 3; ++c) differ += image.getchannel(x, y, 0, c) != film.at(x, y)[c];
+  EXPECT_EQ(differ, 0) << "of " << 3 * film.width * film.height << " pixel channels";
+  fs::remove(out);
+}
+
+}  // namespace
