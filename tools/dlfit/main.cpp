@@ -81,21 +81,30 @@ int run(int argc, char** argv) {
   std::string output, evaluate_file, max_iterations_text = "200", threads_text = "0", hold_text;
   std::string weighting_text = "absolute";
   bool quiet = false;
-  app.add_option("data", files, "Reference data files (.dlref); their records are pooled")->required();
+  app.add_option("data", files, "Reference data files (.dlref); their records are pooled")
+      ->required()
+      ->type_name("FILE");
   app.add_option("-o,--output", output,
-                 "The parameters (params.json); with --evaluate, the evaluation (else stdout)");
+                 "The parameters (params.json); with --evaluate, the evaluation (else stdout)")
+      ->type_name("FILE");
   app.add_option("--max-iterations", max_iterations_text, "Levenberg-Marquardt iterations, 1 to 100000")
-      ->capture_default_str();
-  app.add_option("--threads", threads_text, "Threads, 0 to 1024 (0: all cores)")->capture_default_str();
+      ->capture_default_str()
+      ->type_name("INT");
+  app.add_option("--threads", threads_text, "Threads, 0 to 1024 (0: all cores)")
+      ->capture_default_str()
+      ->type_name("INT");
   app.add_option("--evaluate", evaluate_file,
-                 "No fit: the objective and predicted variance of these parameters on the data");
+                 "No fit: the objective and predicted variance of these parameters on the data")
+      ->type_name("FILE");
   app.add_option("--hold", hold_text,
                  "Parameters to keep at their start, comma-separated (e.g. solid_angle,distance): "
-                 "an exponent held at 0 is a feature the renderer need not compute");
+                 "an exponent held at 0 is a feature the renderer need not compute")
+      ->type_name("NAMES");
   app.add_option("--objective", weighting_text,
                  "absolute: the sum of second moments (image MSE); relative: each point's divided "
                  "by (its mean^2 + 0.01) (relMSE: dim points count as much as bright ones)")
-      ->capture_default_str();
+      ->capture_default_str()
+      ->type_name("NAME");
   app.add_flag("-q,--quiet", quiet, "Print nothing but errors");
   app.set_version_flag("--version", "dlfit 0.1.0");
 

@@ -72,68 +72,95 @@ int run(int argc, char** argv) {
   std::string reference_out, reference_pixels_text = "4096", reference_samples_text = "64";
   bool no_guard = false, quiet = false, half = false, skip_existing = false, no_emitted = false;
 
-  app.add_option("scene", scene_file, "Scene file (.json, .obj, .gltf, .glb)")->required();
+  app.add_option("scene", scene_file, "Scene file (.json, .obj, .gltf, .glb)")
+      ->required()
+      ->type_name("FILE");
   app.add_option("-o,--output", output,
                  "Output image: .exr (scene-linear float) or .png/.jpg/.tif (display-referred "
-                 "through OCIO); with --frames, a pattern like out/shot.####.exr or %04d");
+                 "through OCIO); with --frames, a pattern like out/shot.####.exr or %04d")
+      ->type_name("FILE");
   app.add_option("--spp", spp_text, "Samples (viewing rays) per pixel, 1 to 16777216")
-      ->capture_default_str();
+      ->capture_default_str()
+      ->type_name("INT");
   app.add_option("--seed", seed_text, "Seed (0 to 2^64-1): the same seed gives the same image")
-      ->capture_default_str();
+      ->capture_default_str()
+      ->type_name("UINT64");
   app.add_option("--sampler", sampler,
                  "Sample numbers: sobol (Owen-scrambled Sobol points: stratified in every 1D and "
                  "2D dimension) or independent (PCG32)")
-      ->capture_default_str();
+      ->capture_default_str()
+      ->type_name("NAME");
   app.add_option("--threads", threads_text, "Render threads, 0 to 1024 (0: all cores)")
-      ->capture_default_str();
-  app.add_option("--frame", frame_text, "One animation frame (fractional frames interpolate)");
-  app.add_option("--frames", frames_text, "Frame range: 1-48, 1-48x4 or 1,5,10-20");
+      ->capture_default_str()
+      ->type_name("INT");
+  app.add_option("--frame", frame_text, "One animation frame (fractional frames interpolate)")
+      ->type_name("FLOAT");
+  app.add_option("--frames", frames_text, "Frame range: 1-48, 1-48x4 or 1,5,10-20")
+      ->type_name("RANGE");
   app.add_option("--fps", fps_text, "Frames per second, for glTF animation time")
-      ->capture_default_str();
-  app.add_option("--resolution", resolution_text, "Image size WxH (overrides the scene's), each 1 to 16384");
+      ->capture_default_str()
+      ->type_name("FLOAT");
+  app.add_option("--resolution", resolution_text, "Image size WxH (overrides the scene's), each 1 to 16384")
+      ->type_name("WxH");
   app.add_option("--mode", mode,
                  "Estimator: per-light, union, sun+union, or auto (sun+union if the scene has a "
-                 "sun, else union)")
-      ->capture_default_str();
+                 "sun; else, with --alpha tree, per-light up to 32 luminaires and union beyond)")
+      ->capture_default_str()
+      ->type_name("NAME");
   app.add_option("--alpha", alpha,
                  "Luminaire selection for the union: uniform, power, estimate, center, tree (a "
                  "light tree, O(log N): for many luminaires), or fitted:PARAMS.json (dlfit's "
                  "parameters)")
-      ->capture_default_str();
+      ->capture_default_str()
+      ->type_name("NAME");
   app.add_option("--tree-leaf-size", tree_leaf_size_text,
                  "--alpha tree: luminaires per cluster chosen by the paper's estimate, 1 to 64")
-      ->capture_default_str();
+      ->capture_default_str()
+      ->type_name("INT");
   app.add_flag("--no-false-zero-guard", no_guard,
                "Let alpha be 0 for luminaires that can contribute (biased: shows Figure 10)");
   app.add_flag("--no-emitted", no_emitted,
                "Leave out luminaires seen directly: reflected direct light only (what alpha changes)");
   app.add_option("--shadow-rays", shadow_rays_text, "Shadow rays per viewing ray, 1 to 1024")
-      ->capture_default_str();
+      ->capture_default_str()
+      ->type_name("INT");
   app.add_option("--triangle-sampling", triangle_sampling,
                  "Density on triangular luminaires: area, unit-triangle, spherical")
-      ->capture_default_str();
+      ->capture_default_str()
+      ->type_name("NAME");
   app.add_option("--sphere-sampling", sphere_sampling,
                  "Density on spherical luminaires: area, visible, solid-angle")
-      ->capture_default_str();
+      ->capture_default_str()
+      ->type_name("NAME");
   app.add_flag("--half", half, "EXR: half floats instead of float");
-  app.add_option("--exposure", exposure_text, "Display images: exposure in stops")->capture_default_str();
+  app.add_option("--exposure", exposure_text, "Display images: exposure in stops")
+      ->capture_default_str()
+      ->type_name("FLOAT");
   app.add_option("--ocio-config", ocio_config, "OCIO config for display images (default: $OCIO, "
-                                                "else the built-in sRGB config)");
-  app.add_option("--display", display, "OCIO display (default: the config's)");
-  app.add_option("--view", view, "OCIO view (default: the display's)");
+                                                "else the built-in sRGB config)")
+      ->type_name("FILE");
+  app.add_option("--display", display, "OCIO display (default: the config's)")
+      ->type_name("NAME");
+  app.add_option("--view", view, "OCIO view (default: the display's)")
+      ->type_name("NAME");
   app.add_option("--variance-out", variance_out,
-                 "Also write each pixel's variance of the mean to this .exr (a pattern with --frames)");
+                 "Also write each pixel's variance of the mean to this .exr (a pattern with --frames)")
+      ->type_name("FILE");
   app.add_option("--reference-data", reference_out,
                  "Write per-luminaire reference data for dlfit to this .dlref file (a pattern with "
-                 "--frames); -o is then optional");
+                 "--frames); -o is then optional")
+      ->type_name("FILE");
   app.add_option("--reference-pixels", reference_pixels_text,
                  "Reference data: random pixels (shading points) per frame, 1 to 16777216")
-      ->capture_default_str();
+      ->capture_default_str()
+      ->type_name("INT");
   app.add_option("--reference-samples", reference_samples_text,
                  "Reference data: samples of each luminaire's estimator per pixel, 1 to 1048576")
-      ->capture_default_str();
+      ->capture_default_str()
+      ->type_name("INT");
   app.add_option("--stats-json", stats_json,
-                 "Write each frame's figures (time, rays, rays per second) to this JSON file");
+                 "Write each frame's figures (time, rays, rays per second) to this JSON file")
+      ->type_name("FILE");
   app.add_flag("--skip-existing", skip_existing,
                "Skip frames whose output exists and reads back as a complete image");
   app.add_flag("-q,--quiet", quiet, "Print nothing but errors");
