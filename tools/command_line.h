@@ -18,6 +18,7 @@
 #include <filesystem>
 #include <new>
 #include <optional>
+#include <stdexcept>
 #include <string>
 #include <system_error>
 #include <type_traits>
@@ -67,27 +68,57 @@ T parse_number(const std::string& flag, const std::string& text, T lo, T hi) {
   return value;
 }
 
-// A file to be written: its folder must exist and take a new file (tried with a probe file, which
-// also catches a read-only file system, /proc, and root's writes where access() would say yes),
-// and the file itself must not be something other than a regular file (a folder, /dev/stdout):
-// all before any work, with exit status 2. For a frame pattern, `file` is one frame's name and
-// only its folder is checked (each frame's file fails that frame alone).
+// A file to be written. Its folder may be missing: the tools make it when they write, as
+// Blender, Houdini's output drivers and dlbatch do, so a farm path needs no mkdir first. What is
+// checked before any work, with exit status 2: the nearest folder that exists takes a new entry
+// (tried with a probe file, which also catches a read-only file system, /proc, and root's writes
+// where access() would say yes), nothing on the way is a file or a name too long, and the file
+// itself is not something other than a regular file (a folder, /dev/stdout). Nothing is
+// made yet, so a refused run leaves nothing behind, not even a folder. For a frame pattern,
+// `file` is one frame's name and only its folder is checked (each frame's file fails that frame
+// alone).
 inline void check_output_file(const char* flag, const std::filesystem::path& file, bool pattern = false) {
   namespace fs = std::filesystem;
   const fs::path folder = file.parent_path().empty() ? fs::path(".") : file.parent_path();
   const std::string what = std::string(flag) + ": " + file.string() + ": ";
   std::error_code ec;
-  if (!fs::is_directory(folder, ec))
-    fail(what + "output folder '" + folder.string() + "' does not exist", 2);
+  // Up from the folder to the first name that exists (a dangling symlink counts: it is refused
+  // below, rather than made into a folder somewhere else).
+  fs::path existing = folder;
+  for (;;) {
+    if (fs::exists(fs::symlink_status(existing, ec))) break;
+    // Only "not there" leads up; anything else (a name too long, no permission) is the answer.
+    if (ec && ec != std::errc::no_such_file_or_directory && ec != std::errc::not_a_directory)
+      fail(what + "output folder '" + existing.string() + "': " + ec.message(), 2);
+    existing = existing.parent_path();
+    if (existing.empty()) {
+      existing = ".";
+      break;
+    }
+  }
+  if (!fs::is_directory(existing, ec))
+    fail(what + "'" + existing.string() + "' is not a folder", 2);
   const fs::file_status status = fs::symlink_status(file, ec);
   if (!pattern && fs::exists(status) && !fs::is_regular_file(status))
     fail(what + "exists and is not a regular file; it would be replaced", 2);
-  const fs::path probe = folder / (".dl-probe-" + std::to_string(::getpid()));
+  const fs::path probe = existing / (".dl-probe-" + std::to_string(::getpid()));
   const int fd = ::open(probe.c_str(), O_WRONLY | O_CREAT | O_EXCL | O_CLOEXEC, 0600);
   if (fd < 0)
-    fail(what + "output folder '" + folder.string() + "' is not writable: " + std::strerror(errno), 2);
+    fail(what + "output folder '" + existing.string() + "' is not writable: " + std::strerror(errno), 2);
   ::close(fd);
   ::unlink(probe.c_str());
+}
+
+// Makes the folder a checked output goes to (and its parents), just before the file is written:
+// a failure here (the disk, a folder removed meanwhile) is the write's failure, one line.
+inline void make_output_folder(const std::filesystem::path& file) {
+  namespace fs = std::filesystem;
+  const fs::path folder = file.parent_path();
+  if (folder.empty()) return;
+  std::error_code ec;
+  fs::create_directories(folder, ec);
+  if (ec) throw std::runtime_error(file.string() + ": cannot create its folder '" + folder.string() +
+                                   "': " + ec.message());
 }
 
 // --- SIGINT and SIGTERM: the handler only records the signal (async-signal-safe); the tools look

@@ -179,7 +179,8 @@ BAD_COMMAND_LINES = {
                                  ["--max-iterations"]),
     "negative-threads": (["{data}", "-o", "{out}", "--threads", "-1"], ["--threads", "-1"]),
     "unknown-flag": (["{data}", "-o", "{out}", "--bogus"], ["--bogus"]),
-    "output-folder-missing": (["{data}", "-o", "{missing}/params.json"], ["-o", "does not exist"]),
+    # A missing folder is made when params.json is written; one under a device cannot be.
+    "output-folder-under-a-device": (["{data}", "-o", "/dev/null/params.json"], ["-o", "is not a folder"]),
     "evaluate-without-file": (["{data}", "--evaluate"], ["--evaluate"]),
     "hold-unknown-parameter": (["{data}", "-o", "{out}", "--hold", "estimate,bogus"],
                                ["--hold", "bogus"]),
@@ -199,7 +200,7 @@ def bad_command_lines(dlfit, tmp_path_factory) -> dict[str, tuple[subprocess.Com
     for case, (args, _) in BAD_COMMAND_LINES.items():
         folder = folders[case] = tmp_path_factory.mktemp(case)
         fill = {"data": folder / "absent.dlref", "out": folder / "params.json",
-                "missing": folder / "no_such_folder", "folder": folder}
+                "folder": folder}
         commands.append([dlfit, *[a.format(**fill) for a in args]])
     return {case: (result, folders[case])
             for case, result in zip(BAD_COMMAND_LINES, run_many(commands))}

@@ -37,9 +37,10 @@ using dltools::parse_number;
 void write_json(const fs::path& file, const nlohmann::json& j) {
   dltools::exit_if_interrupted("before writing " + file.string());
   try {
+    dltools::make_output_folder(file);
     // Paths need not be UTF-8: replace what JSON cannot hold rather than throw.
     dl::write_file(file, j.dump(2, ' ', false, nlohmann::json::error_handler_t::replace) + "\n");
-  } catch (const dl::Error& e) {
+  } catch (const std::exception& e) {
     fail(e.what());
   }
 }

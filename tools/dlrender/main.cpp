@@ -443,12 +443,15 @@ int run(int argc, char** argv) {
         image.half = half;
         image.exposure = exposure;
         image.display = display_transform ? &*display_transform : nullptr;
+        dltools::make_output_folder(file);
         dl::write_image(file, film, meta, image);
         if (!variance_out.empty()) {
           dl::Film variance = film;
           variance.mean = film.mean_variance;
           meta.strings.emplace_back("dl:content", "variance of the pixel mean");
-          dl::write_image(expand(variance_out), variance, meta, {.half = half});
+          const std::string variance_file = expand(variance_out);
+          dltools::make_output_folder(variance_file);
+          dl::write_image(variance_file, variance, meta, {.half = half});
         }
         const double rays = static_cast<double>(stats.camera_rays + stats.shadow_rays);
         frame_stats.update({{"output", file},
@@ -479,6 +482,7 @@ int run(int argc, char** argv) {
         reference.progress = progress_lines("pixels", reference.pixels);
         dl::RenderStats stats;
         const dl::ReferenceData data = dl::gather_reference(scene, reference, &stats);
+        dltools::make_output_folder(reference_file);
         dl::write_reference_data(reference_file, data);
         frame_stats.update({{"reference_data", reference_file},
                             {"reference_records", data.size()},
@@ -505,9 +509,10 @@ int run(int argc, char** argv) {
 
   if (!stats_json.empty()) {
     try {
+      dltools::make_output_folder(stats_json);
       dl::write_file(stats_json,
                      stats_all.dump(2, ' ', false, nlohmann::json::error_handler_t::replace) + "\n");
-    } catch (const dl::Error& e) {
+    } catch (const std::exception& e) {
       fail(std::string("--stats-json: ") + e.what());
     }
   }
