@@ -1,7 +1,7 @@
 #!/usr/bin/env python3
 """Mitsuba 3 and dlrender side by side on the repo's scenes (a benchmark, not a test).
 
-Each scene JSON (SCENE_FORMAT.md) is converted in memory into a Mitsuba 3 scene (mi.load_dict,
+Each scene JSON (docs/scene_format.md) is converted in memory into a Mitsuba 3 scene (mi.load_dict,
 meshes built with mi.Mesh) and rendered with Mitsuba's `direct` integrator (direct lighting
 only) in many configurations: emitter sampling alone (emitter_samples=1, bsdf_samples=0) or MIS
 (1 + 1), each sampler (independent, stratified, multijitter, orthogonal, ldsampler), emitters
@@ -76,7 +76,7 @@ class Unconvertible(Exception):
 
 
 # --------------------------------------------------------------------------------------------
-# The scene, read from the JSON format (SCENE_FORMAT.md, version 1)
+# The scene, read from the JSON format (docs/scene_format.md, version 1)
 # --------------------------------------------------------------------------------------------
 
 def luminance(c: Sequence[float]) -> float:
@@ -180,7 +180,7 @@ def _rotation(axis: np.ndarray, degrees: float) -> np.ndarray:
 
 @dataclass
 class Transform:
-    """Scale, then rotate, then translate (SCENE_FORMAT.md)."""
+    """Scale, then rotate, then translate (docs/scene_format.md)."""
     scale: np.ndarray = field(default_factory=lambda: np.ones(3))
     rotation: np.ndarray = field(default_factory=lambda: np.eye(3))
     translate: np.ndarray = field(default_factory=lambda: np.zeros(3))
@@ -260,7 +260,7 @@ def parse_obj(path: Path) -> list[tuple[str, np.ndarray, Material, tuple[float, 
 
 
 def load_scene(path: Path) -> Scene:
-    """The subset of SCENE_FORMAT.md that dlrender renders without --frame (no animation)."""
+    """The subset of docs/scene_format.md that dlrender renders without --frame (no animation)."""
     root = json.loads(path.read_text())
     if root.get("directlight") != 1:
         raise ValueError(f"{path}: not a directlight version 1 scene")

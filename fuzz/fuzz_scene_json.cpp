@@ -1,4 +1,4 @@
-// libFuzzer target: the JSON scene loader (dl::load_scene on a .json file, SCENE_FORMAT.md).
+// libFuzzer target: the JSON scene loader (dl::load_scene on a .json file, docs/scene_format.md).
 // The input is the scene file; a shape's `file` may name mesh.obj, which exists beside it, so
 // the loader's dispatch to an imported mesh is reached as well as its refusals.
 

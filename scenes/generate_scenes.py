@@ -1,5 +1,5 @@
 #!/usr/bin/env python3
-"""Generate the example scenes of libdirectlight (SCENE_FORMAT.md, version 1).
+"""Generate the example scenes of libdirectlight (docs/scene_format.md, version 1).
 
 Writes cornell2.json, cornell2_anim.json, cornell32.json, spheres.json, sunroom.json,
 cornell-box.json (which imports cornell-box-original/CornellBox-Original.obj), figure10.json and
@@ -10,7 +10,7 @@ Standard library only and deterministic: running it twice gives identical files.
 
     python3 scenes/generate_scenes.py
 
-Conventions (SCENE_FORMAT.md): right-handed, +y up, linear Rec.709 RGB, degrees. A triangle's
+Conventions (docs/scene_format.md): right-handed, +y up, linear Rec.709 RGB, degrees. A triangle's
 front is (v1 - v0) x (v2 - v0), a quad's front is edge1 x edge2; one-sided luminaires emit only
 to the front, so every ceiling luminaire below is built (and checked) to face -y.
 """

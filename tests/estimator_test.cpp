@@ -1,5 +1,5 @@
-// Statistical tests of the direct-lighting estimators (STYLE.md practices 7 and 8), on rendered
-// films and at single shading points:
+// Statistical tests of the direct-lighting estimators, never by eye (tests/test_support.h: z-tests
+// with the samples' own variance, Sidak-corrected), on rendered films and at single shading points:
 //   1. union and sun+union, with every alpha strategy and the false-zero guard, agree with
 //      per-light on every paper scene: the image mean and 20 probe pixels, per channel; so does
 //      union with K = 4 shadow rays (and, on cornell2, per-light with K = 4 against K = 1); so do

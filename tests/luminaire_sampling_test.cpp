@@ -1,4 +1,4 @@
-// Statistical tests of the luminaire densities (STYLE.md practice 7). For every density of every
+// Statistical tests of the luminaire densities, never by eye. For every density of every
 // luminaire kind (triangles: area, unit-triangle, spherical; spheres: area, visible, solid-angle;
 // the sun as a cone and as a delta direction), in ordinary and near-degenerate configurations:
 //   1. the pdf integrates to one over the directions it covers (quadrature over a chart);

@@ -1,4 +1,4 @@
-// The JSON scene loader against SCENE_FORMAT.md: every key of the format's example is read with
+// The JSON scene loader against docs/scene_format.md: every key of the format's example is read with
 // the right values and defaults, and every invalid input is refused with a dl::Error whose message
 // is "FILE: ELEMENT: PROBLEM". Each test writes its files to its own temporary folder.
 
