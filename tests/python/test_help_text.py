@@ -1,0 +1,47 @@
+"""--help of dlrender and dlfit names each option's kind of value (INT, FLOAT, FILE, ...), not
+CLI11's TEXT: the tools read every number as text to parse it in plain decimal themselves, so
+CLI11 cannot deduce the type and each option states it (issue 13, item 7)."""
+
+from __future__ import annotations
+
+import re
+import subprocess
+
+import pytest
+
+# Option -> the value name --help must show for it.
+DLRENDER_VALUES = {
+    "scene": "FILE", "--output": "FILE", "--spp": "INT", "--seed": "UINT64", "--threads": "INT",
+    "--frame": "FLOAT", "--frames": "RANGE", "--fps": "FLOAT", "--resolution": "WxH",
+    "--mode": "NAME", "--alpha": "NAME", "--sampler": "NAME", "--tree-leaf-size": "INT",
+    "--shadow-rays": "INT", "--triangle-sampling": "NAME", "--sphere-sampling": "NAME",
+    "--exposure": "FLOAT", "--ocio-config": "FILE", "--display": "NAME", "--view": "NAME",
+    "--variance-out": "FILE", "--reference-data": "FILE", "--reference-pixels": "INT",
+    "--reference-samples": "INT", "--stats-json": "FILE",
+}
+DLFIT_VALUES = {
+    "data": "FILE", "--output": "FILE", "--max-iterations": "INT", "--threads": "INT",
+    "--evaluate": "FILE", "--hold": "NAMES", "--objective": "NAME",
+}
+
+
+def value_names(help_text: str) -> dict[str, str]:
+    """Each option's value name in CLI11's help: `  --spp INT=16  ...`, `  -o,--output FILE  ...`,
+    `  scene FILE REQUIRED  ...`; flags without a value are left out."""
+    names = {}
+    for line in help_text.split("\nExamples:")[0].splitlines():  # the footer's examples are no options
+        match = re.match(r"^  (?:-\w,)?(--[\w-]+|[a-z]+) ([A-Za-z0-9]+)(?:=\S*)?(?: \.\.\.)?(?: REQUIRED)?\b",
+                         line)
+        if match:
+            names[match.group(1)] = match.group(2)
+    return names
+
+
+@pytest.mark.parametrize("tool,expected", [("dlrender", DLRENDER_VALUES), ("dlfit", DLFIT_VALUES)])
+def test_help_names_each_value(tool, expected, dlrender, dlfit):
+    binary = dlrender if tool == "dlrender" else dlfit
+    result = subprocess.run([binary, "--help"], capture_output=True, text=True, timeout=30)
+    assert result.returncode == 0, result.stderr
+    names = value_names(result.stdout)
+    assert names == expected, f"{tool} --help:\n{result.stdout}"
+    assert " TEXT" not in result.stdout, f"{tool} --help still shows TEXT:\n{result.stdout}"
