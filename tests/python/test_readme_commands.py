@@ -36,6 +36,7 @@ import subprocess
 import sys
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Callable
 
 import pytest
 
@@ -121,12 +122,12 @@ def split(command: Command) -> tuple[dict[str, str], list[str]]:
 
 # Why a command is not run: the first rule whose test matches it. Every one needs something a
 # test of the built tools cannot have or must not do.
-SKIPS: list[tuple[str, object]] = [
+SKIPS: list[tuple[str, Callable[[list[str]], bool]]] = [
     ("installs Debian packages as root (apt-get) and builds everything: what CI's own setup does",
      lambda w: "scripts/install-deps.sh" in w),
     ("builds, tests or installs the project itself, which this test runs inside of; CTest's "
      "consumer.install, consumer.find_package and consumer.pkg_config do the install steps with a "
-     "temporary prefix", lambda w: w[0] in ("cmake", "ctest", "pkg-config") or "&&" in w),
+     "temporary prefix", lambda w: w[0] in ("cmake", "ctest", "pkg-config")),
     ("runs libFuzzer for minutes against the fuzz build (cmake --preset fuzz)",
      lambda w: w[0].endswith("scripts/fuzz.sh")),
     ("needs a running Dask scheduler (a farm)", lambda w: "--scheduler" in w),
@@ -134,10 +135,24 @@ SKIPS: list[tuple[str, object]] = [
 ]
 
 
+def parts(words: list[str]) -> list[list[str]]:
+    """The commands of an `a && b` list, in order."""
+    out: list[list[str]] = [[]]
+    for word in words:
+        if word == "&&":
+            out.append([])
+        else:
+            out[-1].append(word)
+    assert all(out), f"an empty command in {shlex.join(words)}"
+    return out
+
+
 def skip_reason(words: list[str]) -> str | None:
-    for reason, matches in SKIPS:
-        if matches(words):
-            return reason
+    """Why the command (or one of an `&&` list) is not run, or None."""
+    for part in parts(words):
+        for reason, matches in SKIPS:
+            if matches(part):
+                return reason
     return None
 
 
@@ -243,19 +258,20 @@ def workspaces(dlrender, dlfit, tmp_path_factory):
 @pytest.mark.parametrize("command", _params())
 def test_readme_command(command: Command, workspaces, dlrender, dlfit):
     assignments, words = split(command)
-    words = scale(words)
     cwd = workspaces(command.block)
     env = {k: v for k, v in os.environ.items() if k != "OCIO"}
-    env.update(assignments)
+    env.update(assignments)  # as the shell does, for every command of an && list
     env["PATH"] = f"{cwd / '.venv' / 'bin'}{os.pathsep}{env.get('PATH', '')}"
     env["DLRENDER"], env["DLFIT"] = str(dlrender), str(dlfit)
-    result = subprocess.run(words, cwd=cwd, env=env, capture_output=True, text=True,
-                            timeout=TIMEOUT)
-    shown = f"README line {command.line}: {shlex.join(words)}\nstderr:\n{result.stderr[-3000:]}"
-    assert result.returncode == 0, f"exit status {result.returncode}; {shown}"
-    assert "error:" not in result.stderr, shown
-    for output in outputs(words):
-        assert glob.glob(str(cwd / as_glob(output))), f"{output} was not written; {shown}"
+    for part in parts(words):
+        part = scale(part)
+        result = subprocess.run(part, cwd=cwd, env=env, capture_output=True, text=True,
+                                timeout=TIMEOUT)
+        shown = f"README line {command.line}: {shlex.join(part)}\nstderr:\n{result.stderr[-3000:]}"
+        assert result.returncode == 0, f"exit status {result.returncode}; {shown}"
+        assert "error:" not in result.stderr, shown
+        for output in outputs(part):
+            assert glob.glob(str(cwd / as_glob(output))), f"{output} was not written; {shown}"
 
 
 def test_the_readme_has_commands_of_every_tool():
@@ -286,3 +302,6 @@ def test_the_convention():
     assert scale(["dlbatch", "render", "s.json", "--", "--spp", "64"]) == [
         "dlbatch", "render", "s.json", "--", "--spp", "4", "--resolution", "32x24"]
     assert outputs(["dlbatch", "render", "s.json", "-o", "r/s.####.exr", "--", "-o", "x"]) == ["r/s.####.exr"]
+    assert parts(["mkdir", "out", "&&", "dlrender", "a.json"]) == [["mkdir", "out"], ["dlrender", "a.json"]]
+    assert skip_reason(["dlrender", "a.json", "&&", "cmake", "--build", "x"]) is not None
+    assert skip_reason(["mkdir", "out", "&&", "dlrender", "a.json"]) is None
