@@ -465,7 +465,6 @@ ERROR_CASES = [
     _output_case("output-gif", "out.gif"),
     _output_case("output-no-extension", "out"),
     _output_case("output-exr-txt", "out.exr.txt"),
-    _output_case("output-folder-missing", "no/such/folder/out.exr"),
     _output_case("output-folder-is-a-file", "plain-file/out.png"),
 ]
 
@@ -511,9 +510,12 @@ def test_error(error_runs, case):
     assert sorted(p.name for p in (folder / "tiny").iterdir()) == ["tiny.json"]
 
 
-def test_error_missing_output_folder_is_not_created(error_runs):
-    *_, folder, _ = error_runs["output-folder-missing"]
-    assert not (folder / "no").exists()
+def test_missing_output_folders_are_made(dlrender, tiny_scene, tmp_path):
+    """A missing folder is made when the image is written (more in test_output_folders.py)."""
+    out = tmp_path / "no" / "such" / "folder" / "out.exr"
+    result = run(dlrender, tiny_scene, "-o", out, "--spp", 1, "-q")
+    assert result.returncode == 0, result.stderr
+    assert out.is_file() and temp_leftovers(out.parent) == []
 
 
 def test_failed_render_keeps_the_previous_output(dlrender, tiny_description, tmp_path):

@@ -763,14 +763,15 @@ def test_bad_flag_is_refused(farm, id):
     assert files_in(r.out) == []
 
 
-declare("bad-output-missing-folder", lambda c: [c.scene, "-o", c.out / "no/such/folder/a.exr",
-                                                "--spp", 1])
+declare("bad-output-folder-under-a-file", lambda c: [c.scene, "-o", c.scene / "no/such/a.exr",
+                                                     "--spp", 1])
 declare("bad-output-extension", lambda c: [c.scene, "-o", c.out / "a.bmp", "--spp", 1])
 declare("bad-output-unwritable", lambda c: [c.scene, "-o", "/proc/dlrender-test.exr", "--spp", 1])
 
 
 @pytest.mark.parametrize("id, names", [
-    ("missing-folder", ["-o", "no/such/folder"]),
+    # A missing folder is made (test_output_folders.py); one under a file cannot be.
+    ("folder-under-a-file", ["-o", "is not a folder"]),
     ("extension", ["-o", "a.bmp"]),
     # /proc takes no new files even from root, whom permission bits do not stop.
     ("unwritable", ["/proc/dlrender-test.exr"]),

@@ -404,8 +404,9 @@ REFUSALS = [
     Refusal("reference-no-frame-number",
             ["--frames", "1-3", "--reference-data", "{dir}/ref.dlref"],
             ["--reference-data", "{dir}/ref.dlref", "####"]),
-    Refusal("reference-missing-folder", ["--reference-data", "{dir}/no/such/ref.dlref"],
-            ["--reference-data", "{dir}/no/such"]),
+    # A missing folder is made (test_output_folders.py); one under a file cannot be.
+    Refusal("reference-folder-under-a-file", ["--reference-data", "{dir}/tiny.json/no/ref.dlref"],
+            ["--reference-data", "{dir}/tiny.json", "is not a folder"]),
     Refusal("reference-pixels-zero",
             ["--reference-data", "{dir}/r.dlref", "--reference-pixels", "0"],
             ["--reference-pixels", "0"]),
