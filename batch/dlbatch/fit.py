@@ -369,8 +369,8 @@ def heldout_prediction(settings: FitSettings, fitted: dict[str, Any], job: Job,
 
 def measure(settings: FitSettings, truth: Job, renders: dict[tuple[str, int], Job],
             missing: dict[str, set[int]]) -> fit_report.Measurements:
-    """Each frame's errors of every render against its ground truth (one oiiotool run per
-    frame reads each image once; frames in parallel), what the ground truth's own noise adds
+    """Each frame's errors of every render against its ground truth (each image read once;
+    frames in parallel), what the ground truth's own noise adds
     to them, and every render time."""
     keys = list(renders)
 

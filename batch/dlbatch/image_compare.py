@@ -1,6 +1,6 @@
-"""Image errors against a ground truth. Per frame, one oiiotool run reads the ground truth, its
-variance image and every render of that frame (dlbatch.images: each image's pixels once), and
-numpy measures each render:
+"""Image errors against a ground truth. Per frame, OpenImageIO reads the ground truth, its
+variance image and every render of that frame (dlbatch.images: each image's pixels once, one
+render in memory beside the ground truth), and numpy measures each render:
 
 * MSE: the mean over pixels and channels of (img - ref)^2;
 * relMSE: the mean over pixels and channels of (img - ref)^2 / (ref^2 + 0.01), the relative MSE
@@ -85,17 +85,15 @@ def _check(image: Image, truth: Image) -> None:
         raise ImageCompareError(f"{image.path} has NaN or infinite pixels")
 
 
-def compare_frame(truth: str, renders: list[str], variance: str | None = None,
-                  oiiotool: str = "oiiotool", timeout: float = 600) -> FrameErrors:
+def compare_frame(truth: str, renders: list[str], variance: str | None = None) -> FrameErrors:
     """The errors of each of ``renders`` against ``truth`` and, if ``variance`` is given,
-    what the ground truth's noise adds to them; one oiiotool run, one image in memory beside
-    the ground truth."""
+    what the ground truth's noise adds to them; one image in memory beside the ground
+    truth."""
     paths = [truth, *([variance] if variance is not None else []), *renders]
     noise = None
     measured = []
     try:
-        with closing(iter_images(paths, metadata=False, oiiotool=oiiotool,
-                                 timeout=timeout)) as images:
+        with closing(iter_images(paths, metadata=False)) as images:
             reference = next(images)
             _check(reference, reference)
             if variance is not None:
