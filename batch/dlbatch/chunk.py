@@ -1,27 +1,32 @@
 """One chunk of a job, as a Dask worker runs it: one dlrender process over a few frames.
 
 This module is the only dlbatch code that runs on workers. It uses nothing but the standard
-library, and dlbatch sends its functions to the workers by value (cloudpickle), so a farm worker
-needs Python, distributed, the dlrender binary and oiiotool (to read the frames back), not
-dlbatch. For the same reason results and
-errors are plain dicts and RuntimeErrors, never classes of this module.
+library and, to read the frames back, OpenImageIO's Python bindings (imported where they are
+used); dlbatch sends its functions to the workers by value (cloudpickle), so a farm worker
+needs Python, distributed, the OpenImageIO package and the dlrender binary, not dlbatch. For
+the same reason results and errors are plain dicts and RuntimeErrors, never classes of this
+module.
 
 Every try of a chunk has a log file of its own in the job's log folder (which, like the output
 folder, must be visible to the workers): the try number comes from creating that file
 exclusively, so a retry, whether Dask retries after an error or reschedules after the worker
 died, knows it is one and what the tries before it did.
 
+With --skip-existing, and on every retry, a frame whose image is there is skipped only if it
+reads back whole and is what this run would write (its dl: metadata against dlrender's own
+answer: frames_to_skip); the others are rendered again, and the result says why.
+
 The outcome of a try:
 
-* dlrender exited 0, and every frame it wrote or skipped reads back as a whole image (oiiotool
-  reads all its pixels; reference data must exist): returns a ChunkResult. A frame that does
-  not is undone, however dlrender exited: a file positively incomplete is removed, and the try
-  fails as below.
+* dlrender exited 0, and every frame it wrote or dlbatch skipped reads back as a whole image
+  (OpenImageIO decodes all its pixels; reference data must exist): returns a ChunkResult. A
+  frame that does not is undone, however dlrender exited: a file positively incomplete is
+  removed, and the try fails as below.
 * dlrender exited 2 (a usage error: a bad flag, an unusable output folder): no try would do
   better; returns a ChunkResult with ``usage_error`` set, so that Dask does not retry it.
 * anything else (exit 1, a signal, killed after the timeout, a frame undone): raises
-  RuntimeError, which Dask retries up to the job's ``--retries``; retries pass
-  ``--skip-existing`` to dlrender, so the frames already written whole are kept.
+  RuntimeError, which Dask retries up to the job's ``--retries``; retries skip the frames
+  already written whole (reference data: dlrender's ``--skip-existing``).
 """
 
 from __future__ import annotations
@@ -35,6 +40,7 @@ import signal
 import socket
 import subprocess
 import sys
+import tempfile
 import time
 from pathlib import Path
 from typing import Any, TypedDict
@@ -77,6 +83,10 @@ class ChunkResult(TypedDict):
     log: str  # this try's log file
     error: str  # "" when every frame is done
     usage_error: bool
+    # Frames whose files were there but are not what this run writes (--skip-existing and
+    # retries), re-rendered or tried: frame -> the first difference, e.g. "dl:spp 16 !=
+    # requested 64"
+    rerendered: dict[int, str]
 
 
 def chunk_error(message: str, result: ChunkResult) -> RuntimeError:
@@ -140,6 +150,7 @@ _SKIPPED = re.compile(r"^dlrender: frame (\S+): (.+) exists, skipped$")
 _FRAME_ERROR = re.compile(r"^dlrender: error: frame (\S+): (.*)$")
 _ERROR = re.compile(r"^dlrender: error: (.*)$")
 _PID = re.compile(r"^dlbatch: dlrender pid (\d+)$")
+_RERENDER = re.compile(r"^dlbatch: frame (\S+): (.+), re-rendering$")
 _ENDED = re.compile(r"^dlbatch: .* \(ran ([0-9.]+) s\)$")
 
 
@@ -150,6 +161,7 @@ class _TryLog(TypedDict):
     errors: list[str]  # "dlrender: error:" lines that name no frame
     pids: list[int]
     seconds: float  # the dlrender process's wall time, 0 if the try never finished
+    rerendered: dict[int, str]  # frames there but not what the run writes -> why
 
 
 def _frame_number(text: str) -> int | None:
@@ -162,7 +174,8 @@ def _frame_number(text: str) -> int | None:
 def read_log(text: str, file_to_frame: dict[str, int]) -> _TryLog:
     """The frames a try's log says were written, skipped or failed, and dlrender's pids."""
     log: _TryLog = {"wrote": [], "skipped": [], "failed": {}, "errors": [], "pids": [],
-                    "seconds": 0.0}
+                    "seconds": 0.0, "rerendered": {}}
+    frame_to_file = {frame: file for file, frame in file_to_frame.items()}
     for line in text.splitlines():
         if m := _WROTE.match(line):
             if (frame := file_to_frame.get(m.group(1))) is not None:
@@ -179,6 +192,10 @@ def read_log(text: str, file_to_frame: dict[str, int]) -> _TryLog:
             log["pids"].append(int(m.group(1)))
         elif m := _ENDED.match(line):
             log["seconds"] += float(m.group(1))
+        elif m := _RERENDER.match(line):
+            if (frame := _frame_number(m.group(1))) is not None:
+                log["rerendered"][frame] = m.group(2).removeprefix(
+                    f"{frame_to_file.get(frame, '')}: ")
     return log
 
 
@@ -197,7 +214,6 @@ def _read_stats(path: Path) -> list[dict[str, Any]]:
 # pixels of a file cut inside these, so they are checked apart.
 _TRAILERS = {".png": b"\x00\x00\x00\x00IEND\xaeB`\x82", ".jpg": b"\xff\xd9",
              ".jpeg": b"\xff\xd9"}
-_READ_BACK_TIMEOUT = 600.0  # seconds for oiiotool to read one chunk's frames
 
 
 def _trailer_missing(path: Path) -> bool:
@@ -212,32 +228,75 @@ def _trailer_missing(path: Path) -> bool:
         return True
 
 
-def _oiiotool_error(oiiotool: str, paths: list[str]) -> tuple[str, bool] | None:
-    """None when oiiotool reads every pixel of every one of ``paths`` (--stats reads them all;
-    --info alone reads only the header, which a truncated file still has), else its words and
-    whether they are a verdict on the files (not a timeout or an oiiotool that cannot run)."""
+def _words(text: str) -> str:
+    return " ".join(text.split())
+
+
+class FrameFile(TypedDict):
+    """An image file as read back whole: what the skip check compares."""
+
+    width: int
+    height: int
+    channels: int
+    type: str  # pixel type in the file: "float", "half", "uint8", "uint16"
+    meta: dict[str, Any]  # its dl: metadata (dl_metadata)
+
+
+def dl_metadata(attributes: dict[str, Any]) -> dict[str, Any]:
+    """The dl: keys dlrender wrote, from an image's attributes: EXR keeps them as typed
+    attributes, PNG as text chunks (strings), TIFF and JPEG as "key=value" lines of the
+    ImageDescription (lib/src/oiio_image.cpp), which take precedence where present (a JPEG
+    reader also makes attributes of its comment's "name: value", with mangled names)."""
+    meta = {k: v for k, v in attributes.items()
+            if k.startswith("dl:") and "=" not in k and "\n" not in k}
+    description = attributes.get("ImageDescription")
+    if isinstance(description, str):
+        for line in description.splitlines():
+            key, sep, value = line.partition("=")
+            if sep and key.startswith("dl:"):
+                meta[key] = value
+    return meta
+
+
+def read_frame_file(path: str) -> tuple[FrameFile | None, str, bool]:
+    """``path`` read back with OpenImageIO, every pixel decoded: (the file, "", _) when it is
+    whole, else (None, why, whether that is a verdict on the file rather than on this machine:
+    OpenImageIO's Python package missing here is not)."""
     try:
-        result = subprocess.run([oiiotool, "--stats", *paths], stdin=subprocess.DEVNULL,
-                                stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True,
-                                errors="replace", timeout=_READ_BACK_TIMEOUT)
-    except subprocess.TimeoutExpired:
-        return f"oiiotool still reading after {_READ_BACK_TIMEOUT:g} s", False
-    except OSError as e:
-        return f"cannot run {oiiotool}: {e.strerror or e}", False
-    if result.returncode == 0:
-        return None
-    lines = [line.strip() for line in result.stderr.splitlines() if line.strip()]
-    return next((line for line in lines if "ERROR" in line),
-                lines[0] if lines else f"oiiotool exited with status {result.returncode}"), True
+        import OpenImageIO as oiio
+    except ImportError as e:
+        return None, (f"cannot read it back: OpenImageIO's Python package is not installed on "
+                      f"{socket.gethostname()} ({e})"), False
+    image_input = oiio.ImageInput.open(path)
+    if image_input is None:
+        return None, f"not a complete image: {_words(oiio.geterror()) or 'cannot open it'}", True
+    try:
+        spec = image_input.spec()
+        pixels = image_input.read_image(0, 0, 0, spec.nchannels, "float")
+        # A decoder may hand back what it decoded before an error: the error decides.
+        error = _words(image_input.geterror())
+        if pixels is None or error:
+            return None, f"not a complete image: {error or 'no pixels read'}", True
+        attributes = {a.name: a.value for a in spec.extra_attribs}
+    finally:
+        image_input.close()
+    return {"width": spec.width, "height": spec.height, "channels": spec.nchannels,
+            "type": str(spec.format), "meta": dl_metadata(attributes)}, "", True
 
 
 def check_frames(files: dict[int, str], images: bool) -> dict[int, tuple[str, bool]]:
     """The frames of ``files`` that are not complete on disk: frame -> (why, whether the file
     is positively incomplete, so that it should go). A frame must be a non-empty regular file
-    and, when ``images``, an image whose every pixel oiiotool reads (and, for PNG and JPEG,
-    whose last bytes are there); other files (.dlref) are only checked to exist."""
+    and, when ``images``, an image whose every pixel OpenImageIO decodes (and, for PNG and
+    JPEG, whose last bytes are there); other files (.dlref) are only checked to exist."""
+    return read_back(files, images)[0]
+
+
+def read_back(files: dict[int, str],
+              images: bool) -> tuple[dict[int, tuple[str, bool]], dict[int, FrameFile]]:
+    """check_frames' verdicts, and the images that are whole, as read."""
     bad: dict[int, tuple[str, bool]] = {}
-    present: dict[int, str] = {}
+    whole: dict[int, FrameFile] = {}
     for frame, file in files.items():
         path = Path(file)
         if not path.is_file():
@@ -246,24 +305,162 @@ def check_frames(files: dict[int, str], images: bool) -> dict[int, tuple[str, bo
             bad[frame] = (f"{file}: empty", True)
         elif images and _trailer_missing(path):
             bad[frame] = (f"{file}: not a complete image (it ends early)", True)
-        else:
-            present[frame] = file
-    if not images or not present:
-        return bad
-    oiiotool = shutil.which("oiiotool")
-    if oiiotool is None:  # cannot tell: say so, and leave the files alone
-        for frame, file in present.items():
-            bad[frame] = (f"{file}: cannot read it back: oiiotool is not on PATH on "
-                          f"{socket.gethostname()}", False)
-        return bad
-    # One oiiotool run for the chunk; one per frame only to name the bad ones.
-    if _oiiotool_error(oiiotool, list(present.values())) is not None:
-        for frame, file in present.items():
-            if (error := _oiiotool_error(oiiotool, [file])) is not None:
-                why, verdict = error
-                bad[frame] = (f"{file}: " + ("not a complete image: " if verdict else
-                                             "cannot read it back: ") + why, verdict)
-    return dict(sorted(bad.items()))
+        elif images:
+            image, why, verdict = read_frame_file(file)
+            if image is None:
+                bad[frame] = (f"{file}: {why}", verdict)
+            else:
+                whole[frame] = image
+    return dict(sorted(bad.items())), whole
+
+
+# ------------------------------------------------------------------------------------------------
+# --skip-existing: an existing frame is skipped only if it is what this run would write.
+#
+# What this run would write is asked of dlrender itself, not rebuilt here: one dlrender run of
+# the frames in question with the chunk's own flags, at 1x1 pixel, into a temporary folder (the
+# probe). Its dl: metadata has the scene's hash, each flag's value with dlrender's defaults
+# filled in, and what --mode auto resolves to; its pixel type follows --half. An existing frame
+# must have every dl: key the probe has, with the same value, and no other, except these:
+
+_NOT_COMPARED = {
+    "dl:renderTimeSeconds",  # a measurement
+    "dl:commandLine",  # paths, --threads, --stats-json differ from run to run
+    "dl:scene",  # the scene's path: dl:sceneHash says whether its bytes are the same
+}
+# The probe's own size (1x1) says nothing: the size is compared with --resolution when this run
+# gives one; without it, the scene decides it (dl:sceneHash), so a frame rendered with
+# --resolution (its dl:commandLine says so) is not the scene's own size.
+_RESOLUTION = re.compile(r"(?:^| )--resolution[ =](\S+)")
+# Flags of the chunk's dlrender command that the probe leaves out: it writes nothing but its
+# 1x1 images (the value of each follows it, or is joined with '=').
+_PROBE_DROPS = ("--resolution", "--variance-out", "--reference-data")
+
+
+def _flag_value(extra: list[str], flag: str) -> str | None:
+    """The value of the last ``flag`` in ``extra`` (``--flag V`` or ``--flag=V``)."""
+    value = None
+    for i, arg in enumerate(extra):
+        if arg == flag and i + 1 < len(extra):
+            value = extra[i + 1]
+        elif arg.startswith(flag + "="):
+            value = arg[len(flag) + 1:]
+    return value
+
+
+def _without_flags(extra: list[str], flags: tuple[str, ...]) -> list[str]:
+    kept: list[str] = []
+    skip_next = False
+    for arg in extra:
+        if skip_next:
+            skip_next = False
+        elif arg in flags:
+            skip_next = True
+        elif not arg.startswith(tuple(f + "=" for f in flags)):
+            kept.append(arg)
+    return kept
+
+
+def frame_list(frames: list[int]) -> str:
+    """``frames`` as dlrender's --frames reads them, runs of consecutive frames as ``a-b``."""
+    parts: list[str] = []
+    i = 0
+    while i < len(frames):
+        j = i
+        while j + 1 < len(frames) and frames[j + 1] == frames[j] + 1:
+            j += 1
+        parts.append(str(frames[i]) if j == i else f"{frames[i]}-{frames[j]}")
+        i = j + 1
+    return ",".join(parts)
+
+
+def _shown(value: Any) -> str:
+    return f"{value:g}" if isinstance(value, float) else str(value)
+
+
+def mismatch(existing: FrameFile, wanted: FrameFile, resolution: str | None) -> str | None:
+    """None when ``existing`` is what the probe ``wanted`` says this run writes (at the size
+    ``resolution``, WxH, if the run gives one), else the first difference, e.g.
+    "dl:spp 16 != requested 64"."""
+    have, want = existing["meta"], wanted["meta"]
+    if not have:
+        return "no dl: metadata (not written by dlrender)"
+    for key in sorted(want.keys() - _NOT_COMPARED):
+        if key not in have:
+            return f"no {key} (requested {_shown(want[key])})"
+        if have[key] != want[key]:
+            return f"{key} {_shown(have[key])} != requested {_shown(want[key])}"
+    for key in sorted(have.keys() - want.keys() - _NOT_COMPARED):
+        return f"{key} {_shown(have[key])}, which this run does not write"
+    if (existing["type"], existing["channels"]) != (wanted["type"], wanted["channels"]):
+        return (f"{existing['channels']} channels of {existing['type']} != requested "
+                f"{wanted['channels']} of {wanted['type']}")
+    size = f"{existing['width']}x{existing['height']}"
+    if resolution is not None:
+        if size != resolution:
+            return f"{size} pixels != requested --resolution {resolution}"
+    elif m := _RESOLUTION.search(str(have.get("dl:commandLine", ""))):
+        return f"rendered with --resolution {m.group(1)}, this run asks for the scene's size"
+    return None
+
+
+def _probe(spec: ChunkSpec, frames: list[int], log: Any) -> tuple[dict[int, FrameFile], str]:
+    """What dlrender writes for ``frames`` with the chunk's flags (see above): frame -> its
+    probe image, and dlrender's error if it wrote not all of them. The command and its output
+    go to the try's ``log``."""
+    suffix = Path(spec["output"]).suffix
+    with tempfile.TemporaryDirectory(prefix="dlbatch-probe-") as folder:
+        pattern = os.path.join(folder, "probe.#####" + suffix)
+        command = [spec["dlrender"], spec["scene"], "--frames", frame_list(frames), "-o",
+                   pattern, "--resolution", "1x1", "--threads", "1", "-q",
+                   *_without_flags(spec["extra"], _PROBE_DROPS)]
+        log.write("dlbatch: what this run writes, asked of dlrender: " + " ".join(command) + "\n")
+        try:
+            result = subprocess.run(command, stdin=subprocess.DEVNULL, capture_output=True,
+                                    text=True, errors="replace", timeout=spec["timeout"],
+                                    start_new_session=True, preexec_fn=_child_setup())
+            output, status = result.stderr + result.stdout, f"exit status {result.returncode}"
+        except subprocess.TimeoutExpired:
+            output, status = "", f"still running at the {spec['timeout']:g} s timeout"
+        except OSError as e:
+            output, status = "", f"cannot run {spec['dlrender']}: {e.strerror or e}"
+        for line in output.splitlines():
+            log.write(f"dlbatch: probe: {line}\n")
+        wanted: dict[int, FrameFile] = {}
+        for frame in frames:
+            image, _, _ = read_frame_file(expand_pattern(pattern, frame))
+            if image is not None:
+                wanted[frame] = image
+    errors = [line for line in output.splitlines() if line.startswith("dlrender: error: ")]
+    return wanted, (errors[-1][len("dlrender: error: "):] if errors else status)
+
+
+def frames_to_skip(spec: ChunkSpec, files: dict[int, str], log: Any
+                   ) -> tuple[list[int], dict[int, str]]:
+    """Of the chunk's frames, those whose files are whole and what this run would write
+    (skipped), and those whose files are there but are not (frame -> why: re-rendered). Each
+    decision is a line of the try's ``log``."""
+    existing = {f: file for f, file in files.items() if Path(file).is_file()}
+    if not existing:
+        return [], {}
+    bad, whole = read_back(existing, images=True)
+    rerender = {f: why.removeprefix(f"{files[f]}: ") for f, (why, _) in bad.items()}
+    skip: list[int] = []
+    if whole:
+        wanted, error = _probe(spec, sorted(whole), log)
+        resolution = _flag_value(spec["extra"], "--resolution")
+        for frame in sorted(whole):
+            if frame not in wanted:
+                rerender[frame] = f"cannot tell what this run writes (dlrender: {error})"
+            elif (why := mismatch(whole[frame], wanted[frame], resolution)) is not None:
+                rerender[frame] = why
+            else:
+                skip.append(frame)
+    for frame in skip:
+        log.write(f"dlbatch: frame {frame}: {files[frame]} is what this run writes, skipped\n")
+    for frame, why in sorted(rerender.items()):
+        log.write(f"dlbatch: frame {frame}: {files[frame]}: {why}, re-rendering\n")
+    return skip, dict(sorted(rerender.items()))
 
 
 # ------------------------------------------------------------------------------------------------
@@ -338,6 +535,7 @@ def run_chunk(spec: ChunkSpec) -> ChunkResult:
     frames = spec["frames"]
     files = {frame: expand_pattern(spec["output"], frame) for frame in frames}
     file_to_frame = {file: frame for frame, file in files.items()}
+    images = spec["output_flag"] == "-o"
     if not log_dir.is_dir():
         raise RuntimeError(f"the log folder {log_dir} is not there on {socket.gethostname()}: "
                            "the output and log folders must be shared with every worker")
@@ -346,6 +544,7 @@ def run_chunk(spec: ChunkSpec) -> ChunkResult:
     # What the earlier tries of this chunk did: frames they wrote count as this job's, their
     # render times add up, and the temporary files of a dlrender killed mid-write go.
     earlier_wrote: set[int] = set()
+    rerendered: dict[int, str] = {}
     unfinished: list[str] = []
     render_seconds = 0.0
     process_seconds = 0.0
@@ -356,6 +555,7 @@ def run_chunk(spec: ChunkSpec) -> ChunkResult:
         except OSError:
             continue
         earlier_wrote.update(earlier["wrote"])
+        rerendered.update(earlier["rerendered"])
         process_seconds += earlier["seconds"]
         if earlier["pids"] and not earlier["seconds"]:
             unfinished.append(f"try {n} did not finish (its worker died?); it wrote frames "
@@ -370,55 +570,47 @@ def run_chunk(spec: ChunkSpec) -> ChunkResult:
     stats_path = log_dir / f"{spec['label']}.try{attempt}.stats.json"
     stats_path.unlink(missing_ok=True)
     skip = spec["skip_existing"] or attempt > 1
-    command = [spec["dlrender"], spec["scene"], "--frames", spec["frames_spec"],
-               spec["output_flag"], spec["output"], "--stats-json", str(stats_path)]
-    if spec["threads"] is not None:
-        command += ["--threads", str(spec["threads"])]
-    if skip:
-        command.append("--skip-existing")
-    command += spec["extra"]
-
     host = socket.gethostname()
     worker = _worker_address()
     returncode: int | None = None
     timed_out = False
-    start = time.monotonic()
+    status = "dlrender not run: every frame is there"
+    to_render = list(frames)
+    kept: list[int] = []  # frames dlbatch found there and skipped
     # Append mode: dlbatch's lines and dlrender's output share the file without overwriting.
     with open(log_path, "a", buffering=1, errors="replace") as log:
         log.write(f"dlbatch: chunk {spec['index'] + 1} try {attempt} on {host} "
                   f"({worker or 'no worker'}), {time.strftime('%Y-%m-%d %H:%M:%S')}\n")
         for note in unfinished:
             log.write(f"dlbatch: {note}\n")
-        log.write("dlbatch: " + " ".join(command) + "\n")
-        try:
-            process = subprocess.Popen(command, stdin=subprocess.DEVNULL, stdout=log,
-                                       stderr=subprocess.STDOUT, start_new_session=True,
-                                       preexec_fn=_child_setup())
-        except OSError as e:
-            message = f"cannot run {spec['dlrender']} on {host}: {e.strerror or e}"
-            log.write(f"dlbatch: {message}\n")
-            raise chunk_error(message, _result(spec, attempt, host, worker, None, [], [], {},
-                                              render_seconds, process_seconds, log_path,
-                                              message, False)) from None
-        log.write(f"dlbatch: dlrender pid {process.pid}\n")
-        try:
-            returncode = process.wait(timeout=spec["timeout"])
-        except subprocess.TimeoutExpired:
-            timed_out = True
-            # dlrender's whole session: a wrapper script's children too.
-            try:
-                os.killpg(process.pid, signal.SIGKILL)
-            except ProcessLookupError:
-                pass
-            returncode = process.wait()
-        seconds = time.monotonic() - start
-        process_seconds += seconds
-        status = _describe_status(returncode, timed_out, spec["timeout"])
-        log.write(f"dlbatch: {status} (ran {seconds:.3f} s)\n")
-    if returncode != 0:
-        for file in files.values():
-            for tmp in temporary_files(file, process.pid):
-                tmp.unlink(missing_ok=True)
+        # Images: dlbatch decides what to skip (an existing frame must be what this run
+        # writes), and dlrender renders the rest; reference data: dlrender's --skip-existing.
+        if skip and images:
+            kept, now_rerendered = frames_to_skip(spec, files, log)
+            rerendered.update(now_rerendered)
+            to_render = [f for f in frames if f not in kept]
+        command = [spec["dlrender"], spec["scene"], "--frames",
+                   spec["frames_spec"] if to_render == frames else frame_list(to_render),
+                   spec["output_flag"], spec["output"], "--stats-json", str(stats_path)]
+        if spec["threads"] is not None:
+            command += ["--threads", str(spec["threads"])]
+        if skip and not images:
+            command.append("--skip-existing")
+        command += spec["extra"]
+        if to_render:
+            returncode, timed_out, seconds, pid = _run_dlrender(spec, command, log, host, attempt,
+                                                                worker, render_seconds,
+                                                                process_seconds, log_path)
+            process_seconds += seconds
+            status = _describe_status(returncode, timed_out, spec["timeout"])
+            log.write(f"dlbatch: {status} (ran {seconds:.3f} s)\n")
+            if returncode != 0:
+                for file in files.values():
+                    for tmp in temporary_files(file, pid):
+                        tmp.unlink(missing_ok=True)
+        else:
+            returncode = 0
+            log.write(f"dlbatch: {status}\n")
 
     this_try = read_log(log_path.read_text(errors="replace"), file_to_frame)
     stats = _read_stats(stats_path)
@@ -426,7 +618,7 @@ def run_chunk(spec: ChunkSpec) -> ChunkResult:
     wrote = set(this_try["wrote"])
     wrote.update(f for s in stats if (f := _frame_number(str(s.get("frame")))) is not None)
     rendered = wrote | (earlier_wrote - set(this_try["failed"]))
-    skipped = {f for f in this_try["skipped"] if f in files and f not in rendered}
+    skipped = {f for f in [*this_try["skipped"], *kept] if f in files and f not in rendered}
     failed = {f: why for f, why in this_try["failed"].items() if f in files}
     if returncode == 0 and not timed_out:
         # dlrender exits 0 when it has done every frame: one it neither wrote nor skipped is
@@ -436,8 +628,10 @@ def run_chunk(spec: ChunkSpec) -> ChunkResult:
                 failed[f] = f"{files[f]}: neither written nor skipped by dlrender ({status})"
     # Every frame counted as done must read back whole, else it is not done (the try fails and
     # is retried); a file positively incomplete goes, so that nothing partial keeps its name.
-    unreadable = check_frames({f: files[f] for f in frames if f in rendered or f in skipped},
-                              images=spec["output_flag"] == "-o")
+    # Frames dlbatch skipped were read whole just now.
+    unreadable = check_frames({f: files[f] for f in frames
+                               if (f in rendered or f in skipped) and f not in kept},
+                              images=images)
     if unreadable:
         with open(log_path, "a", errors="replace") as log:
             for f, (why, incomplete) in unreadable.items():
@@ -462,18 +656,52 @@ def run_chunk(spec: ChunkSpec) -> ChunkResult:
     usage_error = returncode == 2 and not timed_out
     result = _result(spec, attempt, host, worker, returncode,
                      [f for f in frames if f in rendered], [f for f in frames if f in skipped],
-                     failed, render_seconds, process_seconds, log_path, error, usage_error)
+                     failed, render_seconds, process_seconds, log_path, error, usage_error,
+                     {f: why for f, why in sorted(rerendered.items()) if f in files})
     if error and not usage_error:
         raise chunk_error(error, result)
     return result
 
 
+def _run_dlrender(spec: ChunkSpec, command: list[str], log: Any, host: str, attempt: int,
+                  worker: str, render_seconds: float, process_seconds: float,
+                  log_path: Path) -> tuple[int, bool, float, int]:
+    """Runs ``command`` with its output in ``log``, killed with its session at the chunk's
+    timeout: (its status, whether it timed out, seconds, pid). A dlrender that cannot start
+    fails the try (raises the chunk's error)."""
+    start = time.monotonic()
+    log.write("dlbatch: " + " ".join(command) + "\n")
+    try:
+        process = subprocess.Popen(command, stdin=subprocess.DEVNULL, stdout=log,
+                                   stderr=subprocess.STDOUT, start_new_session=True,
+                                   preexec_fn=_child_setup())
+    except OSError as e:
+        message = f"cannot run {spec['dlrender']} on {host}: {e.strerror or e}"
+        log.write(f"dlbatch: {message}\n")
+        raise chunk_error(message, _result(spec, attempt, host, worker, None, [], [], {},
+                                          render_seconds, process_seconds, log_path,
+                                          message, False, {})) from None
+    log.write(f"dlbatch: dlrender pid {process.pid}\n")
+    timed_out = False
+    try:
+        returncode = process.wait(timeout=spec["timeout"])
+    except subprocess.TimeoutExpired:
+        timed_out = True
+        # dlrender's whole session: a wrapper script's children too.
+        try:
+            os.killpg(process.pid, signal.SIGKILL)
+        except ProcessLookupError:
+            pass
+        returncode = process.wait()
+    return returncode, timed_out, time.monotonic() - start, process.pid
+
+
 def _result(spec: ChunkSpec, attempt: int, host: str, worker: str, returncode: int | None,
             rendered: list[int], skipped: list[int], failed: dict[int, str],
             render_seconds: float, process_seconds: float, log: Path, error: str,
-            usage_error: bool) -> ChunkResult:
+            usage_error: bool, rerendered: dict[int, str]) -> ChunkResult:
     return {"index": spec["index"], "frames": list(spec["frames"]), "attempt": attempt,
             "host": host, "worker": worker, "returncode": returncode, "rendered": rendered,
             "skipped": skipped, "failed": failed, "render_seconds": render_seconds,
             "process_seconds": process_seconds, "log": str(log), "error": error,
-            "usage_error": usage_error}
+            "usage_error": usage_error, "rerendered": rerendered}

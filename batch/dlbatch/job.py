@@ -4,6 +4,7 @@ results as they complete and accounts for every frame."""
 from __future__ import annotations
 
 import json
+import queue
 import sys
 import time
 from collections import deque
@@ -56,6 +57,9 @@ class ChunkOutcome:
     render_seconds: float = 0.0
     process_seconds: float = 0.0
     worker: str = ""
+    # Frames that were there but are not what this run writes: re-rendered (or tried); frame
+    # -> the first difference, e.g. "dl:spp 16 != requested 64"
+    rerendered: dict[int, str] = field(default_factory=dict)
 
 
 @dataclass
@@ -138,6 +142,8 @@ class Progress:
             print(line, file=self.stream, flush=True)
 
     def chunk(self, outcome: ChunkOutcome) -> None:
+        if outcome.rerendered:  # not what was asked for (skip them): said even with --quiet
+            self.print(rerendered_line(outcome))
         self.finished += 1
         if self.bar is not None:
             self.bar.update(len(outcome.frames))
@@ -149,6 +155,35 @@ class Progress:
     def close(self) -> None:
         if self.bar is not None:
             self.bar.close()
+
+
+def rerendered_line(o: ChunkOutcome) -> str:
+    """One line for the frames of a chunk that were there but not skipped, with the first
+    reason."""
+    frames = sorted(o.rerendered)
+    first = frames[0]
+    more = f" (and {len(frames) - 1} more: see {o.log})" if len(frames) > 1 and o.log else ""
+    what = f"{o.name} frame" if o.name else "frame"
+    return (f"dlbatch: {what}{'s' if len(frames) > 1 else ''} {format_frames(frames)} "
+            f"{'were' if len(frames) > 1 else 'was'} there but not what this run writes, "
+            f"re-rendered: frame {first}: {o.rerendered[first]}{more}")
+
+
+def worker_lost_line(message: dict[str, Any], chunks: dict[str, ChunkSpec]) -> str | None:
+    """The console line for one of the scheduler's "remove-worker" events (``message``) or
+    None when it is not a worker lost: the frames of ``chunks`` (task key -> spec) it was
+    rendering, if any."""
+    if not isinstance(message, dict) or message.get("action") != "remove-worker" or \
+            message.get("expected"):
+        return None
+    worker = message.get("worker", "a worker")
+    lost = [chunks[key] for key in message.get("processing-tasks", ()) if key in chunks]
+    if not lost:
+        return f"dlbatch: worker {worker} died or was lost (it was rendering nothing of ours)"
+    frames = "; ".join((f"{s['name']} frames " if s["name"] else "frames ")
+                       + format_frames(s["frames"]) for s in lost)
+    return (f"dlbatch: worker {worker} died or was lost while rendering {frames}: that try is "
+            f"lost; the chunk is tried again if it has tries left")
 
 
 def _outcome_line(o: ChunkOutcome, finished: int, total: int) -> str:
@@ -176,7 +211,8 @@ def _outcome_from_result(result: ChunkResult, name: str) -> ChunkOutcome:
                         rendered=result["rendered"], skipped=result["skipped"],
                         tries=result["attempt"], error=result["error"], log=result["log"],
                         render_seconds=result["render_seconds"],
-                        process_seconds=result["process_seconds"], worker=result["worker"])
+                        process_seconds=result["process_seconds"], worker=result["worker"],
+                        rerendered=dict(result.get("rerendered", {})))
 
 
 def _outcome_from_error(spec: ChunkSpec, error: BaseException) -> ChunkOutcome:
@@ -255,14 +291,31 @@ def run_jobs(client: Any, jobs: list[Job], progress: Progress, resource: str | N
     outcomes: dict[int, ChunkOutcome] = {}
     start = clock()
     completed = as_completed(raise_errors=False)
+    keys_to_specs: dict[str, ChunkSpec] = {}
+
+    # A worker's death is said when the scheduler sees it, not only in the outcome of its
+    # chunk: the scheduler's "remove-worker" events reach this client through a subscription
+    # (handled in the client's event loop thread, so queued and printed here).
+    events: queue.SimpleQueue = queue.SimpleQueue()
+    try:
+        client.subscribe_topic("all", lambda event: events.put(event[1]))
+        subscribed = True
+    except Exception:  # noqa: BLE001  (a scheduler without events: deaths show per chunk)
+        subscribed = False
+
+    def say_events() -> None:
+        while not events.empty():
+            if line := worker_lost_line(events.get(), keys_to_specs):
+                progress.print(line)
 
     def hand_out() -> None:
         free = max(1, worker_slots(client, resource)) - len(running)
         while waiting and free > 0:
             spec = waiting.popleft()
             # The job's folder name is unique, and so are the task keys.
-            future = client.submit(render_chunk, spec,
-                                   key=f"dlbatch-{Path(spec['log_dir']).name}-{spec['label']}",
+            key = f"dlbatch-{Path(spec['log_dir']).name}-{spec['label']}"
+            keys_to_specs[key] = spec
+            future = client.submit(render_chunk, spec, key=key,
                                    retries=retries[spec["index"]], pure=False,
                                    resources={resource: 1} if resource else None)
             running[future] = spec
@@ -308,15 +361,22 @@ def run_jobs(client: Any, jobs: list[Job], progress: Progress, resource: str | N
                 batch = completed.next_batch(block=True)
             except TimeoutError:
                 batch = completed.next_batch(block=False)
+            say_events()
             if [future for future in batch if finish(future)]:
                 give_up("not run: dlrender refused its command line")
                 refused = True
                 break
             hand_out()
+        say_events()
     except KeyboardInterrupt:
         give_up("interrupted")
         raise
     finally:
+        if subscribed:
+            try:
+                client.unsubscribe_topic("all")
+            except Exception:  # noqa: BLE001  (the client is closing anyway)
+                pass
         progress.close()
     wall = clock() - start
 
