@@ -228,8 +228,10 @@ def _trailer_missing(path: Path) -> bool:
         return True
 
 
-def _words(text: str) -> str:
-    return " ".join(text.split())
+def first_error_line(text: str) -> str:
+    """OpenImageIO's error text as one line: its first (a reader may say the same thing on
+    each of several lines)."""
+    return next((" ".join(line.split()) for line in text.splitlines() if line.strip()), "")
 
 
 class FrameFile(TypedDict):
@@ -258,10 +260,16 @@ def dl_metadata(attributes: dict[str, Any]) -> dict[str, Any]:
     return meta
 
 
+# What dlrender writes at most (kMaxSide, kMaxChannels in lib/src/oiio_image.cpp): a header
+# claiming more is refused before anything is allocated for it.
+MAX_SIDE, MAX_CHANNELS = 16384, 4
+_BAND = 64  # rows decoded at a time: memory stays at 64 rows of the widest frame
+
+
 def read_frame_file(path: str) -> tuple[FrameFile | None, str, bool]:
     """``path`` read back with OpenImageIO, every pixel decoded: (the file, "", _) when it is
-    whole, else (None, why, whether that is a verdict on the file rather than on this machine:
-    OpenImageIO's Python package missing here is not)."""
+    whole, else (None, why, whether that is a verdict on the file, that it is incomplete,
+    rather than on this machine or on a file that is no frame of dlrender's)."""
     try:
         import OpenImageIO as oiio
     except ImportError as e:
@@ -269,19 +277,28 @@ def read_frame_file(path: str) -> tuple[FrameFile | None, str, bool]:
                       f"{socket.gethostname()} ({e})"), False
     image_input = oiio.ImageInput.open(path)
     if image_input is None:
-        return None, f"not a complete image: {_words(oiio.geterror()) or 'cannot open it'}", True
+        why = first_error_line(oiio.geterror()) or "cannot open it"
+        return None, f"not a complete image: {why}", True
     try:
         spec = image_input.spec()
-        pixels = image_input.read_image(0, 0, 0, spec.nchannels, "float")
-        # A decoder may hand back what it decoded before an error: the error decides.
-        error = _words(image_input.geterror())
-        if pixels is None or error:
-            return None, f"not a complete image: {error or 'no pixels read'}", True
+        width, height, channels = spec.width, spec.height, spec.nchannels
+        if not (0 < width <= MAX_SIDE and 0 < height <= MAX_SIDE and
+                0 < channels <= MAX_CHANNELS):
+            return None, (f"not a frame dlrender writes: {width}x{height} pixels of {channels} "
+                          f"channels (at most {MAX_SIDE} a side and {MAX_CHANNELS} channels)"), \
+                False
+        for y in range(spec.y, spec.y + height, _BAND):
+            rows = image_input.read_scanlines(0, 0, y, min(y + _BAND, spec.y + height), 0, 0,
+                                              channels, "float")
+            # A decoder may hand back what it decoded before an error: the error decides.
+            error = first_error_line(image_input.geterror())
+            if rows is None or error:
+                return None, f"not a complete image: {error or 'rows missing'}", True
         attributes = {a.name: a.value for a in spec.extra_attribs}
     finally:
         image_input.close()
-    return {"width": spec.width, "height": spec.height, "channels": spec.nchannels,
-            "type": str(spec.format), "meta": dl_metadata(attributes)}, "", True
+    return {"width": width, "height": height, "channels": channels, "type": str(spec.format),
+            "meta": dl_metadata(attributes)}, "", True
 
 
 def check_frames(files: dict[int, str], images: bool) -> dict[int, tuple[str, bool]]:

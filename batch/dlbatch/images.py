@@ -16,6 +16,8 @@ from typing import Any
 
 import numpy as np
 
+from dlbatch.chunk import first_error_line
+
 
 class ImageReadError(RuntimeError):
     """OpenImageIO could not read an image whole; the message names the file and has
@@ -49,13 +51,13 @@ def read_image(path: str | Path, metadata: bool = True) -> Image:
     name = str(path)
     image_input = oiio.ImageInput.open(name)
     if image_input is None:
-        why = " ".join(oiio.geterror().split()) or "OpenImageIO cannot open it"
+        why = first_error_line(oiio.geterror()) or "OpenImageIO cannot open it"
         raise ImageReadError(f"{name}: {why}")
     try:
         spec = image_input.spec()
         pixels = image_input.read_image(0, 0, 0, spec.nchannels, "float")
         # A decoder may return what it got before an error, so the error decides.
-        error = " ".join(image_input.geterror().split())
+        error = first_error_line(image_input.geterror())
         if pixels is None or error:
             raise ImageReadError(f"{name}: {error or 'OpenImageIO read no pixels'}")
         format_name = image_input.format_name()

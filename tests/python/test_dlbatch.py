@@ -1,6 +1,6 @@
 """End-to-end tests of dlbatch: the real dlrender on real Dask clusters (an embedded
 LocalCluster; a `dask scheduler` and `dask worker` on loopback), tiny renders of
-scenes/cornell2_anim.json, images read back with `oiiotool --info --stats`.
+scenes/cornell2_anim.json, images read back with OpenImageIO (dlbatch.images).
 
 dlbatch runs as `python -m dlbatch` in a session of its own, so that a test that times out can
 kill it with its workers. Starting a LocalCluster costs ~3 s, so the tests share renders where
@@ -21,11 +21,13 @@ from importlib.metadata import entry_points
 from io import StringIO
 from pathlib import Path
 
+import numpy as np
 import psutil
 import pytest
 
 from dlbatch.chunk import expand_pattern, read_log
 from dlbatch.frames import format_frames, parse_frames
+from dlbatch.images import read_image
 from dlbatch.job import ChunkOutcome, Progress, make_chunks
 
 REPO_ROOT = Path(__file__).resolve().parents[2]
@@ -63,14 +65,12 @@ def summary(stderr: str) -> str:
 
 
 def check_images(paths: list[Path], width: int, height: int) -> None:
-    """Every file is a complete image of width x height: oiiotool reads all its pixels."""
-    result = subprocess.run(["oiiotool", "--info", "--stats", *map(str, paths)],
-                            capture_output=True, text=True, timeout=60)
-    assert result.returncode == 0, f"oiiotool cannot read them all: {result.stderr}"
-    headers = re.findall(r"^(\S+)\s+:\s+(\d+) x\s+(\d+), 3 channel", result.stdout, re.M)
-    assert [(Path(p).name, int(w), int(h)) for p, w, h in headers] == \
-        [(p.name, width, height) for p in paths], result.stdout
-    assert result.stdout.count(f"FiniteCount: {width * height} ") == len(paths), result.stdout
+    """Every file is a complete image of width x height: OpenImageIO decodes all its pixels,
+    and they are finite."""
+    for path in paths:
+        image = read_image(path, metadata=False)
+        assert (image.width, image.height, image.channels) == (width, height, 3), path
+        assert np.isfinite(image.pixels).all(), f"{path}: NaN or infinite pixels"
 
 
 def frame_files(folder: Path, frames: list[int]) -> list[Path]:
@@ -248,8 +248,9 @@ def test_rerun_renders_nothing(rendered, dlrender):
 
 def test_worker_killed_mid_chunk(dlrender, tmp_path):
     """SIGKILL to the worker process while its dlrender is between frames 1 and 6 of a chunk:
-    dlrender dies with it, nothing partial is left, Dask reschedules the chunk on the worker
-    the nanny restarts, and the retry keeps frame 1 and renders the rest."""
+    dlrender dies with it, nothing partial is left, the death is said on the console, Dask
+    reschedules the chunk on the worker the nanny restarts, and the retry keeps frame 1 (what
+    the run writes) and renders the rest."""
     out = tmp_path / "out"
     # 6 frames of ~0.4 s at 48 spp on 2 threads: the kill lands well inside the chunk.
     args = render_args(dlrender, out / "shot.####.exr", "1-6", "--chunk", "6", "--workers", "1",
@@ -285,8 +286,17 @@ def test_worker_killed_mid_chunk(dlrender, tmp_path):
     killed = (logs / "chunk001.0001-0006.try1.log").read_text()
     retry = (logs / "chunk001.0001-0006.try2.log").read_text()
     assert "shot.0006.exr" not in killed and "exited" not in killed, killed
-    assert "try 1 did not finish" in retry and "--skip-existing" in retry
-    assert "frame 1: " in retry and "exists, skipped" in retry
+    assert "try 1 did not finish" in retry
+    assert re.search(r"^dlbatch: frame 1: \S+shot.0001.exr is what this run writes, skipped$",
+                     retry, re.M), retry
+    assert "--frames 2-6 " in retry, retry
+    # The death was said when the scheduler saw it, before the retry's outcome.
+    lines = stderr.splitlines()
+    death = [i for i, line in enumerate(lines) if re.fullmatch(
+        r"dlbatch: worker \S+ died or was lost while rendering frames 1-6: that try is lost; "
+        r"the chunk is tried again if it has tries left", line)]
+    done = [i for i, line in enumerate(lines) if "[1/1] frames 1-6 done" in line]
+    assert len(death) == 1 and len(done) == 1 and death[0] < done[0], stderr
 
 
 def test_unwritable_frame_fails_naming_it(dlrender, tmp_path):

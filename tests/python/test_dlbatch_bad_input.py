@@ -185,9 +185,9 @@ sys.exit(run.returncode)
 @pytest.mark.parametrize("fake, ext, why", [
     (silent_dlrender, "exr", "neither written nor skipped by dlrender (dlrender exited with "
                              "status 0)"),
-    (truncating_dlrender, "exr", "not a complete image: oiiotool ERROR: stats : Failed OpenEXR "
-                                 "read"),
-    # Cut in half, a PNG loses its IEND chunk first: dlbatch says so without oiiotool.
+    # OpenImageIO's words follow ("Some scanline chunks were missing or corrupted").
+    (truncating_dlrender, "exr", "shot.0001.exr: not a complete image: "),
+    # Cut in half, a PNG loses its IEND chunk first: dlbatch says so before decoding it.
     (truncating_dlrender, "png", "not a complete image (it ends early) (removed)"),
 ], ids=["exits 0 without writing", "truncates its EXRs", "truncates its PNGs"])
 def test_dlrender_not_done_is_a_failure(dlrender, tmp_path, fake, ext, why):
@@ -204,7 +204,8 @@ def test_dlrender_not_done_is_a_failure(dlrender, tmp_path, fake, ext, why):
     assert files_in(out) == ["logs"], "a frame file was left"
     logs = sorted(out.glob("logs/shot-*/chunk001.*.try*.log"))
     assert [p.name[-8:] for p in logs] == ["try1.log", "try2.log"]
-    assert "--skip-existing" in logs[1].read_text()
+    # Nothing whole was left to skip: the retry renders both frames again.
+    assert "--frames 1-2 " in logs[1].read_text() and "--skip-existing" not in logs[1].read_text()
 
 
 def test_truncated_frames_are_rendered_again(dlrender, tmp_path):
