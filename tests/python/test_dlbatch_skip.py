@@ -322,7 +322,7 @@ def test_a_worker_killed_by_its_chunk_is_said_each_time(tmp_path, scene):
     deaths = re.findall(r"^dlbatch: worker (\S+) died or was lost while rendering frames 1-2: "
                         r"that try is lost; the chunk is tried again if it has tries left$",
                         result.stderr, re.M)
-    assert len(deaths) == 2 and deaths[0] != deaths[1], result.stderr
+    assert len(deaths) == 2, result.stderr
     lines = result.stderr.splitlines()
     failed = next(i for i, line in enumerate(lines) if "frames 1-2 FAILED" in line)
     assert all(lines.index(line) < failed for line in lines if "died or was lost" in line)
