@@ -1,8 +1,8 @@
 """End-to-end tests of `dlbatch fit`: the real dlrender and dlfit on a real LocalCluster, on
 scenes/cornell32.json at 32x24 pixels with little reference data and few samples, and the
 refusals and failures it must report: a bad command line, a failing dlfit, a failed validation
-frame with a failing held-out evaluation. The report's MSEs are checked against oiiotool
---diff, its relMSE and median pixel errors against numpy on the images read back, its held-out
+frame with a failing held-out evaluation. The report's MSEs are checked against OpenImageIO's
+ImageBufAlgo.compare, its relMSE and median pixel errors against numpy on the images read back, its held-out
 prediction against dlfit --evaluate; the conclusion's verdicts against the report's figures.
 
 About 25 s on two idle cores (35 s beside a build): one full run, one run whose dlfit fails, one whose fitted render of
@@ -73,13 +73,17 @@ def metric_summary(report: dict, metric: str) -> dict:
     return report["summary"] if metric == "mse" else report["summary"][metric]
 
 
-def oiiotool_mse(truth: Path, image: Path) -> float:
-    """RMS error squared, from oiiotool --diff: float arithmetic on the files themselves."""
-    result = subprocess.run(["oiiotool", "--fail", "0", "--warn", "0", truth, image, "--diff"],
-                            capture_output=True, text=True, timeout=30)
-    m = re.search(r"^\s*RMS error = (\S+)$", result.stdout, re.M)
-    assert m, result.stdout + result.stderr
-    return float(m[1]) ** 2
+def oiio_mse(truth: Path, image: Path) -> float:
+    """RMS error squared, from OpenImageIO's ImageBufAlgo.compare: its own arithmetic on the
+    files, not dlbatch's numpy."""
+    import OpenImageIO as oiio
+
+    a, b = oiio.ImageBuf(str(image)), oiio.ImageBuf(str(truth))
+    assert a.read() and b.read(), f"{a.geterror()} {b.geterror()}"
+    # Thresholds no pixel reaches: `error` then means that the comparison itself failed.
+    result = oiio.ImageBufAlgo.compare(a, b, 1e30, 1e30)
+    assert not result.error, oiio.geterror()
+    return float(result.rms_error) ** 2
 
 
 # ------------------------------------------------------------------------------------------------
@@ -342,7 +346,7 @@ def test_errors_match_the_images(fitted):
     for image, path, spp, method in ((estimate, paths[2], 1, "estimate"),
                                      (fitted_, paths[3], 4, "fitted")):
         (frame,) = [f for f in entries[spp][method]["per_frame"] if f["frame"] == 2]
-        assert frame["mse"] == pytest.approx(oiiotool_mse(paths[0], path), rel=1e-4)
+        assert frame["mse"] == pytest.approx(oiio_mse(paths[0], path), rel=1e-4)
         error = image.pixels - truth.pixels
         assert frame["relmse"] == pytest.approx(
             np.mean(error ** 2 / (truth.pixels ** 2 + 0.01)), rel=1e-9)
@@ -374,11 +378,8 @@ def test_plot_is_a_png(fitted):
     assert result.returncode == 0, result.stderr
     plot = out / "params.report.png"
     assert plot.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
-    info = subprocess.run(["oiiotool", "--info", plot], capture_output=True, text=True,
-                          timeout=30)
-    assert info.returncode == 0, info.stderr
-    m = re.search(r":\s+(\d+) x\s+(\d+), [34] channel", info.stdout)
-    assert m and (int(m[1]), int(m[2])) == (1500, 420), info.stdout
+    image = read_images(plot)[0]
+    assert (image.width, image.height, image.channels in (3, 4)) == (1500, 420, True)
 
 
 # ------------------------------------------------------------------------------------------------
