@@ -432,15 +432,25 @@ def _probe(spec: ChunkSpec, frames: list[int], log: Any) -> tuple[dict[int, Fram
                    pattern, "--resolution", "1x1", "--threads", "1", "-q",
                    *_without_flags(spec["extra"], _PROBE_DROPS)]
         log.write("dlbatch: what this run writes, asked of dlrender: " + " ".join(command) + "\n")
+        output = ""
         try:
-            result = subprocess.run(command, stdin=subprocess.DEVNULL, capture_output=True,
-                                    text=True, errors="replace", timeout=spec["timeout"],
-                                    start_new_session=True, preexec_fn=_child_setup())
-            output, status = result.stderr + result.stdout, f"exit status {result.returncode}"
-        except subprocess.TimeoutExpired:
-            output, status = "", f"still running at the {spec['timeout']:g} s timeout"
+            process = subprocess.Popen(command, stdin=subprocess.DEVNULL,
+                                       stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
+                                       text=True, errors="replace", start_new_session=True,
+                                       preexec_fn=_child_setup())
         except OSError as e:
-            output, status = "", f"cannot run {spec['dlrender']}: {e.strerror or e}"
+            status = f"cannot run {spec['dlrender']}: {e.strerror or e}"
+        else:
+            try:
+                output = process.communicate(timeout=spec["timeout"])[0]
+                status = f"exit status {process.returncode}"
+            except subprocess.TimeoutExpired:
+                try:  # its whole session, as for a render (a wrapper's children too)
+                    os.killpg(process.pid, signal.SIGKILL)
+                except ProcessLookupError:
+                    pass
+                output = process.communicate()[0]
+                status = f"still running at the {spec['timeout']:g} s timeout"
         for line in output.splitlines():
             log.write(f"dlbatch: probe: {line}\n")
         wanted: dict[int, FrameFile] = {}
