@@ -627,7 +627,8 @@ def run_chunk(spec: ChunkSpec) -> ChunkResult:
         if to_render:
             returncode, timed_out, seconds, pid = _run_dlrender(spec, command, log, host, attempt,
                                                                 worker, render_seconds,
-                                                                process_seconds, log_path)
+                                                                process_seconds, log_path,
+                                                                rerendered)
             process_seconds += seconds
             status = _describe_status(returncode, timed_out, spec["timeout"])
             log.write(f"dlbatch: {status} (ran {seconds:.3f} s)\n")
@@ -692,7 +693,7 @@ def run_chunk(spec: ChunkSpec) -> ChunkResult:
 
 def _run_dlrender(spec: ChunkSpec, command: list[str], log: Any, host: str, attempt: int,
                   worker: str, render_seconds: float, process_seconds: float,
-                  log_path: Path) -> tuple[int, bool, float, int]:
+                  log_path: Path, rerendered: dict[int, str]) -> tuple[int, bool, float, int]:
     """Runs ``command`` with its output in ``log``, killed with its session at the chunk's
     timeout: (its status, whether it timed out, seconds, pid). A dlrender that cannot start
     fails the try (raises the chunk's error)."""
@@ -707,7 +708,7 @@ def _run_dlrender(spec: ChunkSpec, command: list[str], log: Any, host: str, atte
         log.write(f"dlbatch: {message}\n")
         raise chunk_error(message, _result(spec, attempt, host, worker, None, [], [], {},
                                           render_seconds, process_seconds, log_path,
-                                          message, False, {})) from None
+                                          message, False, dict(rerendered))) from None
     log.write(f"dlbatch: dlrender pid {process.pid}\n")
     timed_out = False
     try:

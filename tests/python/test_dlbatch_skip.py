@@ -12,11 +12,13 @@ import json
 import os
 import re
 import signal
+import socket
 import subprocess
 import sys
 from pathlib import Path
 
 import numpy as np
+import psutil
 import pytest
 
 from dlbatch.chunk import (ChunkSpec, FrameFile, dl_metadata, frame_list, mismatch,
@@ -160,6 +162,20 @@ def test_read_frame_file_bounds_what_it_decodes(tmp_path):
                      "meta": {"dl:spp": 3}}
 
 
+def test_read_frame_file_failures(tmp_path, monkeypatch):
+    """Not an image: a verdict (the file can go). No OpenImageIO package on this machine: no
+    verdict on the file, and the message names the host."""
+    (tmp_path / "notes.exr").write_text("not an image\n")
+    image, why, verdict = read_frame_file(str(tmp_path / "notes.exr"))
+    assert image is None and verdict is True and why.startswith("not a complete image: "), why
+    write_exr(tmp_path / "plain.exr", np.ones((2, 2, 3)))
+    monkeypatch.setitem(sys.modules, "OpenImageIO", None)  # import fails
+    image, why, verdict = read_frame_file(str(tmp_path / "plain.exr"))
+    assert image is None and verdict is False
+    assert why.startswith("cannot read it back: OpenImageIO's Python package is not installed "
+                          f"on {socket.gethostname()} ("), why
+
+
 # ------------------------------------------------------------------------------------------------
 # run_chunk with the real dlrender
 
@@ -274,6 +290,46 @@ def test_probe_failing_means_rendering(dlrender, scene, tmp_path):
     assert result["rendered"] == [1]
     assert result["rerendered"] == {1: "cannot tell what this run writes (dlrender: no probe "
                                        "today)"}
+
+
+def test_probe_past_the_timeout_means_rendering(dlrender, scene, tmp_path):
+    """A probe still running at the chunk's --timeout is killed (its whole session: the
+    stand-in's sleep too), and the frames are rendered."""
+    out = tmp_path / "out"
+    out.mkdir()
+    render(dlrender, scene, out / "shot.0001.exr", 1, *TINY)
+    fake = tmp_path / "slow-probe-dlrender"
+    pid_file = tmp_path / "sleep.pid"
+    fake.write_text(f"#!/bin/sh\ncase \"$*\" in *'--resolution 1x1'*) sleep 60 & echo $! > "
+                    f"{pid_file}; wait;; esac\nexec {dlrender} \"$@\"\n")
+    fake.chmod(0o755)
+    spec = spec_for(tmp_path, fake, scene, str(out / "shot.####.exr"), [1], TINY)
+    spec["timeout"] = 1.0
+    result = run_chunk(spec)
+    assert result["rendered"] == [1]
+    assert result["rerendered"] == {1: "cannot tell what this run writes (dlrender: still "
+                                       "running at the 1 s timeout)"}
+    try:  # killed with the probe's session: gone within 5 s (else TimeoutExpired)
+        psutil.Process(int(pid_file.read_text())).wait(timeout=5)
+    except psutil.NoSuchProcess:
+        pass
+
+
+def test_no_dlrender_to_ask(scene, tmp_path):
+    """A dlrender that cannot be run: the probe says so for the frame there, and the try fails
+    naming the binary (Dask retries it)."""
+    out = tmp_path / "out"
+    out.mkdir()
+    write_exr(out / "shot.0001.exr", np.ones((12, 16, 3)))
+    spec = spec_for(tmp_path, tmp_path / "no-dlrender", scene, str(out / "shot.####.exr"), [1],
+                    TINY)
+    with pytest.raises(RuntimeError) as raised:
+        run_chunk(spec)
+    message, result = raised.value.args
+    assert re.fullmatch(r"cannot run \S+/no-dlrender on \S+: No such file or directory",
+                        message), message
+    assert re.fullmatch(r"cannot tell what this run writes \(dlrender: cannot run \S+/"
+                        r"no-dlrender: No such file or directory\)", result["rerendered"][1])
 
 
 # ------------------------------------------------------------------------------------------------
