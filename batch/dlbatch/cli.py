@@ -193,7 +193,10 @@ def _add_job_options(parser: argparse.ArgumentParser, render: bool) -> None:
                           "(default 2)")
     if render:
         job.add_argument("--skip-existing", action="store_true",
-                         help="skip frames already complete on disk (retries always skip them)")
+                         help="skip frames on disk that read back whole and are what this "
+                              "run writes (their dl: metadata, pixel type and size against a "
+                              "1x1 dlrender of the same flags); re-render the others, saying "
+                              "why (retries always skip this way)")
     job.add_argument("--timeout", type=_seconds, metavar="S",
                      help="kill a dlrender run (one try of a chunk) after S seconds")
     job.add_argument("--log-dir", metavar="DIR",
