@@ -176,12 +176,16 @@ def local_cluster(options: LocalOptions, retries: int) -> AbstractContextManager
         cores = machine_cores()
         workers = options.workers or default_workers(cores)
         threads = options.threads if options.threads is not None else max(1, cores // workers)
+        # Without a dashboard the scheduler still serves its HTTP routes (health, metrics), by
+        # default on 8787: a free port instead, so that a second dlbatch (or any Dask) on the
+        # machine does not make it warn on the console.
+        http = {} if options.dashboard is not None else {"dashboard_address": ":0"}
         # A chunk whose worker dies is rescheduled up to `retries` times, like one that fails.
         with dask.config.set({"distributed.scheduler.allowed-failures": retries}):
             cluster = stack.enter_context(LocalCluster(
                 n_workers=workers, threads_per_worker=1, processes=True,
                 resources={RESOURCE: 1}, dashboard_address=options.dashboard,
-                silence_logs=logging.CRITICAL))
+                scheduler_kwargs=http, silence_logs=logging.CRITICAL))
         client = stack.enter_context(Client(cluster))
         return Cluster(client=client,
                        description=f"a LocalCluster of {workers} workers x {threads} dlrender "

@@ -299,6 +299,28 @@ def test_worker_killed_mid_chunk(dlrender, tmp_path):
     assert len(death) == 1 and len(done) == 1 and death[0] < done[0], stderr
 
 
+def test_port_8787_taken(dlrender, tmp_path):
+    """Another Dask (or dlbatch) on the machine holds port 8787, where a scheduler serves its
+    HTTP routes by default: dlbatch's LocalCluster takes a free port, and says nothing of it."""
+    import socket
+
+    holder = socket.socket()
+    holder.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
+    try:
+        holder.bind(("", 8787))
+        holder.listen()
+    except OSError:
+        pass  # taken already: by someone else, which is the case under test
+    try:
+        result = run_dlbatch(*render_args(dlrender, tmp_path / "shot.####.exr", "1-2",
+                                          "--workers", "1"))
+    finally:
+        holder.close()
+    assert result.returncode == 0, result.stderr
+    assert all(line.startswith("dlbatch: ") for line in result.stderr.splitlines()), \
+        result.stderr
+
+
 def test_unwritable_frame_fails_naming_it(dlrender, tmp_path):
     out = tmp_path / "out"
     (out / "shot.0003.exr").mkdir(parents=True)  # a folder where frame 3 goes
