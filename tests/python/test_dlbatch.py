@@ -385,7 +385,9 @@ def scheduler(tmp_path_factory) -> Iterator[str]:
         with open(folder / "scheduler.log", "w") as log:
             processes.append(subprocess.Popen(
                 [bin_dir / "dask", "scheduler", "--host", "127.0.0.1", "--port", "0",
-                 "--no-dashboard", "--scheduler-file", scheduler_file],
+                 # Its HTTP routes on a free port too: 8787 may be another Dask's.
+                 "--no-dashboard", "--dashboard-address", "127.0.0.1:0",
+                 "--scheduler-file", scheduler_file],
                 stdout=log, stderr=subprocess.STDOUT, start_new_session=True))
         deadline = time.monotonic() + 30
         while not scheduler_file.exists() and time.monotonic() < deadline:
