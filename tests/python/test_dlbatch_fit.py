@@ -332,9 +332,9 @@ def test_conclusion_verdicts(median_factor, slower, verdict):
 
 
 def test_errors_match_the_images(fitted):
-    """The MSE is OpenImageIO's ImageBufAlgo.compare over the same files, relMSE and the median pixel error
-    numpy's over the images read back; the renders are what the report says they are:
-    held-out seeds, the ground truth per-light."""
+    """The MSE is OpenImageIO's ImageBufAlgo.compare over the same files, relMSE and the
+    median pixel error numpy's over the images read back; the renders are what the report says
+    they are: held-out seeds, the ground truth per-light."""
     out, result = fitted
     assert result.returncode == 0, result.stderr
     report = json.loads((out / "params.report.json").read_text())
