@@ -2,8 +2,9 @@
 scenes/cornell32.json at 32x24 pixels with little reference data and few samples, and the
 refusals and failures it must report: a bad command line, a failing dlfit, a failed validation
 frame with a failing held-out evaluation. The report's MSEs are checked against OpenImageIO's
-ImageBufAlgo.compare, its relMSE and median pixel errors against numpy on the images read back, its held-out
-prediction against dlfit --evaluate; the conclusion's verdicts against the report's figures.
+ImageBufAlgo.compare, its relMSE and median pixel errors against numpy on the images read
+back, its held-out prediction against dlfit --evaluate; the conclusion's verdicts against the
+report's figures.
 
 About 25 s on two idle cores (35 s beside a build): one full run, one run whose dlfit fails, one whose fitted render of
 one frame and held-out evaluation fail, and the refused command lines (no cluster).
