@@ -1,4 +1,4 @@
-// Reading libdirectlight JSON scenes (SCENE_FORMAT.md, version 1) and dispatching to the OBJ and
+// Reading libdirectlight JSON scenes (docs/scene_format.md, version 1) and dispatching to the OBJ and
 // glTF importers. Every element is checked as it is read: unknown keys, wrong types, non-finite
 // numbers and out-of-range values throw dl::Error("FILE: ELEMENT: PROBLEM").
 
@@ -477,7 +477,7 @@ SceneDescription JsonSceneReader::read(std::string_view text) {
     for (std::size_t i = 0; i < shapes.size(); ++i) shape(shapes[i], i, scene);
   }
   if (root.contains("camera")) scene.camera = camera(root["camera"]);
-  else if (imported_camera_) scene.camera = *imported_camera_;  // SCENE_FORMAT.md, glTF
+  else if (imported_camera_) scene.camera = *imported_camera_;  // docs/scene_format.md, glTF
   else fail("camera", "missing");
   if (root.contains("animation")) scene.animation = animation(root["animation"], scene);
   return scene;

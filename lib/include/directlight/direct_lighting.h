@@ -41,7 +41,7 @@ struct DL_API ShadowRay {
 
 // `auto` (resolve_mode) is `sun+union` when the scene has a sun; else, with the default `tree`
 // alpha, `per-light` for at most kAutoPerLightMax luminaires and `union` beyond. Measured with the
-// Sobol sampler (README, "Which estimator auto picks"): one ray to every luminaire shares the
+// Sobol sampler (docs/light_sampling.md, "The automatic mode"): one ray to every luminaire shares the
 // viewing ray, needs no choice and stratifies each luminaire's points, and was 1.2-40x as efficient
 // as the union on every scene of 2-256 luminaires without a sun; its cost per sample grows with N,
 // which the bound keeps to 32 shadow rays. Any other alpha means a union that uses it.
@@ -71,6 +71,9 @@ struct DL_API EstimatorOptions {
   bool mis = false;
 };
 
+// Lifetime and threads: a DirectLighting keeps a pointer to its Scene, which must outlive it, and
+// is immutable once built: every method is const and may be called from any number of threads at
+// once, each with its own Sampler.
 class DL_API DirectLighting {
  public:
   // Throws dl::Error for options out of range (a tree leaf size outside [1, 64]).

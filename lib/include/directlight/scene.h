@@ -34,6 +34,9 @@ struct DL_API SurfaceHit {
   std::int32_t luminaire = -1;        // the luminaire hit (an index into lights()), -1 if none
 };
 
+// Threads: once built, a Scene is immutable and every const method (intersect, occluded, emitted)
+// may be called from any number of threads at once. It owns its materials: the pointers of a
+// SurfaceHit live as long as the Scene.
 class DL_API Scene {
  public:
   // The description as it stands: a scene with JSON animation tracks is built from the values

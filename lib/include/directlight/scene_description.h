@@ -1,7 +1,7 @@
 #pragma once
 // A scene as plain data, independent of the file it came from (JSON, OBJ, glTF): what the loaders
 // produce, what animation evaluates, and what Scene and LightSet are built from. Units follow
-// SCENE_FORMAT.md: linear Rec.709 RGB, radiance in W sr^-1 m^-2, irradiance in W m^-2, degrees.
+// docs/scene_format.md: linear Rec.709 RGB, radiance in W sr^-1 m^-2, irradiance in W m^-2, degrees.
 
 #include <directlight/export.h>
 #include <glm/glm.hpp>

@@ -1,5 +1,5 @@
 #pragma once
-// Reading scene files: libdirectlight JSON (SCENE_FORMAT.md), Wavefront OBJ/MTL and glTF 2.0
+// Reading scene files: libdirectlight JSON (docs/scene_format.md), Wavefront OBJ/MTL and glTF 2.0
 // (.gltf, .glb), chosen by extension. Every invalid input throws dl::Error naming the file, the
 // element and the problem; nothing is guessed.
 
