@@ -526,8 +526,10 @@ TEST(AlphaFeatures, MatchClosedFormsOnAHandMadeScene) {
   ASSERT_LT(down.normal.y, -0.95f);
 
   const dl::DirectLighting direct(h.scene, options(EstimatorMode::Union, AlphaStrategy::Fitted));
-  const double sun_power = luminance(lights.power(4)) * kPi * double(h.scene.bounding_radius()) *
+  // The sun's power: its irradiance over the scene's bounding disc.
+  const double sun_power = luminance(sun.irradiance) * kPi * double(h.scene.bounding_radius()) *
                            double(h.scene.bounding_radius());
+  EXPECT_NEAR(luminance(lights.power(4)), sun_power, 1e-5 * sun_power);
   auto near = [](double a, double b) { return std::abs(a - b) <= 2e-5 * std::abs(b) + 1e-6; };
 
   int checked = 0, front = 0, back = 0;  // the two-sided triangle seen from its front, back

@@ -36,14 +36,12 @@ constexpr AlphaStrategy kStrategies[] = {AlphaStrategy::Uniform, AlphaStrategy::
                                          AlphaStrategy::Estimate, AlphaStrategy::Center,
                                          AlphaStrategy::Fitted, AlphaStrategy::Tree};
 
-dl::LightSamplerOptions sampler_options(const dl::Scene& scene, AlphaStrategy s, bool exclude_sun,
+dl::LightSamplerOptions sampler_options(AlphaStrategy s, bool exclude_sun,
                                         int leaf = 8) {
   dl::LightSamplerOptions o;
   o.strategy = s;
   o.exclude_sun = exclude_sun;
   o.model = dl::AlphaModel{{0.6, 0.4, -1.5, 0.8, 1.2, 0.5, 2.0, 0.02}};
-  const float r = scene.bounding_radius();
-  o.sun_cross_section = 3.14159265f * r * r;
   o.tree_leaf_size = leaf;
   return o;
 }
@@ -152,7 +150,7 @@ void check_distribution(const dl::Scene& scene, const std::vector<std::pair<vec3
   std::vector<float> pmf(lights.size());
   for (bool exclude_sun : {false, true})
     for (AlphaStrategy s : kStrategies) {
-      const auto sampler = dl::create_light_sampler(lights, sampler_options(scene, s, exclude_sun));
+      const auto sampler = dl::create_light_sampler(lights, sampler_options(s, exclude_sun));
       const std::string what = name + ", " + std::string(dl::to_string(s)) +
                                (exclude_sun ? ", sun+union" : ", union");
       for (std::size_t k = 0; k < points.size(); ++k) {
@@ -205,7 +203,7 @@ TEST(LightTree, EveryLuminaireThatCanContributeHasAPositivePmf) {
   const dl::PhongBsdf glossy_bsdf(glossy);
   for (int leaf : {1, 8, 16}) {
     const auto tree = dl::create_light_sampler(
-        lights, sampler_options(scene, AlphaStrategy::Tree, false, leaf));
+        lights, sampler_options(AlphaStrategy::Tree, false, leaf));
     std::vector<float> pmf(lights.size());
     int contributing = 0, refused = 0, points = 0;
     for (const auto& [x, n] : room_points(24, 9)) {
@@ -249,7 +247,7 @@ TEST(LightSampler, ChoiceFitsThePmf) {
                                        AlphaStrategy::Tree};
   const double significance = 0.01 / (std::size(kTested) * points.size());  // Bonferroni
   for (AlphaStrategy s : kTested) {
-    const auto sampler = dl::create_light_sampler(lights, sampler_options(scene, s, false));
+    const auto sampler = dl::create_light_sampler(lights, sampler_options(s, false));
     for (std::size_t k = 0; k < points.size(); ++k) {
       const auto& [x, n] = points[k];
       const dl::LightSampleContext ctx = context(x, n, &glossy_bsdf);
@@ -286,9 +284,9 @@ TEST(LightTree, OneClusterIsThePaperEstimate) {
   const dl::LightSet& lights = scene.lights();
   ASSERT_LE(lights.size(), 64u);
   const auto tree = dl::create_light_sampler(
-      lights, sampler_options(scene, AlphaStrategy::Tree, false, static_cast<int>(lights.size())));
+      lights, sampler_options(AlphaStrategy::Tree, false, static_cast<int>(lights.size())));
   const auto estimate =
-      dl::create_light_sampler(lights, sampler_options(scene, AlphaStrategy::Estimate, false));
+      dl::create_light_sampler(lights, sampler_options(AlphaStrategy::Estimate, false));
   std::vector<float> a(lights.size()), b(lights.size());
   for (const auto& [x, n] : surface_points(scene, 4)) {
     tree->pmfs(context(x, n, nullptr), a);
@@ -365,7 +363,7 @@ TEST(LightTree, RefusesLeafSizesOutOfRange) {
   const dl::Scene scene(paper_scene("cornell2.json", {4, 4}));
   for (int leaf : {0, -3, 65, 1000}) {
     try {
-      dl::create_light_sampler(scene.lights(), sampler_options(scene, AlphaStrategy::Tree, false, leaf));
+      dl::create_light_sampler(scene.lights(), sampler_options(AlphaStrategy::Tree, false, leaf));
       ADD_FAILURE() << "leaf size " << leaf << " accepted";
     } catch (const dl::Error& e) {
       EXPECT_NE(std::string(e.what()).find("leaf size"), std::string::npos) << e.what();
@@ -373,7 +371,7 @@ TEST(LightTree, RefusesLeafSizesOutOfRange) {
   }
   for (int leaf : {1, 64})
     EXPECT_NO_THROW(
-        dl::create_light_sampler(scene.lights(), sampler_options(scene, AlphaStrategy::Tree, false, leaf)));
+        dl::create_light_sampler(scene.lights(), sampler_options(AlphaStrategy::Tree, false, leaf)));
 }
 
 TEST(LightTree, SceneWithoutLuminairesChoosesNothing) {
@@ -383,7 +381,7 @@ TEST(LightTree, SceneWithoutLuminairesChoosesNothing) {
   const dl::Scene scene(d);
   ASSERT_TRUE(scene.lights().empty());
   for (AlphaStrategy s : kStrategies) {
-    const auto sampler = dl::create_light_sampler(scene.lights(), sampler_options(scene, s, false));
+    const auto sampler = dl::create_light_sampler(scene.lights(), sampler_options(s, false));
     EXPECT_FALSE(sampler->sample(context({0, 1, 0}, {0, 1, 0}, nullptr), 0.5f)) << dl::to_string(s);
   }
 }

@@ -1009,9 +1009,11 @@ TEST(LuminairePower, MatchesTheIntegralOfEmittedRadiance) {
       EXPECT_NEAR(double(lights.power(1).x), s_expected, 1e-4 * s_expected) << m;
     }
   }
-  const LightSet sun({make_sun(0.2665), make_sun(0.0)}, {});
+  const LightSet sun({make_sun(0.2665), make_sun(0.0)}, {});  // per unit cross-section: W m^-2
   EXPECT_EQ(sun.power(0), vec3(1000.0f));
   EXPECT_EQ(sun.power(1), vec3(1000.0f));
+  const LightSet over({make_sun(0.2665)}, {}, 12.5f);  // over a scene's 12.5 m^2
+  EXPECT_EQ(over.power(0), vec3(12500.0f));
 }
 
 // --- Spheres -------------------------------------------------------------------------------

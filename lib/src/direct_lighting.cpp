@@ -65,8 +65,6 @@ DirectLighting::DirectLighting(const Scene& scene, EstimatorOptions options)
   s.false_zero_guard = options_.false_zero_guard;
   s.floor = options_.alpha_floor;
   s.model = options_.model;
-  const float r = scene.bounding_radius();
-  s.sun_cross_section = detail::kPi * r * r;
   s.tree_leaf_size = options_.tree_leaf_size;
   sampler_ = create_light_sampler(scene.lights(), s);
 }

@@ -22,8 +22,4 @@ void guarded_alphas(const LightSet& lights, const LightSamplerOptions& options,
                     const LightSampleContext& ctx, std::span<const std::uint32_t> members,
                     std::span<double> out, bool uniform_if_none = false);
 
-// Emitted power (luminance of W) as `power` and the features weigh it: the sun's irradiance times
-// the scene's cross-section.
-float weighed_power(const LightSet& lights, const LightSamplerOptions& options, std::size_t i);
-
 }  // namespace dl::detail

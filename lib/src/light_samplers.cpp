@@ -81,7 +81,7 @@ class PowerSampler final : public LightSampler {
     std::vector<double> w(n);
     double total = 0;
     for (std::size_t j = 0; j < n; ++j) {
-      const float p = detail::weighed_power(lights, options, members_[j]);
+      const float p = luminance(lights.power(members_[j]));
       total += (w[j] = std::isfinite(p) ? std::max(0.0f, p) : 0.0f);
     }
     // The guard's floor keeps every luminaire above 0 however faint (and all-dark sets uniform).
@@ -267,11 +267,6 @@ glm::vec3 unoccluded(const LightSample& s, const LightSampleContext& ctx) {
   return f * s.Le * (cos_theta / s.pdf);
 }
 
-float weighed_power(const LightSet& lights, const LightSamplerOptions& options, std::size_t i) {
-  const float p = luminance(lights.power(i));
-  return std::holds_alternative<SunLuminaire>(lights[i]) ? p * options.sun_cross_section : p;
-}
-
 namespace {
 
 // Eq. 3 at the centre as if it had been drawn by the area density (a disc for spheres).
@@ -353,7 +348,7 @@ void luminaire_features(const LightSet& lights, const LightSamplerOptions& optio
       const float estimate = luminance(detail::unoccluded(s, ctx));
       v[kFeatureEstimate] = std::isfinite(estimate) ? std::max(0.0f, estimate) : 0.0f;
     }
-    if (wanted(kFeaturePower)) v[kFeaturePower] = detail::weighed_power(lights, options, i);
+    if (wanted(kFeaturePower)) v[kFeaturePower] = luminance(lights.power(i));
     if (const auto* sun = std::get_if<SunLuminaire>(&l)) {
       v[kFeatureDistance] = v[kFeatureCosLuminaire] = v[kFeatureSolidAngle] = kUndefined;
       v[kFeatureCosReceiver] = std::max(0.0f, glm::dot(ctx.n, sun->direction));

@@ -80,8 +80,9 @@ struct Sampler {
 
 }  // namespace
 
-LightSet::LightSet(std::vector<LuminaireShape> luminaires, SamplingOptions options)
-    : luminaires_(std::move(luminaires)), options_(options) {}
+LightSet::LightSet(std::vector<LuminaireShape> luminaires, SamplingOptions options,
+                   float sun_cross_section)
+    : luminaires_(std::move(luminaires)), options_(options), sun_cross_section_(sun_cross_section) {}
 
 LightSample LightSet::sample(std::size_t i, const glm::vec3& x, const glm::vec3& /*n*/,
                              glm::vec2 u) const {
@@ -115,7 +116,7 @@ glm::vec3 LightSet::power(std::size_t i) const {
     return surface_power(t->emission, t->area, t->emission.two_sided ? 2 : 1);
   if (const auto* s = std::get_if<SphereLuminaire>(&l))
     return surface_power(s->emission, 4.0f * kPi * s->radius * s->radius, 1);
-  return std::get<SunLuminaire>(l).irradiance;
+  return std::get<SunLuminaire>(l).irradiance * sun_cross_section_;
 }
 
 bool LightSet::can_contribute(std::size_t i, const glm::vec3& x, const glm::vec3& n) const {

@@ -220,15 +220,12 @@ Scene::Scene(const SceneDescription& description, SamplingOptions sampling)
   if (b.lower_x <= b.upper_x)
     bounding_radius_ = 0.5f * glm::length(glm::vec3(b.upper_x - b.lower_x, b.upper_y - b.lower_y,
                                                     b.upper_z - b.lower_z));
-  lights_ = LightSet(std::move(luminaires), sampling);
+  // The sun counts with what it delivers over the scene's cross-section.
+  lights_ = LightSet(std::move(luminaires), sampling, detail::kPi * bounding_radius_ * bounding_radius_);
   // Radiance within its bound can still give a power that overflows: radiance times a vast area.
-  // The sun counts with what it delivers over the scene's cross-section, as the estimator weighs it.
-  const double r = bounding_radius_;
-  const double sun_area = double{detail::kPi} * r * r;
   double total = 0.0;
   for (std::size_t i = 0; i < lights_.size(); ++i) {
-    const glm::dvec3 power = glm::dvec3(lights_.power(i)) *
-                             (std::holds_alternative<SunLuminaire>(lights_[i]) ? sun_area : 1.0);
+    const glm::dvec3 power(lights_.power(i));
     for (int c = 0; c < 3; ++c) {
       if (!(power[c] <= double{std::numeric_limits<float>::max()}))
         throw Error(source + owner_names[owners[i]] + ": its emitted power (radiance times area) overflows a float");

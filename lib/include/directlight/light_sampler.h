@@ -66,8 +66,6 @@ struct DL_API LightSamplerOptions {
   bool false_zero_guard = true;
   float floor = 0.1f;           // in (0, 1]
   AlphaModel model;             // `fitted`'s parameters
-  float sun_cross_section = 0;  // m^2: the scene's bounding disc, which turns the sun's W m^-2
-                                // into a power for `power` and the features
   int tree_leaf_size = 1;       // `tree`: the most luminaires of a cluster chosen by estimate
 };
 

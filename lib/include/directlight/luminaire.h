@@ -75,7 +75,10 @@ using LuminaireShape = std::variant<TriangleLuminaire, SphereLuminaire, SunLumin
 class DL_API LightSet {
  public:
   LightSet() = default;
-  LightSet(std::vector<LuminaireShape> luminaires, SamplingOptions options);
+  // `sun_cross_section` (m^2): the area over which the sun's irradiance counts as power, the
+  // scene's bounding disc (Scene passes pi r^2 of its bounding sphere); 1 gives W m^-2.
+  LightSet(std::vector<LuminaireShape> luminaires, SamplingOptions options,
+           float sun_cross_section = 1.0f);
 
   std::size_t size() const { return luminaires_.size(); }
   bool empty() const { return luminaires_.empty(); }
@@ -91,8 +94,10 @@ class DL_API LightSet {
   // The solid-angle pdf at x with which sample() returns the luminaire point first hit along wi
   // (0 if wi misses luminaire i).
   float pdf(std::size_t i, const glm::vec3& x, const glm::vec3& n, const glm::vec3& wi) const;
-  // Total emitted power, W per channel (the sun: irradiance times a unit area, W m^-2).
+  // Total emitted power, W per channel; the sun's: its irradiance over the sun cross-section.
+  // What `power` and the features weigh luminaires by.
   glm::vec3 power(std::size_t i) const;
+  float sun_cross_section() const { return sun_cross_section_; }
   // False only if no point of luminaire i is strictly above the tangent plane at x or, for a
   // one-sided luminaire, none of its points faces x.
   bool can_contribute(std::size_t i, const glm::vec3& x, const glm::vec3& n) const;
@@ -100,6 +105,7 @@ class DL_API LightSet {
  private:
   std::vector<LuminaireShape> luminaires_;
   SamplingOptions options_;
+  float sun_cross_section_ = 1.0f;
 };
 
 // Radiance emitted by `e` in a direction making cosine `cos_theta` with the emitting normal
