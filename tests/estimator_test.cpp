@@ -841,14 +841,6 @@ TEST(SunPlusUnion, AgreesWithUnionAndTheSunInsideTheUnionWithPerLight) {
 
 // --- 4. Degenerate cases -------------------------------------------------------------------
 
-dl::TriangleMesh quad(const vec3& c, const vec3& e1, const vec3& e2, int material = 0) {
-  dl::TriangleMesh m;
-  m.positions = {c, c + e1, c + e1 + e2, c + e2};
-  m.indices = {{0, 1, 2}, {0, 2, 3}};
-  m.material = material;
-  return m;
-}
-
 // Every mode, alpha strategy and guard setting, and `fitted` with each of kFittedModels.
 std::vector<EstimatorOptions> every_estimator() {
   std::vector<EstimatorOptions> all = {kPerLight};
@@ -867,9 +859,9 @@ dl::SceneDescription floor_from_above(bool lamp_up) {
   dl::SceneDescription d;
   d.materials.push_back({"grey", vec3(0.5f), vec3(0.0f), 0.0f});
   d.materials.push_back({"black", vec3(0.0f), vec3(0.0f), 0.0f});
-  d.meshes.push_back(quad({-2, 0, -2}, {0, 0, 4}, {4, 0, 0}));
+  d.meshes.push_back(dltest::quad({-2, 0, -2}, {0, 0, 4}, {4, 0, 0}));
   if (lamp_up) {
-    dl::TriangleMesh lamp = quad({-0.5f, 1, -0.5f}, {0, 0, 1}, {1, 0, 0}, 1);  // z x x = +y
+    dl::TriangleMesh lamp = dltest::quad({-0.5f, 1, -0.5f}, {0, 0, 1}, {1, 0, 0}, 1);  // z x x = +y
     lamp.emission.radiance = {10.0f, 5.0f, 2.0f};
     d.meshes.push_back(lamp);
     dl::Sun sun;
@@ -1048,7 +1040,7 @@ TEST(EstimatorDegenerate, ShadingPointOnALuminaire) {
   {
     dl::SceneDescription d;
     d.materials.push_back({"grey", vec3(0.5f), vec3(0.5f), 10.0f});
-    d.meshes.push_back(quad({-2, 0, -2}, {0, 0, 4}, {4, 0, 0}));
+    d.meshes.push_back(dltest::quad({-2, 0, -2}, {0, 0, 4}, {4, 0, 0}));
     dl::TriangleMesh lamp;
     lamp.positions = {{-0.7f, 0.8f, 0.1f}, {0.3f, 1.4f, -0.6f}, {0.1f, 0.6f, 0.9f}};
     lamp.indices = {{0, 1, 2}};

@@ -55,14 +55,6 @@ dl::LightSampleContext context(const vec3& p, const vec3& n, const dl::Bsdf* f) 
   return ctx;
 }
 
-dl::TriangleMesh quad(const vec3& c, const vec3& e1, const vec3& e2, int material) {
-  dl::TriangleMesh m;
-  m.positions = {c, c + e1, c + e1 + e2, c + e2};
-  m.indices = {{0, 1, 2}, {0, 2, 3}};
-  m.material = material;
-  return m;
-}
-
 // A 4 x 2 x 4 room (floor y = 0, open at z = +2) whose ceiling holds a grid of nx x nz small
 // lamps (2 triangles each) of four kinds, rows in turn: facing down, facing up (away from the
 // room: they can never light it), two-sided and tilted, and facing down with cos^8 emission; two
@@ -72,11 +64,11 @@ dl::SceneDescription many_lights(int nx, int nz, bool sun = false) {
   d.materials.push_back({"white", vec3(0.7f), vec3(0.0f), 0.0f});
   d.materials.push_back({"glossy", vec3(0.4f), vec3(0.3f), 30.0f});
   d.materials.push_back({"black", vec3(0.0f), vec3(0.0f), 0.0f});
-  d.meshes.push_back(quad({-2, 0, -2}, {0, 0, 4}, {4, 0, 0}, 0));   // floor
-  d.meshes.push_back(quad({-2, 0, -2}, {4, 0, 0}, {0, 2, 0}, 1));   // back wall
-  d.meshes.push_back(quad({-2, 0, -2}, {0, 2, 0}, {0, 0, 4}, 0));   // left wall
-  d.meshes.push_back(quad({-0.5f, 0.8f, -0.5f}, {1, 0, 0}, {0, 0, 1}, 0));  // occluder top
-  d.meshes.push_back(quad({-0.5f, 0.0f, 0.5f}, {1, 0, 0}, {0, 0.8f, 0}, 0));  // and front
+  d.meshes.push_back(dltest::quad({-2, 0, -2}, {0, 0, 4}, {4, 0, 0}, 0));   // floor
+  d.meshes.push_back(dltest::quad({-2, 0, -2}, {4, 0, 0}, {0, 2, 0}, 1));   // back wall
+  d.meshes.push_back(dltest::quad({-2, 0, -2}, {0, 2, 0}, {0, 0, 4}, 0));   // left wall
+  d.meshes.push_back(dltest::quad({-0.5f, 0.8f, -0.5f}, {1, 0, 0}, {0, 0, 1}, 0));  // occluder top
+  d.meshes.push_back(dltest::quad({-0.5f, 0.0f, 0.5f}, {1, 0, 0}, {0, 0.8f, 0}, 0));  // and front
   dl::TriangleMesh kinds[4];
   for (int k = 0; k < 4; ++k) kinds[k].material = 2;
   kinds[0].emission.radiance = {4, 4, 4};

@@ -24,25 +24,17 @@ using glm::vec3;
 
 float luminance(const vec3& c) { return 0.2126f * c.x + 0.7152f * c.y + 0.0722f * c.z; }
 
-dl::TriangleMesh quad(const vec3& c, const vec3& e1, const vec3& e2, int material) {
-  dl::TriangleMesh m;
-  m.positions = {c, c + e1, c + e1 + e2, c + e2};
-  m.indices = {{0, 1, 2}, {0, 2, 3}};
-  m.material = material;
-  return m;
-}
-
 // A floor of `floor` under a large one-sided lamp facing down, a small emissive ball, an
 // occluder casting a shadow, and a 25-degree sun that enters where nothing covers the floor.
 dl::SceneDescription glossy_room(const dl::Material& floor) {
   dl::SceneDescription d;
   d.camera.resolution = {4, 4};
   d.materials = {floor, {"grey", vec3(0.5f), vec3(0.0f), 0.0f}};
-  d.meshes.push_back(quad({-2, 0, -2}, {0, 0, 4}, {4, 0, 0}, 0));             // faces +y
-  dl::TriangleMesh lamp = quad({-1, 1.5f, -1}, {2, 0, 0}, {0, 0, 2}, 1);      // faces -y
+  d.meshes.push_back(dltest::quad({-2, 0, -2}, {0, 0, 4}, {4, 0, 0}, 0));             // faces +y
+  dl::TriangleMesh lamp = dltest::quad({-1, 1.5f, -1}, {2, 0, 0}, {0, 0, 2}, 1);      // faces -y
   lamp.emission.radiance = vec3(3.0f, 2.5f, 2.0f);
   d.meshes.push_back(lamp);
-  d.meshes.push_back(quad({0.8f, 0.6f, -0.4f}, {0, 0, 0.8f}, {0.6f, 0, 0}, 1));  // occluder
+  d.meshes.push_back(dltest::quad({0.8f, 0.6f, -0.4f}, {0, 0, 0.8f}, {0.6f, 0, 0}, 1));  // occluder
   dl::Sphere ball;
   ball.center = {-1.4f, 0.5f, 1.2f};
   ball.radius = 0.25f;

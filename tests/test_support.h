@@ -33,6 +33,16 @@ struct PhongPoint : dl::ShadingPoint {
   PhongPoint& operator=(const PhongPoint&) = delete;
 };
 
+// The quad with corner c and edges e1, e2 (front: e1 x e2) as two triangles.
+inline dl::TriangleMesh quad(const glm::vec3& c, const glm::vec3& e1, const glm::vec3& e2,
+                             int material = 0) {
+  dl::TriangleMesh m;
+  m.positions = {c, c + e1, c + e1 + e2, c + e2};
+  m.indices = {{0, 1, 2}, {0, 2, 3}};
+  m.material = material;
+  return m;
+}
+
 inline std::filesystem::path scene_file(const std::string& name) {
   return std::filesystem::path(DL_SOURCE_DIR) / "scenes" / name;
 }
