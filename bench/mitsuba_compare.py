@@ -865,7 +865,7 @@ def bench_scene(args: argparse.Namespace, path: Path, mi: Any, dr: Any, help_tex
         dls.append(Result("dlrender", label, args.spp,
                           {"args": cfg, "mode": probe.stats.get("mode"),
                            "alpha": probe.stats.get("alpha"),
-                           "shadow_rays_per_sample": probe.stats.get("shadow_rays_per_sample")}))
+                           "shadow_rays_per_sample": probe.stats.get("shadowRays")}))
     if args.dlrender_baseline:
         # Another build's defaults (e.g. the previous commit's), timed in the same repeats.
         probe = run_dlrender(Path(args.dlrender_baseline), path, [], work, spp=probe_spp,

@@ -14,6 +14,7 @@ add_library(directlight
   src/oiio_module.cpp
   src/reference_data.cpp
   src/render.cpp
+  src/render_settings.cpp
   src/rng.cpp
   src/sampler.cpp
   src/scene.cpp

@@ -1,7 +1,9 @@
 // The same defaults everywhere: a Scene and a render built by the library with nothing set render
-// the image dlrender renders with nothing set (bit for bit, through the EXR it writes).
+// the image dlrender renders with nothing set (bit for bit, through the EXR it writes), and the
+// EXR's dl: settings are the library's RenderSettings::settings() of those defaults.
 #include <directlight/animation.h>
 #include <directlight/render.h>
+#include <directlight/render_settings.h>
 #include <directlight/scene.h>
 #include <directlight/scene_loader.h>
 
@@ -41,6 +43,19 @@ TEST(Defaults, LibraryRendersWhatDlrenderRenders) {
     for (int x = 0; x < film.width; ++x)
       for (int c = 0; c < 3; ++c) differ += image.getchannel(x, y, 0, c) != film.at(x, y)[c];
   EXPECT_EQ(differ, 0) << "of " << 3 * film.width * film.height << " pixel channels";
+
+  // The metadata is the default settings, each as dl:NAME with its type.
+  const dl::Scene built(dl::at_frame(d, 1));
+  const auto named = dl::settings(dl::RenderSettings{}, built.lights());
+  ASSERT_EQ(named.front().first, "spp");
+  for (const auto& [name, value] : named) {
+    const std::string key = "dl:" + name;
+    if (const int* i = std::get_if<int>(&value)) {
+      EXPECT_EQ(image.spec().get_int_attribute(key, -12345), *i) << key;
+    } else {
+      EXPECT_EQ(image.spec().get_string_attribute(key, "<none>"), std::get<std::string>(value)) << key;
+    }
+  }
   fs::remove(out);
 }
 

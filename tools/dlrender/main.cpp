@@ -20,6 +20,7 @@
 #include <limits>
 #include <optional>
 #include <string>
+#include <variant>
 
 namespace {
 
@@ -175,14 +176,17 @@ int run(int argc, char** argv) {
   check_pattern("-o", output);
   check_pattern("--variance-out", variance_out);
   check_pattern("--reference-data", reference_out);
-  dl::RenderOptions options;
+  // The one value the render, the metadata and --stats-json are all made from.
+  dl::RenderSettings settings;
+  dl::RenderOptions& options = settings.render;
+  settings.alpha_text = alpha;
   options.spp = parse_number("--spp", spp_text, 1, 1 << 24);
   options.seed = parse_number<std::uint64_t>("--seed", seed_text, 0,
                                              std::numeric_limits<std::uint64_t>::max());
   options.threads = parse_number("--threads", threads_text, 0, 1024);
   const double fps = parse_number("--fps", fps_text, 1e-3, 1e6);
   const float exposure = parse_number("--exposure", exposure_text, -64.0f, 64.0f);
-  dl::SamplingOptions sampling;
+  dl::SamplingOptions& sampling = settings.densities;
   sampling.triangles = strategy("--triangle-sampling", triangle_sampling, dl::parse_triangle_sampling);
   sampling.spheres = strategy("--sphere-sampling", sphere_sampling, dl::parse_sphere_sampling);
   options.sampler = strategy("--sampler", sampler, dl::parse_sampler_type);
@@ -402,6 +406,7 @@ int run(int argc, char** argv) {
       const dl::Scene scene(at, sampling);
       // `auto` becomes sun+union or union by the scene's luminaires; the "wrote" line says which.
       const std::string mode_name(dl::to_string(dl::resolve_mode(estimator.mode, scene.lights(), estimator.alpha)));
+      const auto named_settings = dl::settings(settings, scene.lights());
       // A line every 2 s of a long frame; the "wrote" line closes every phase.
       auto progress_lines = [&](const char* what, double total) {
         const auto start = std::chrono::steady_clock::now();
@@ -427,21 +432,15 @@ int run(int argc, char** argv) {
         const dl::Film film = dl::render(scene, options, &stats);
 
         dl::ImageMetadata meta;
-        meta.ints = {{"dl:spp", options.spp}, {"dl:shadowRays", estimator.shadow_rays}};
-        meta.strings = {{"dl:seed", std::to_string(options.seed)},
-                        {"dl:sampler", sampler},
-                        {"dl:mode", mode_name},
-                        {"dl:alpha", alpha},
-                        {"dl:falseZeroGuard", estimator.false_zero_guard ? "on" : "off"},
-                        {"dl:mis", estimator.mis ? "on" : "off"},
-                        {"dl:emitted", options.emitted ? "on" : "off"},
-                        {"dl:triangleSampling", std::string(dl::to_string(sampling.triangles))},
-                        {"dl:sphereSampling", std::string(dl::to_string(sampling.spheres))},
-                        {"dl:scene", scene_file},
-                        {"dl:sceneHash", description.source_hash},
-                        {"dl:commandLine", command_line}};
-        if (estimator.alpha == dl::AlphaStrategy::Tree)
-          meta.ints.emplace_back("dl:treeLeafSize", estimator.tree_leaf_size);
+        for (const auto& [name, value] : named_settings) {
+          if (const int* i = std::get_if<int>(&value))
+            meta.ints.emplace_back("dl:" + name, *i);
+          else
+            meta.strings.emplace_back("dl:" + name, std::get<std::string>(value));
+        }
+        meta.strings.insert(meta.strings.end(), {{"dl:scene", scene_file},
+                                                 {"dl:sceneHash", description.source_hash},
+                                                 {"dl:commandLine", command_line}});
         meta.floats = {{"dl:frame", static_cast<float>(frame)},
                        {"dl:renderTimeSeconds", static_cast<float>(stats.seconds)}};
         dl::ImageOptions image;
@@ -459,15 +458,11 @@ int run(int argc, char** argv) {
           dl::write_image(variance_file, variance, meta, {.half = half});
         }
         const double rays = static_cast<double>(stats.camera_rays + stats.shadow_rays);
+        for (const auto& [name, value] : named_settings)
+          std::visit([&, &key = name](const auto& v) { frame_stats[key] = v; }, value);
         frame_stats.update({{"output", file},
-                            {"spp", options.spp},
-                            {"sampler", sampler},
                             {"width", film.width},
                             {"height", film.height},
-                            {"mode", mode_name},
-                            {"alpha", alpha},
-                            {"shadow_rays_per_sample", estimator.shadow_rays},
-                            {"mis", estimator.mis},
                             {"render_seconds", stats.seconds},
                             {"camera_rays", stats.camera_rays},
                             {"shadow_rays", stats.shadow_rays},

@@ -11,6 +11,7 @@
 #include <directlight/luminaire.h>
 #include <directlight/reference_data.h>
 #include <directlight/render.h>
+#include <directlight/render_settings.h>
 #include <directlight/rng.h>
 #include <directlight/sampler.h>
 #include <directlight/scene.h>
