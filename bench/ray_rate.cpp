@@ -61,7 +61,9 @@ struct Counts {
 // One row of the image: camera rays and their shadow rays.
 void trace_row(const dl::Scene& scene, const Pinhole& cam, int y, int spp, std::uint64_t seed,
                Counts& counts) {
-  const dl::LightSet& lights = scene.lights();
+  // The cheapest densities: the loop measures the rays, not the sampling math.
+  const dl::LightSet lights =
+      scene.lights().with_densities({dl::TriangleSampling::Area, dl::SphereSampling::Area});
   const auto n_lights = lights.size();
   for (int x = 0; x < cam.width; ++x) {
     const std::uint64_t pixel = std::uint64_t(y) * std::uint64_t(cam.width) + std::uint64_t(x);
@@ -157,8 +159,7 @@ int main(int argc, char** argv) {
   try {
     const dl::SceneDescription description = dl::load_scene(scene_file);
     const double frame = description.animation ? description.animation->first_frame : 1;
-    const dl::Scene scene(dl::at_frame(description, frame),
-                          dl::SamplingOptions{dl::TriangleSampling::Area, dl::SphereSampling::Area});
+    const dl::Scene scene(dl::at_frame(description, frame));
     const Pinhole cam(scene.camera());
     std::printf("%s: %d x %d, %d spp, %zu luminaires, %zu triangles, %zu spheres\n",
                 scene_file.c_str(), cam.width, cam.height, spp, scene.lights().size(),

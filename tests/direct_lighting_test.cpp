@@ -116,6 +116,44 @@ TEST(DirectLighting, SquareLuminaireMatchesLambertsFormula) {
   }
 }
 
+// The densities are the estimator's, not the scene's: one Scene, DirectLightings with each
+// triangle density, each unbiased against Lambert's formula, each drawing its own points.
+TEST(DirectLighting, DensitiesAreTheEstimatorsOwn) {
+  dl::SceneDescription d;
+  dl::TriangleMesh light = quad({-0.5f, 1.0f, -0.5f}, {1, 0, 0}, {0, 0, 1});
+  light.emission.radiance = glm::vec3(2.0f);
+  d.meshes.push_back(light);
+  const dl::Scene scene(d);
+  const dl::Material m;  // albedo 0.5
+  const dltest::PhongPoint sp({0.2f, 0, 0.1f}, {0, 1, 0}, {0, 1, 0}, m);
+  const std::vector<glm::dvec3> polygon = {
+      {-0.5, 1, -0.5}, {0.5, 1, -0.5}, {0.5, 1, 0.5}, {-0.5, 1, 0.5}};
+  const double expected = 0.5 / kPi * lambert_irradiance(polygon, {0.2, 0, 0.1}, {0, 1, 0}, 2.0);
+  std::vector<float> first;  // each density's first estimate, from the same numbers
+  for (dl::TriangleSampling t : {dl::TriangleSampling::Area, dl::TriangleSampling::UnitTriangle,
+                                 dl::TriangleSampling::Spherical}) {
+    dl::EstimatorOptions o;
+    o.mode = dl::EstimatorMode::PerLight;
+    o.densities.triangles = t;
+    const dl::DirectLighting direct(scene, o);
+    EXPECT_EQ(direct.lights().options().triangles, t);
+    EXPECT_EQ(&direct.lights()[0], &scene.lights()[0]) << "the luminaires are shared, not copied";
+    double sum = 0, sum2 = 0;
+    std::uint64_t rays = 0;
+    constexpr int kCount = 20000;
+    for (int i = 0; i < kCount; ++i) {
+      dl::Sampler sampler(dl::Rng(3, static_cast<std::uint64_t>(i)));
+      const double v = direct.estimate(sp, sampler, rays).x;
+      if (i == 0) first.push_back(float(v));
+      sum += v;
+      sum2 += v * v;
+    }
+    const double mean = sum / kCount, se = std::sqrt((sum2 / kCount - mean * mean) / (kCount - 1));
+    EXPECT_NEAR(mean, expected, 4 * se) << dl::to_string(t);
+  }
+  EXPECT_NE(first[0], first[2]) << "area and spherical drew the same point";
+}
+
 // A fully visible sphere straight above x: E = pi L sin^2(theta_max) cos(theta), theta = 0.
 TEST(DirectLighting, SphereMatchesItsIrradiance) {
   const float L = 5.0f, r = 0.3f, h = 1.5f;

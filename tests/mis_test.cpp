@@ -121,13 +121,16 @@ TEST(Mis, EveryEstimatorIsUnbiasedAgainstPerLight) {
   constexpr int kSamples = 6000;
   std::uint64_t seed = 1;
   for (const Case& c : cases) {
-    const dl::Scene scene(c.scene, c.densities);
-    const dl::DirectLighting reference(scene, options(EstimatorMode::PerLight, AlphaStrategy::Uniform, false));
+    const dl::Scene scene(c.scene);
+    dl::EstimatorOptions per_light = options(EstimatorMode::PerLight, AlphaStrategy::Uniform, false);
+    per_light.densities = c.densities;
+    const dl::DirectLighting reference(scene, per_light);
     for (const FloorPoint& p : kFloorPoints) {
       const dltest::PhongPoint sp(p.x, {0, 1, 0}, p.wo, c.scene.materials[0]);
       const Moments ref = moments(reference, sp, 4 * kSamples, seed++);
       ASSERT_GT(ref.mean, 0.0) << c.name;
-      for (const dl::EstimatorOptions& o : kWithMis) {
+      for (dl::EstimatorOptions o : kWithMis) {
+        o.densities = c.densities;
         const dl::DirectLighting mis(scene, o);
         const Moments m = moments(mis, sp, kSamples, seed++);
         const double se = std::hypot(ref.se(4 * kSamples), m.se(kSamples));
@@ -148,8 +151,7 @@ TEST(Mis, PaperScenesAreUnbiased) {
   constexpr int kSamples = 4000;
   std::uint64_t seed = 100;
   for (const char* file : files) {
-    const dl::Scene scene(dltest::paper_scene(file, {6, 5}),
-                          {dl::TriangleSampling::Spherical, dl::SphereSampling::SolidAngle});
+    const dl::Scene scene(dltest::paper_scene(file, {6, 5}));
     const auto points = dltest::surface_points(scene, 3);
     const dl::DirectLighting reference(scene, options(EstimatorMode::PerLight, AlphaStrategy::Uniform, false));
     int tested = 0;
@@ -176,7 +178,7 @@ TEST(Mis, PaperScenesAreUnbiased) {
 // for the union and per-light alike.
 TEST(Mis, IsQuieterOnAGlossyFloorUnderALargeLuminaire) {
   const dl::Material shiny{"shiny", vec3(0.05f), vec3(0.8f), 200.0f};
-  const dl::Scene scene(glossy_room(shiny), {dl::TriangleSampling::Spherical, dl::SphereSampling::SolidAngle});
+  const dl::Scene scene(glossy_room(shiny));
   const dltest::PhongPoint sp({0.0f, 0.0f, 0.0f}, {0, 1, 0}, glm::normalize(vec3(0.3f, 1.0f, 0.1f)), shiny);
   for (EstimatorMode mode : {EstimatorMode::PerLight, EstimatorMode::Union}) {
     const Moments light = moments(dl::DirectLighting(scene, options(mode, AlphaStrategy::Tree, false)), sp, 20000, 7);
@@ -233,8 +235,8 @@ TEST(Mis, LuminairePdfAgreesWithItsSamples) {
                                  dl::TriangleSampling::Spherical})
     for (dl::SphereSampling sph : {dl::SphereSampling::Area, dl::SphereSampling::Visible,
                                    dl::SphereSampling::SolidAngle}) {
-      const dl::Scene scene(glossy_room(matte), {t, sph});
-      const dl::LightSet& lights = scene.lights();
+      const dl::Scene scene(glossy_room(matte));
+      const dl::LightSet lights = scene.lights().with_densities({t, sph});
       for (const FloorPoint& p : kFloorPoints)
         for (std::size_t i = 0; i < lights.size(); ++i) {
           dl::Rng rng(31, i);

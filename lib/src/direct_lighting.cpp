@@ -55,7 +55,10 @@ EstimatorMode resolve_mode(EstimatorMode m, const LightSet& lights, AlphaStrateg
 }
 
 DirectLighting::DirectLighting(const Scene& scene, EstimatorOptions options)
-    : scene_(&scene), options_(options), sun_(find_sun(scene.lights())) {
+    : scene_(&scene),
+      lights_(std::make_shared<const LightSet>(scene.lights().with_densities(options.densities))),
+      options_(options),
+      sun_(find_sun(scene.lights())) {
   options_.mode = resolve_mode(options_.mode, scene.lights(), options_.alpha);
   options_.shadow_rays = std::max(1, options_.shadow_rays);
   options_.alpha_floor = std::clamp(options_.alpha_floor, 1e-6f, 1.0f);
@@ -66,7 +69,7 @@ DirectLighting::DirectLighting(const Scene& scene, EstimatorOptions options)
   s.floor = options_.alpha_floor;
   s.model = options_.model;
   s.tree_leaf_size = options_.tree_leaf_size;
-  sampler_ = create_light_sampler(scene.lights(), s);
+  sampler_ = create_light_sampler(*lights_, s);
 }
 
 LightSampleContext DirectLighting::context(const ShadingPoint& sp) {
@@ -80,7 +83,7 @@ LightSampleContext DirectLighting::context(const ShadingPoint& sp) {
 
 bool DirectLighting::shadow_ray(std::size_t i, const LightSampleContext& ctx, glm::vec2 u,
                                 float weight, ShadowRay& out, float strategy) const {
-  const LightSample s = scene_->lights().sample(i, ctx.p, ctx.n, u);
+  const LightSample s = lights_->sample(i, ctx.p, ctx.n, u);
   const glm::vec3 value = detail::unoccluded(s, ctx);
   if (value == glm::vec3(0.0f)) return false;
   if (strategy > 0.0f && options_.mis && !s.is_delta) {
@@ -103,7 +106,7 @@ glm::vec3 DirectLighting::light_estimate(std::size_t i, const ShadingPoint& sp, 
 }
 
 void DirectLighting::features(const ShadingPoint& sp, std::span<LuminaireFeatures> out) const {
-  luminaire_features(scene_->lights(), sampler_options_, context(sp), out);
+  luminaire_features(*lights_, sampler_options_, context(sp), out);
 }
 
 void DirectLighting::alphas(const ShadingPoint& sp, std::span<float> out) const {
@@ -112,7 +115,7 @@ void DirectLighting::alphas(const ShadingPoint& sp, std::span<float> out) const 
 
 glm::vec3 DirectLighting::bsdf_samples(const LightSampleContext& ctx, Sampler& sampler,
                                        std::uint64_t& traced) const {
-  const LightSet& lights = scene_->lights();
+  const LightSet& lights = *lights_;
   const Bsdf& bsdf = ctx.bsdf ? *ctx.bsdf : kWhite;
   const int k = options_.shadow_rays;
   const float kf = static_cast<float>(k);
@@ -154,7 +157,7 @@ glm::vec3 DirectLighting::bsdf_samples(const LightSampleContext& ctx, Sampler& s
 template <typename Emit>
 glm::vec3 DirectLighting::generate(const ShadingPoint& sp, Sampler& sampler, std::uint64_t& traced,
                                    Emit&& emit) const {
-  const LightSet& lights = scene_->lights();
+  const LightSet& lights = *lights_;
   const LightSampleContext ctx = context(sp);
   const int k = options_.shadow_rays;
   const float kf = static_cast<float>(k), inv_k = 1.0f / kf;

@@ -82,21 +82,29 @@ struct Sampler {
 
 LightSet::LightSet(std::vector<LuminaireShape> luminaires, SamplingOptions options,
                    float sun_cross_section)
-    : luminaires_(std::move(luminaires)), options_(options), sun_cross_section_(sun_cross_section) {}
+    : luminaires_(std::make_shared<const std::vector<LuminaireShape>>(std::move(luminaires))),
+      options_(options),
+      sun_cross_section_(sun_cross_section) {}
+
+LightSet LightSet::with_densities(SamplingOptions densities) const {
+  LightSet out = *this;
+  out.options_ = densities;
+  return out;
+}
 
 LightSample LightSet::sample(std::size_t i, const glm::vec3& x, const glm::vec3& /*n*/,
                              glm::vec2 u) const {
-  return std::visit(Sampler{options_, x, u}, luminaires_[i]);
+  return std::visit(Sampler{options_, x, u}, (*luminaires_)[i]);
 }
 
 LightSample LightSet::sample_for_estimate(std::size_t i, const glm::vec3& x, glm::vec2 u) const {
   const SamplingOptions cheap{TriangleSampling::Area, SphereSampling::Visible};
-  return std::visit(Sampler{cheap, x, u}, luminaires_[i]);
+  return std::visit(Sampler{cheap, x, u}, (*luminaires_)[i]);
 }
 
 float LightSet::pdf(std::size_t i, const glm::vec3& x, const glm::vec3& /*n*/,
                     const glm::vec3& wi) const {
-  const LuminaireShape& l = luminaires_[i];
+  const LuminaireShape& l = (*luminaires_)[i];
   if (const auto* t = std::get_if<TriangleLuminaire>(&l))
     return detail::pdf_triangle(*t, options_.triangles, x, wi);
   if (const auto* s = std::get_if<SphereLuminaire>(&l))
@@ -111,7 +119,7 @@ float LightSet::pdf(std::size_t i, const glm::vec3& x, const glm::vec3& /*n*/,
 }
 
 glm::vec3 LightSet::power(std::size_t i) const {
-  const LuminaireShape& l = luminaires_[i];
+  const LuminaireShape& l = (*luminaires_)[i];
   if (const auto* t = std::get_if<TriangleLuminaire>(&l))
     return surface_power(t->emission, t->area, t->emission.two_sided ? 2 : 1);
   if (const auto* s = std::get_if<SphereLuminaire>(&l))
@@ -120,7 +128,7 @@ glm::vec3 LightSet::power(std::size_t i) const {
 }
 
 bool LightSet::can_contribute(std::size_t i, const glm::vec3& x, const glm::vec3& n) const {
-  const LuminaireShape& l = luminaires_[i];
+  const LuminaireShape& l = (*luminaires_)[i];
   if (const auto* t = std::get_if<TriangleLuminaire>(&l)) {
     // The triangle is the hull of its vertices: some point is above the plane iff a vertex is.
     // A one-sided triangle faces x iff x is in front of its plane (then all of it faces x).

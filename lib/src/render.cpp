@@ -298,8 +298,8 @@ ReferenceData gather_reference(const Scene& scene, const ReferenceOptions& optio
   ReferenceData data;
   data.lights = static_cast<std::uint32_t>(lights);
   data.samples = static_cast<std::uint64_t>(samples);
-  data.settings = ReferenceSettings{direct.options().mode, scene.lights().options().triangles,
-                                    scene.lights().options().spheres};
+  data.settings = ReferenceSettings{direct.options().mode, direct.options().densities.triangles,
+                                    direct.options().densities.spheres};
   for (int p = 0; p < n; ++p) {
     if (!hit_any[p]) continue;
     data.points.push_back(points[p]);

@@ -79,7 +79,7 @@ struct Scene::Impl {
   }
 };
 
-Scene::Scene(const SceneDescription& description, SamplingOptions sampling)
+Scene::Scene(const SceneDescription& description)
     : impl_(std::make_unique<Impl>()), camera_(description.camera) {
   for (const TriangleMesh& mesh : description.meshes)
     if (mesh.node_animation)
@@ -221,7 +221,7 @@ Scene::Scene(const SceneDescription& description, SamplingOptions sampling)
     bounding_radius_ = 0.5f * glm::length(glm::vec3(b.upper_x - b.lower_x, b.upper_y - b.lower_y,
                                                     b.upper_z - b.lower_z));
   // The sun counts with what it delivers over the scene's cross-section.
-  lights_ = LightSet(std::move(luminaires), sampling, detail::kPi * bounding_radius_ * bounding_radius_);
+  lights_ = LightSet(std::move(luminaires), {}, detail::kPi * bounding_radius_ * bounding_radius_);
   // Radiance within its bound can still give a power that overflows: radiance times a vast area.
   double total = 0.0;
   for (std::size_t i = 0; i < lights_.size(); ++i) {

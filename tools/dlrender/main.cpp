@@ -186,7 +186,7 @@ int run(int argc, char** argv) {
   options.threads = parse_number("--threads", threads_text, 0, 1024);
   const double fps = parse_number("--fps", fps_text, 1e-3, 1e6);
   const float exposure = parse_number("--exposure", exposure_text, -64.0f, 64.0f);
-  dl::SamplingOptions& sampling = settings.densities;
+  dl::SamplingOptions& sampling = options.estimator.densities;
   sampling.triangles = strategy("--triangle-sampling", triangle_sampling, dl::parse_triangle_sampling);
   sampling.spheres = strategy("--sphere-sampling", sphere_sampling, dl::parse_sphere_sampling);
   options.sampler = strategy("--sampler", sampler, dl::parse_sampler_type);
@@ -403,7 +403,7 @@ int run(int argc, char** argv) {
       }
       dl::SceneDescription at = dl::at_frame(description, frame, fps);
       if (resolution) at.camera.resolution = *resolution;
-      const dl::Scene scene(at, sampling);
+      const dl::Scene scene(at);
       // `auto` becomes sun+union or union by the scene's luminaires; the "wrote" line says which.
       const std::string mode_name(dl::to_string(dl::resolve_mode(estimator.mode, scene.lights(), estimator.alpha)));
       const auto named_settings = dl::settings(settings, scene.lights());

@@ -57,6 +57,7 @@ DL_API EstimatorMode resolve_mode(EstimatorMode m, const LightSet& lights,
 
 struct DL_API EstimatorOptions {
   EstimatorMode mode = EstimatorMode::Auto;
+  SamplingOptions densities;  // the point on a luminaire (luminaire.h; dlrender's defaults)
   AlphaStrategy alpha = AlphaStrategy::Tree;  // the union's luminaire choice (light_sampler.h)
   // The false-zero guard (LightSamplerOptions::false_zero_guard): off, `estimate` and `center`
   // may give a luminaire that does contribute alpha_i = 0, and the estimator is biased (Fig. 10).
@@ -110,6 +111,8 @@ class DL_API DirectLighting {
   const EstimatorOptions& options() const { return options_; }
   // The union's luminaire choice (per-light mode has one too, unused).
   const LightSampler& light_sampler() const { return *sampler_; }
+  // The scene's luminaires with the estimator's densities (what its light samples are drawn by).
+  const LightSet& lights() const { return *lights_; }
   static LightSampleContext context(const ShadingPoint& sp);
 
  private:
@@ -129,6 +132,8 @@ class DL_API DirectLighting {
                          std::uint64_t& traced) const;
 
   const Scene* scene_;
+  std::shared_ptr<const LightSet> lights_;  // the scene's, with options_.densities (a stable
+                                            // address: the light sampler refers to it)
   EstimatorOptions options_;
   LightSamplerOptions sampler_options_;
   std::shared_ptr<const LightSampler> sampler_;

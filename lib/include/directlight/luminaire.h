@@ -10,6 +10,7 @@
 #include <glm/glm.hpp>
 
 #include <cstddef>
+#include <memory>
 #include <string>
 #include <string_view>
 #include <variant>
@@ -80,10 +81,15 @@ class DL_API LightSet {
   LightSet(std::vector<LuminaireShape> luminaires, SamplingOptions options,
            float sun_cross_section = 1.0f);
 
-  std::size_t size() const { return luminaires_.size(); }
-  bool empty() const { return luminaires_.empty(); }
-  const LuminaireShape& operator[](std::size_t i) const { return luminaires_[i]; }
+  std::size_t size() const { return luminaires_->size(); }
+  bool empty() const { return luminaires_->empty(); }
+  const LuminaireShape& operator[](std::size_t i) const { return (*luminaires_)[i]; }
+  // The densities sample() and pdf() use.
   const SamplingOptions& options() const { return options_; }
+  // The same luminaires (shared, not copied: O(1)) with other densities. The densities are the
+  // light sampling's choice (EstimatorOptions::densities), not the scene's: changing them builds
+  // nothing again.
+  LightSet with_densities(SamplingOptions densities) const;
 
   // A point on luminaire i seen from (x, n); u in [0,1)^2.
   LightSample sample(std::size_t i, const glm::vec3& x, const glm::vec3& n, glm::vec2 u) const;
@@ -103,7 +109,8 @@ class DL_API LightSet {
   bool can_contribute(std::size_t i, const glm::vec3& x, const glm::vec3& n) const;
 
  private:
-  std::vector<LuminaireShape> luminaires_;
+  std::shared_ptr<const std::vector<LuminaireShape>> luminaires_ =
+      std::make_shared<const std::vector<LuminaireShape>>();
   SamplingOptions options_;
   float sun_cross_section_ = 1.0f;
 };

@@ -1,11 +1,10 @@
 #pragma once
-// What a render is made with, as one value: the render's options and the luminaire densities,
+// What a render is made with, as one value (the render's options and how its alpha was named),
 // and the same as named settings. dlrender fills one RenderSettings from its flags, renders with
 // it, and writes its settings() into the EXR metadata (as dl:NAME) and into --stats-json (as NAME),
 // which is what dlbatch --skip-existing compares; the three cannot drift apart.
 
 #include <directlight/export.h>
-#include <directlight/luminaire.h>
 #include <directlight/render.h>
 
 #include <string>
@@ -17,7 +16,6 @@ namespace dl {
 
 struct DL_API RenderSettings {
   RenderOptions render;
-  SamplingOptions densities;  // for the Scene (luminaire.h)
   // How the alpha strategy was asked for, when more than its name ("fitted:params.json");
   // empty: to_string(render.estimator.alpha).
   std::string alpha_text;

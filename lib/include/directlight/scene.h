@@ -42,8 +42,9 @@ class DL_API Scene {
   // The description as it stands: a scene with JSON animation tracks is built from the values
   // its shapes, camera and sun are written with, which is no particular frame (the tracks are
   // not applied); build at_frame(description, frame) (animation.h) for a frame. glTF node
-  // animations are refused with that advice. Throws dl::Error for what cannot be traced.
-  explicit Scene(const SceneDescription& description, SamplingOptions sampling = {});
+  // animations are refused with that advice. Throws dl::Error for what cannot be traced. The
+  // lights() have the default densities; the estimators use their own (EstimatorOptions).
+  explicit Scene(const SceneDescription& description);
   ~Scene();
   Scene(Scene&&) noexcept;
   Scene& operator=(Scene&&) noexcept;
