@@ -7,6 +7,7 @@
 //
 //   build/release/bench/alpha_bench [--benchmark_repetitions=5 ...]
 
+#include <directlight/camera.h>
 #include <directlight/direct_lighting.h>
 #include <directlight/rng.h>
 #include <directlight/scene.h>
@@ -32,16 +33,12 @@ Points shading_points(const std::string& file) {
   Points p;
   const dl::SceneDescription d = dl::load_scene(std::string(DL_SOURCE_DIR) + "/scenes/" + file);
   p.scene = std::make_unique<dl::Scene>(d);
-  const dl::Camera& c = d.camera;
-  const glm::vec3 f = glm::normalize(c.look_at - c.position);
-  const glm::vec3 r = glm::normalize(glm::cross(f, c.up)), u = glm::cross(r, f);
-  const float t = std::tan(glm::radians(0.5f * c.fov_y));
-  const float aspect = static_cast<float>(c.resolution.x) / static_cast<float>(c.resolution.y);
+  const dl::PinholeCamera camera(d.camera);
   dl::Rng rng(99, 1);
   while (p.points.size() < 4096) {
-    const glm::vec2 s = rng.uniform2() * 2.0f - 1.0f;
-    const glm::vec3 dir = glm::normalize(f + s.x * t * aspect * r + s.y * t * u);
-    const auto hit = p.scene->intersect(dl::Ray{c.position, dir});
+    const glm::vec2 s = rng.uniform2() * glm::vec2(camera.width(), camera.height());
+    const glm::vec3 dir = camera.direction(s.x, s.y);
+    const auto hit = p.scene->intersect(dl::Ray{camera.origin(), dir});
     if (!hit) continue;
     dl::ShadingPoint sp;
     sp.point = hit->point;

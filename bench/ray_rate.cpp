@@ -32,46 +32,24 @@
 
 namespace {
 
-struct Pinhole {
-  glm::vec3 origin, forward, right, up;
-  float tan_half, aspect;
-  int width, height;
-
-  explicit Pinhole(const dl::Camera& c)
-      : origin(c.position),
-        forward(glm::normalize(c.look_at - c.position)),
-        right(glm::normalize(glm::cross(forward, c.up))),
-        up(glm::cross(right, forward)),
-        tan_half(std::tan(glm::radians(0.5f * c.fov_y))),
-        aspect(static_cast<float>(c.resolution.x) / static_cast<float>(c.resolution.y)),
-        width(c.resolution.x),
-        height(c.resolution.y) {}
-
-  glm::vec3 direction(float x, float y) const {
-    const float sx = (2.0f * x / static_cast<float>(width) - 1.0f) * tan_half * aspect;
-    const float sy = (1.0f - 2.0f * y / static_cast<float>(height)) * tan_half;
-    return glm::normalize(forward + sx * right + sy * up);
-  }
-};
-
 struct Counts {
   std::uint64_t camera = 0, shadow = 0, occluded = 0;
 };
 
 // One row of the image: camera rays and their shadow rays.
-void trace_row(const dl::Scene& scene, const Pinhole& cam, int y, int spp, std::uint64_t seed,
+void trace_row(const dl::Scene& scene, const dl::PinholeCamera& cam, int y, int spp, std::uint64_t seed,
                Counts& counts) {
   const dl::LightSet& lights = scene.lights();
   const auto n_lights = lights.size();
-  for (int x = 0; x < cam.width; ++x) {
-    const std::uint64_t pixel = std::uint64_t(y) * std::uint64_t(cam.width) + std::uint64_t(x);
+  for (int x = 0; x < cam.width(); ++x) {
+    const std::uint64_t pixel = std::uint64_t(y) * std::uint64_t(cam.width()) + std::uint64_t(x);
     for (int k = 0; k < spp; ++k) {
       dl::Rng rng = dl::Rng::for_sample(seed, pixel, static_cast<std::uint64_t>(k));
       const glm::vec2 jitter = rng.uniform2();
       const glm::vec3 dir =
           cam.direction(static_cast<float>(x) + jitter.x, static_cast<float>(y) + jitter.y);
       ++counts.camera;
-      const auto hit = scene.intersect(dl::Ray{cam.origin, dir});
+      const auto hit = scene.intersect(dl::Ray{cam.origin(), dir});
       if (!hit || n_lights == 0) continue;
       const glm::vec3 n = glm::dot(hit->normal, dir) <= 0.0f ? hit->normal : -hit->normal;
       const auto i = std::min<std::size_t>(
@@ -96,13 +74,13 @@ struct Result {
   }
 };
 
-Result run(const dl::Scene& scene, const Pinhole& cam, int spp, std::uint64_t seed, int threads) {
+Result run(const dl::Scene& scene, const dl::PinholeCamera& cam, int spp, std::uint64_t seed, int threads) {
   std::atomic<int> next_row{0};
   std::vector<Counts> per_thread(static_cast<std::size_t>(threads));
   const auto start = std::chrono::steady_clock::now();
   auto work = [&](int t) {
     Counts& c = per_thread[static_cast<std::size_t>(t)];
-    for (int y = next_row++; y < cam.height; y = next_row++) trace_row(scene, cam, y, spp, seed, c);
+    for (int y = next_row++; y < cam.height(); y = next_row++) trace_row(scene, cam, y, spp, seed, c);
   };
   std::vector<std::thread> pool;
   for (int t = 1; t < threads; ++t) pool.emplace_back(work, t);
@@ -159,9 +137,9 @@ int main(int argc, char** argv) {
     const double frame = description.animation ? description.animation->first_frame : 1;
     const dl::Scene scene(dl::at_frame(description, frame),
                           dl::SamplingOptions{dl::TriangleSampling::Area, dl::SphereSampling::Area});
-    const Pinhole cam(scene.camera());
+    const dl::PinholeCamera cam(scene.camera());
     std::printf("%s: %d x %d, %d spp, %zu luminaires, %zu triangles, %zu spheres\n",
-                scene_file.c_str(), cam.width, cam.height, spp, scene.lights().size(),
+                scene_file.c_str(), cam.width(), cam.height(), spp, scene.lights().size(),
                 scene.triangle_count(), scene.sphere_count());
 
     std::vector<Result> best;
@@ -189,8 +167,8 @@ int main(int argc, char** argv) {
         if (c == '"' || c == '\\') name += '\\';
         name += c;
       }
-      f << "{\"scene\": \"" << name << "\", \"width\": " << cam.width
-        << ", \"height\": " << cam.height << ", \"spp\": " << spp << ", \"runs\": [";
+      f << "{\"scene\": \"" << name << "\", \"width\": " << cam.width()
+        << ", \"height\": " << cam.height() << ", \"spp\": " << spp << ", \"runs\": [";
       for (std::size_t i = 0; i < best.size(); ++i) {
         const Result& b = best[i];
         f << (i ? ", " : "") << "{\"threads\": " << b.threads

@@ -13,6 +13,7 @@ add_library(directlight
   src/luminaire.cpp
   src/oiio_module.cpp
   src/reference_data.cpp
+  src/reference_gathering.cpp
   src/render.cpp
   src/rng.cpp
   src/sampler.cpp

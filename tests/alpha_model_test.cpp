@@ -17,7 +17,7 @@
 #include <directlight/direct_lighting.h>
 #include <directlight/error.h>
 #include <directlight/reference_data.h>
-#include <directlight/render.h>
+#include <directlight/reference_gathering.h>
 #include <directlight/rng.h>
 #include <directlight/scene.h>
 #include <directlight/scene_loader.h>

@@ -24,6 +24,7 @@
 // comparison of two films, the largest deviation over all pixels (printed only, not asserted).
 
 #include <directlight/animation.h>
+#include <directlight/camera.h>
 #include <directlight/direct_lighting.h>
 #include <directlight/render.h>
 #include <directlight/sampler.h>
@@ -603,16 +604,9 @@ struct Figure10 {
   // The pixels whose every corner's camera ray hits the partition's front.
   std::vector<bool> partition_pixels() const {
     const dl::Camera& c = description.camera;
-    const vec3 forward = glm::normalize(c.look_at - c.position);
-    const vec3 right = glm::normalize(glm::cross(forward, c.up));
-    const vec3 up = glm::cross(right, forward);
-    const float t = std::tan(glm::radians(0.5f * c.fov_y));
-    const float aspect = float(c.resolution.x) / float(c.resolution.y);
+    const dl::PinholeCamera camera(c);
     auto on_partition = [&](float px, float py) {
-      const float sx = (2.0f * px / float(c.resolution.x) - 1.0f) * t * aspect;
-      const float sy = (1.0f - 2.0f * py / float(c.resolution.y)) * t;
-      const auto hit =
-          scene.intersect({c.position, glm::normalize(forward + sx * right + sy * up)});
+      const auto hit = scene.intersect({camera.origin(), camera.direction(px, py)});
       return hit && std::abs(hit->point.z + 1.0f) < 1e-4f && std::abs(hit->normal.z) > 0.99f;
     };
     std::vector<bool> mask(std::size_t(c.resolution.x) * c.resolution.y);
@@ -1211,8 +1205,8 @@ TEST(EstimatorVariance, FourShadowRaysBeatOneAndEstimatedAlphaBeatsUniform) {
   const dl::Scene scene(cornell32_without_lamps_in_view({16, 16}));
   // Every lamp vertex projects above the image's top edge (all are in front of the camera).
   const dl::Camera& c = scene.camera();
-  const vec3 forward = glm::normalize(c.look_at - c.position);
-  const vec3 up = glm::cross(glm::normalize(glm::cross(forward, c.up)), forward);
+  const dl::PinholeCamera camera(c);
+  const vec3 forward = camera.forward(), up = camera.up();
   for (std::size_t i = 0; i < scene.lights().size(); ++i) {
     const auto& t = std::get<dl::TriangleLuminaire>(scene.lights()[i]);
     for (const vec3& v : {t.p0, t.p0 + t.e1, t.p0 + t.e2}) {

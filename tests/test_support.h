@@ -3,6 +3,7 @@
 // a chosen resolution, surface points from them, the Sidak-corrected bound of a suite, and
 // Pearson's chi-square test.
 
+#include <directlight/camera.h>
 #include <directlight/rng.h>
 #include <directlight/scene.h>
 #include <directlight/scene_loader.h>
@@ -35,20 +36,13 @@ inline dl::SceneDescription paper_scene(const std::string& name, glm::ivec2 reso
 // the same points with a random normal (so that some see no luminaire at all).
 inline std::vector<std::pair<glm::vec3, glm::vec3>> surface_points(const dl::Scene& scene,
                                                                    std::uint64_t seed) {
-  const dl::Camera& c = scene.camera();
-  const glm::vec3 forward = glm::normalize(c.look_at - c.position);
-  const glm::vec3 right = glm::normalize(glm::cross(forward, c.up));
-  const glm::vec3 up = glm::cross(right, forward);
-  const float t = std::tan(glm::radians(0.5f * c.fov_y));
-  const float aspect = float(c.resolution.x) / float(c.resolution.y);
+  const dl::PinholeCamera camera(scene.camera());
   std::vector<std::pair<glm::vec3, glm::vec3>> points;
   dl::Rng rng(seed, 0);
-  for (int y = 0; y < c.resolution.y; ++y)
-    for (int x = 0; x < c.resolution.x; ++x) {
-      const float sx = (2.0f * (x + 0.5f) / float(c.resolution.x) - 1.0f) * t * aspect;
-      const float sy = (1.0f - 2.0f * (y + 0.5f) / float(c.resolution.y)) * t;
-      const glm::vec3 dir = glm::normalize(forward + sx * right + sy * up);
-      const auto hit = scene.intersect({c.position, dir});
+  for (int y = 0; y < camera.height(); ++y)
+    for (int x = 0; x < camera.width(); ++x) {
+      const glm::vec3 dir = camera.direction(x + 0.5f, y + 0.5f);
+      const auto hit = scene.intersect({camera.origin(), dir});
       if (!hit) continue;
       points.push_back({hit->point, glm::dot(hit->normal, dir) <= 0 ? hit->normal : -hit->normal});
       const float z = 1.0f - 2.0f * rng.uniform(), phi = 6.2831853f * rng.uniform();

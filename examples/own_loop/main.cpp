@@ -19,13 +19,13 @@ int main(int argc, char** argv) {
     dl::EstimatorOptions options;  // the defaults: mode auto, the light tree, the false-zero guard
     const dl::DirectLighting direct(scene, options);
 
-    // The application's own camera: 32 x 16 characters looking along the scene camera.
-    const dl::Camera& cam = scene.camera();
-    const glm::vec3 forward = glm::normalize(cam.look_at - cam.position);
-    const glm::vec3 right = glm::normalize(glm::cross(forward, cam.up));
-    const glm::vec3 up = glm::cross(right, forward);
-    const float t = std::tan(glm::radians(cam.fov_y) / 2);
+    // The scene camera (camera.h, the library's pinhole) on 32 x 16 characters. A character is
+    // about twice as tall as wide, so the camera's image is 32 x 32 square pixels and a character
+    // row covers two of its rows: the picture is framed as dlrender frames a square image.
+    dl::Camera cam = scene.camera();
     const int w = 32, h = 16;
+    cam.resolution = {w, 2 * h};
+    const dl::PinholeCamera camera(cam);
     const char* ramp = " .:-=+*#%@";
     std::uint64_t shadow_rays = 0;
     dl::Sampler sampler(dl::SamplerType::Sobol, 1);  // stratified numbers, one per dimension
@@ -37,10 +37,8 @@ int main(int argc, char** argv) {
         for (int s = 0; s < samples; ++s) {
           sampler.start_pixel_sample(std::uint64_t(y) * w + x, static_cast<std::uint32_t>(s));
           const glm::vec2 jitter = sampler.get2d();  // the first dimension: the pixel position
-          const float px = (2.0f * (x + jitter.x) / w - 1.0f) * t;
-          const float py = (1.0f - 2.0f * (y + jitter.y) / h) * t;
-          const glm::vec3 dir = glm::normalize(forward + px * right + py * up);
-          const auto hit = scene.intersect(dl::Ray{cam.position, dir});
+          const glm::vec3 dir = camera.direction(x + jitter.x, 2.0f * (y + jitter.y));
+          const auto hit = scene.intersect(dl::Ray{camera.origin(), dir});
           if (!hit) continue;
           // The application's shading: it decides what a surface is, the library lights it.
           dl::ShadingPoint sp;

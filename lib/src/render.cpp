@@ -1,94 +1,24 @@
 #include <directlight/direct_lighting.h>
 #include <directlight/render.h>
 
-#include "sampling_math.h"
+#include <directlight/camera.h>
 
-#include <tbb/blocked_range.h>
+#include "render_loop.h"
+
 #include <tbb/enumerable_thread_specific.h>
-#include <tbb/global_control.h>
-#include <tbb/parallel_for.h>
-#include <tbb/task_arena.h>
 
-#include <atomic>
+#include <algorithm>
 #include <chrono>
-#include <cmath>
-#include <mutex>
+#include <memory>
+#include <optional>
+#include <span>
 
 namespace dl {
 namespace {
 
-using detail::luminance;
-
-// Pinhole camera rays (SCENE_FORMAT.md: right = forward x up, row 0 at the top).
-struct PinholeCamera {
-  glm::vec3 origin, forward, right, up;
-  float tan_half, aspect;
-  int width, height;
-
-  explicit PinholeCamera(const Camera& c)
-      : origin(c.position),
-        forward(glm::normalize(c.look_at - c.position)),
-        right(glm::normalize(glm::cross(forward, c.up))),
-        up(glm::cross(right, forward)),
-        tan_half(std::tan(glm::radians(0.5f * c.fov_y))),
-        aspect(static_cast<float>(c.resolution.x) / static_cast<float>(c.resolution.y)),
-        width(c.resolution.x),
-        height(c.resolution.y) {}
-
-  // The ray through image position (x, y) in pixels, (0, 0) the top-left corner.
-  glm::vec3 direction(float x, float y) const {
-    const float sx = (2.0f * x / static_cast<float>(width) - 1.0f) * tan_half * aspect;
-    const float sy = (1.0f - 2.0f * y / static_cast<float>(height)) * tan_half;
-    return glm::normalize(forward + sx * right + sy * up);
-  }
-};
-
-// The shading point of a camera ray's hit: the normal turned towards the viewer.
-ShadingPoint shading_point(const SurfaceHit& hit, const glm::vec3& dir) {
-  ShadingPoint sp;
-  sp.point = hit.point;
-  sp.normal = glm::dot(hit.normal, dir) <= 0.0f ? hit.normal : -hit.normal;
-  sp.wo = -dir;
-  sp.material = hit.material;
-  return sp;
-}
-
-// Runs body(begin, end) over [0, n) on `threads` threads (0: all cores).
-template <typename Body>
-void parallel_range(int threads, int n, int grain, const Body& body) {
-  if (threads <= 0) threads = tbb::this_task_arena::max_concurrency();
-  // More threads than cores is the caller's wish: lift TBB's cap for this call (else it warns
-  // and silently runs fewer).
-  tbb::global_control allow(tbb::global_control::max_allowed_parallelism,
-                            std::max<std::size_t>(threads, tbb::global_control::active_value(
-                                                               tbb::global_control::max_allowed_parallelism)));
-  tbb::task_arena arena(threads);
-  arena.execute([&] {
-    tbb::parallel_for(tbb::blocked_range<int>(0, n, grain),
-                      [&](const tbb::blocked_range<int>& r) { body(r.begin(), r.end()); });
-  });
-}
-
-// Reports progress now and then from any thread, and always at the end.
-class Progress {
- public:
-  Progress(const std::function<void(double)>& report, int total) : report_(report), total_(total) {}
-  void add(int n) {
-    const int done = done_ += n;
-    if (!report_) return;
-    std::unique_lock lock(mutex_, std::try_to_lock);
-    if (lock.owns_lock() || done == total_) {
-      if (!lock.owns_lock()) lock.lock();
-      report_(static_cast<double>(done) / total_);
-    }
-  }
-
- private:
-  const std::function<void(double)>& report_;
-  int total_;
-  std::atomic<int> done_{0};
-  std::mutex mutex_;
-};
+using detail::parallel_range;
+using detail::Progress;
+using detail::shading_point;
 
 // Samples traced together: their camera rays in one call to Embree's stream API, then all the
 // shadow rays their estimates ask for in another. Every buffer is kept from batch to batch, so
@@ -166,7 +96,7 @@ class Batch {
 Film render(const Scene& scene, const RenderOptions& options, RenderStats* stats) {
   const auto start = std::chrono::steady_clock::now();
   const PinholeCamera camera(scene.camera());
-  const int w = camera.width, h = camera.height;
+  const int w = camera.width(), h = camera.height();
   const int spp = std::max(1, options.spp);
   Film film;
   film.width = w;
@@ -204,7 +134,7 @@ Film render(const Scene& scene, const RenderOptions& options, RenderStats* stats
           const glm::vec2 jitter = sampler.get2d();
           const glm::vec3 dir = camera.direction(static_cast<float>(x) + jitter.x,
                                                  static_cast<float>(y) + jitter.y);
-          batch.camera_rays.back() = Ray{camera.origin, dir};
+          batch.camera_rays.back() = Ray{camera.origin(), dir};
           if (batch.full()) trace();
         }
       }
@@ -227,86 +157,6 @@ Film render(const Scene& scene, const RenderOptions& options, RenderStats* stats
     stats->seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
   }
   return film;
-}
-
-ReferenceData gather_reference(const Scene& scene, const ReferenceOptions& options,
-                               RenderStats* stats) {
-  const auto start = std::chrono::steady_clock::now();
-  const PinholeCamera camera(scene.camera());
-  const std::size_t lights = scene.lights().size();
-  const int n = std::max(0, options.pixels), samples = std::max(1, options.samples);
-  // The data is for fitting the union's alpha: `auto` stands for the union mode that a render
-  // with `--alpha fitted` would pick, not for per-light.
-  EstimatorOptions estimator = options.estimator;
-  estimator.mode = resolve_mode(estimator.mode, scene.lights(), AlphaStrategy::Fitted);
-  const DirectLighting direct(scene, estimator);
-
-  // Every record in its slot, so that the file does not depend on the threads; misses dropped.
-  std::vector<ReferencePoint> points(n);
-  std::vector<ReferenceEntry> entries(std::size_t(n) * lights);
-  std::vector<char> hit_any(n, 0);
-  tbb::enumerable_thread_specific<std::uint64_t> shadow_rays(0);
-  tbb::enumerable_thread_specific<std::vector<LuminaireFeatures>> features(lights);
-  Progress progress(options.progress, n);
-  // A stream no render reaches (its sample indices are below spp), so the reference data's
-  // numbers are independent of any image's at the same seed; and one per frame, so that the
-  // frames of a static shot add data instead of repeating it.
-  const std::uint64_t stream = (std::uint64_t{1} << 40) + static_cast<std::uint32_t>(options.frame);
-
-  parallel_range(options.threads, n, 16, [&](int p0, int p1) {
-    std::uint64_t& rays = shadow_rays.local();
-    std::vector<LuminaireFeatures>& f = features.local();
-    for (int p = p0; p != p1; ++p) {
-      Rng rng = Rng::for_sample(options.seed, static_cast<std::uint64_t>(p), stream);
-      // 32 random bits, so that every pixel of a large image can be drawn (a float has 24).
-      const std::uint64_t pixel =
-          (static_cast<std::uint64_t>(rng.next_u32()) * (std::uint64_t(camera.width) * camera.height)) >> 32;
-      const int x = static_cast<int>(pixel % camera.width), y = static_cast<int>(pixel / camera.width);
-      const glm::vec2 jitter = rng.uniform2();
-      const glm::vec3 dir = camera.direction(x + jitter.x, y + jitter.y);
-      const auto hit = scene.intersect(Ray{camera.origin, dir});
-      if (!hit) {
-        progress.add(1);
-        continue;
-      }
-      const ShadingPoint sp = shading_point(*hit, dir);
-      direct.features(sp, f);
-      for (std::size_t i = 0; i < lights; ++i) {
-        ReferenceEntry& e = entries[std::size_t(p) * lights + i];
-        e.features = f[i];
-        if (!f[i].contributes) continue;
-        double m1 = 0.0, m2 = 0.0;
-        for (int k = 0; k < samples; ++k) {
-          const double v = luminance(direct.light_estimate(i, sp, rng.uniform2(), rays));
-          m1 += v;
-          m2 += v * v;
-        }
-        e.m1 = m1 / samples;
-        e.m2 = std::max(m2 / samples, e.m1 * e.m1);  // the same samples: only rounding can break it
-      }
-      points[p] = ReferencePoint{options.frame, x, y};
-      hit_any[p] = 1;
-      progress.add(1);
-    }
-  });
-
-  ReferenceData data;
-  data.lights = static_cast<std::uint32_t>(lights);
-  data.samples = static_cast<std::uint64_t>(samples);
-  data.settings = ReferenceSettings{direct.options().mode, scene.lights().options().triangles,
-                                    scene.lights().options().spheres};
-  for (int p = 0; p < n; ++p) {
-    if (!hit_any[p]) continue;
-    data.points.push_back(points[p]);
-    data.entries.insert(data.entries.end(), entries.begin() + std::ptrdiff_t(p) * lights,
-                        entries.begin() + std::ptrdiff_t(p + 1) * lights);
-  }
-  if (stats) {
-    stats->camera_rays = static_cast<std::uint64_t>(n);
-    stats->shadow_rays = shadow_rays.combine(std::plus<>());
-    stats->seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
-  }
-  return data;
 }
 
 }  // namespace dl

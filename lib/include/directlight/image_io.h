@@ -8,7 +8,7 @@
 // failed write (a full disk) leaves no partial file and a reader never sees half an image.
 
 #include <directlight/export.h>
-#include <directlight/render.h>
+#include <directlight/film.h>
 
 #include <filesystem>
 #include <memory>
