@@ -7,7 +7,7 @@ install(TARGETS dlrender RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
 # dlfit: the fit in a static library that the tool and tests/dlfit_test.cpp both link.
 add_library(dlfit_fit STATIC dlfit/fit.cpp)
 target_include_directories(dlfit_fit PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/dlfit)
-target_link_libraries(dlfit_fit PUBLIC directlight::directlight PRIVATE Ceres::ceres dl_warnings)
+target_link_libraries(dlfit_fit PUBLIC directlight::core PRIVATE Ceres::ceres dl_warnings)
 add_executable(dlfit dlfit/main.cpp)
 target_link_libraries(dlfit PRIVATE dlfit_fit CLI11::CLI11 nlohmann_json::nlohmann_json dl_warnings)
 target_include_directories(dlfit PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})  # command_line.h

@@ -643,7 +643,7 @@ def test_exr_needs_no_openimageio_and_a_missing_module_is_a_clear_error(dlrender
     alone = tmp_path / "alone"
     alone.mkdir()
     library = dlrender.resolve().parents[1] / "lib"  # build/release/tools/dlrender
-    copies = list(library.glob("libdirectlight.so*"))
+    copies = list(library.glob("libdirectlight_*.so*"))  # _core and _io
     assert copies and (library / "directlight" / "libdirectlight_oiio.so").is_file(), library
     for so in copies:
         shutil.copy2(so, alone / so.name, follow_symlinks=False)

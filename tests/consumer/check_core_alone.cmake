@@ -1,0 +1,30 @@
+# cmake -DEXE=consumer_core -P check_core_alone.cmake: runs a program linked with
+# directlight::core alone, then checks the libraries it loads (its NEEDED entries, resolved
+# through its RUNPATH and theirs, as the dynamic loader does): libdirectlight_core, and none of
+# the io layer's (libdirectlight_io, OpenImageIO, OpenColorIO, OpenEXR).
+if(NOT EXISTS "${EXE}")
+  message(FATAL_ERROR "check_core_alone: EXE='${EXE}' does not exist")
+endif()
+execute_process(COMMAND "${EXE}" RESULT_VARIABLE rc)
+if(NOT rc EQUAL 0)
+  message(FATAL_ERROR "check_core_alone: ${EXE} failed (${rc})")
+endif()
+file(GET_RUNTIME_DEPENDENCIES EXECUTABLES "${EXE}"
+  RESOLVED_DEPENDENCIES_VAR resolved UNRESOLVED_DEPENDENCIES_VAR unresolved)
+if(unresolved)
+  message(FATAL_ERROR "check_core_alone: ${EXE}: unresolved libraries: ${unresolved}")
+endif()
+set(core_found FALSE)
+foreach(lib IN LISTS resolved)
+  get_filename_component(name "${lib}" NAME)
+  if(name MATCHES "^libdirectlight_core\\.so")
+    set(core_found TRUE)
+  elseif(name MATCHES "directlight_io|OpenImageIO|OpenColorIO|OpenEXR|tinyobjloader")
+    message(FATAL_ERROR "check_core_alone: ${EXE} loads ${lib}, a library of the io layer")
+  endif()
+endforeach()
+if(NOT core_found)
+  message(FATAL_ERROR "check_core_alone: ${EXE} does not load libdirectlight_core (${resolved})")
+endif()
+list(LENGTH resolved n)
+message(STATUS "check_core_alone: ${n} libraries, libdirectlight_core and none of the io layer's")
