@@ -20,6 +20,9 @@ endif()
 option(BUILD_SHARED_LIBS "Build libdirectlight as a shared library" ON)
 option(DL_BUILD_TESTS "Build the tests" ${DL_TOP_LEVEL})
 option(DL_BUILD_BENCH "Build the benchmarks" ${DL_TOP_LEVEL})
+# dlrender and dlfit; OFF builds the libraries (and the tests that need no tool) without CLI11
+# and Ceres.
+option(DL_BUILD_TOOLS "Build the command-line tools dlrender and dlfit" ON)
 # Warnings are errors in CI (which sets CI=true) and for anyone who asks.
 if(DEFINED ENV{CI})
   set(_dl_werror ON)
@@ -48,9 +51,11 @@ pkg_check_modules(OpenColorIO REQUIRED IMPORTED_TARGET OpenColorIO>=2.1)
 find_package(nlohmann_json 3 CONFIG REQUIRED)
 find_package(tinyobjloader CONFIG REQUIRED)
 find_package(TinyGLTF CONFIG REQUIRED)
-find_package(CLI11 CONFIG REQUIRED)
-# dlfit: the alpha fit (Debian 12: libceres-dev 2.1, which ships a CMake config).
-find_package(Ceres REQUIRED)
+if(DL_BUILD_TOOLS)
+  find_package(CLI11 CONFIG REQUIRED)
+  # dlfit: the alpha fit (Debian 12: libceres-dev 2.1, which ships a CMake config).
+  find_package(Ceres REQUIRED)
+endif()
 
 # --- Build flags shared by every target of the project (never exported) ---
 add_library(dl_warnings INTERFACE)
@@ -71,9 +76,11 @@ if(DL_SANITIZE)
 endif()
 
 add_subdirectory(lib)
-add_subdirectory(tools)
+if(DL_BUILD_TOOLS)
+  add_subdirectory(tools)
+endif()
 
-if(DL_TOP_LEVEL)
+if(DL_TOP_LEVEL AND DL_BUILD_TOOLS)
   include(cmake/render_examples.cmake)
 endif()
 if(DL_BUILD_TESTS)

@@ -48,15 +48,24 @@ add_test(NAME consumer.find_package
     --build-options -DCMAKE_PREFIX_PATH=${DL_INSTALL_TREE} -DCMAKE_BUILD_TYPE=Release
       "-DCMAKE_CXX_FLAGS=${_dl_consumer_flags}"
     --test-command consumer ${CMAKE_CURRENT_SOURCE_DIR}/consumer/scene.json)
-set_tests_properties(consumer.find_package PROPERTIES FIXTURES_REQUIRED dl_installed)
+set_tests_properties(consumer.find_package PROPERTIES FIXTURES_REQUIRED dl_installed
+  FIXTURES_SETUP dl_consumer_built)
+# The same project's program that links directlight::core alone: it renders, and loads nothing
+# of the io layer (OpenImageIO, OpenColorIO, OpenEXR, libdirectlight_io).
+add_test(NAME consumer.core_alone
+  COMMAND ${CMAKE_COMMAND} -DEXE=${CMAKE_BINARY_DIR}/consumer/build/consumer_core
+    -P ${CMAKE_CURRENT_SOURCE_DIR}/consumer/check_core_alone.cmake)
+set_tests_properties(consumer.core_alone PROPERTIES FIXTURES_REQUIRED dl_consumer_built)
 # The installed tools start and render with nothing but their RUNPATH (no LD_LIBRARY_PATH).
-add_test(NAME consumer.installed_tools
-  COMMAND sh -c "env -u LD_LIBRARY_PATH ${DL_INSTALL_TREE}/${CMAKE_INSTALL_BINDIR}/dlrender --version \
-    && env -u LD_LIBRARY_PATH ${DL_INSTALL_TREE}/${CMAKE_INSTALL_BINDIR}/dlfit --version \
-    && env -u LD_LIBRARY_PATH ${DL_INSTALL_TREE}/${CMAKE_INSTALL_BINDIR}/dlrender \
-       ${CMAKE_CURRENT_SOURCE_DIR}/consumer/scene.json --spp 1 --resolution 8x8 -q \
-       -o ${CMAKE_BINARY_DIR}/consumer/installed_tools.png")
-set_tests_properties(consumer.installed_tools PROPERTIES FIXTURES_REQUIRED dl_installed)
+if(TARGET dlrender)
+  add_test(NAME consumer.installed_tools
+    COMMAND sh -c "env -u LD_LIBRARY_PATH ${DL_INSTALL_TREE}/${CMAKE_INSTALL_BINDIR}/dlrender --version \
+      && env -u LD_LIBRARY_PATH ${DL_INSTALL_TREE}/${CMAKE_INSTALL_BINDIR}/dlfit --version \
+      && env -u LD_LIBRARY_PATH ${DL_INSTALL_TREE}/${CMAKE_INSTALL_BINDIR}/dlrender \
+         ${CMAKE_CURRENT_SOURCE_DIR}/consumer/scene.json --spp 1 --resolution 8x8 -q \
+         -o ${CMAKE_BINARY_DIR}/consumer/installed_tools.png")
+  set_tests_properties(consumer.installed_tools PROPERTIES FIXTURES_REQUIRED dl_installed)
+endif()
 add_test(NAME example.own_loop
   COMMAND ${CMAKE_CTEST_COMMAND} --build-and-test ${PROJECT_SOURCE_DIR}/examples/own_loop
     ${CMAKE_BINARY_DIR}/examples/own_loop --build-generator ${CMAKE_GENERATOR}
@@ -69,12 +78,45 @@ add_test(NAME consumer.pkg_config
     ${CMAKE_CURRENT_SOURCE_DIR}/consumer/pkgconfig_main.cpp -o ${CMAKE_BINARY_DIR}/consumer/pc \
     $(pkg-config --cflags --libs directlight) -Wl,-rpath,${DL_INSTALL_TREE}/${CMAKE_INSTALL_LIBDIR} \
     && ${CMAKE_BINARY_DIR}/consumer/pc")
-set_tests_properties(consumer.pkg_config PROPERTIES FIXTURES_REQUIRED dl_installed
+# directlight-core.pc alone: no io library on the link line, and none loaded.
+add_test(NAME consumer.pkg_config_core
+  COMMAND sh -c "${CMAKE_CXX_COMPILER} -std=c++20 ${_dl_consumer_flags} \
+    ${CMAKE_CURRENT_SOURCE_DIR}/consumer/core_main.cpp -o ${CMAKE_BINARY_DIR}/consumer/pc_core \
+    $(pkg-config --cflags --libs directlight-core) -Wl,-rpath,${DL_INSTALL_TREE}/${CMAKE_INSTALL_LIBDIR} \
+    && ! pkg-config --libs directlight-core | grep -q directlight_io \
+    && ${CMAKE_COMMAND} -DEXE=${CMAKE_BINARY_DIR}/consumer/pc_core \
+       -P ${CMAKE_CURRENT_SOURCE_DIR}/consumer/check_core_alone.cmake")
+set_tests_properties(consumer.pkg_config consumer.pkg_config_core PROPERTIES
+  FIXTURES_REQUIRED dl_installed
   ENVIRONMENT "PKG_CONFIG_PATH=${DL_INSTALL_TREE}/${CMAKE_INSTALL_LIBDIR}/pkgconfig")
+
+# --- DL_BUILD_TOOLS=OFF: the libraries configure and build without CLI11 and Ceres ---
+# A scratch build beside this one (the same depth, so that ccache's relative paths match and its
+# compiles are cache hits), with the finding of CLI11 and Ceres disabled.
+set(_dl_no_tools ${CMAKE_BINARY_DIR}-without-tools)
+set(_dl_launcher "")
+if(CMAKE_CXX_COMPILER_LAUNCHER)
+  set(_dl_launcher "-DCMAKE_CXX_COMPILER_LAUNCHER=${CMAKE_CXX_COMPILER_LAUNCHER}")
+endif()
+add_test(NAME build.without_tools
+  COMMAND sh -c "${CMAKE_COMMAND} -S ${PROJECT_SOURCE_DIR} -B ${_dl_no_tools} -G '${CMAKE_GENERATOR}' \
+      -DCMAKE_BUILD_TYPE=${CMAKE_BUILD_TYPE} '-DDL_SANITIZE=${DL_SANITIZE}' \
+      -DDL_WARNINGS_AS_ERRORS=${DL_WARNINGS_AS_ERRORS} -DCMAKE_CXX_COMPILER=${CMAKE_CXX_COMPILER} \
+      ${_dl_launcher} \
+      -DDL_BUILD_TOOLS=OFF -DDL_BUILD_TESTS=OFF -DDL_BUILD_BENCH=OFF \
+      -DCMAKE_DISABLE_FIND_PACKAGE_CLI11=ON -DCMAKE_DISABLE_FIND_PACKAGE_Ceres=ON > ${_dl_no_tools}.log \
+    && ${CMAKE_COMMAND} --build ${_dl_no_tools} --parallel 1 >> ${_dl_no_tools}.log \
+    && test -f ${_dl_no_tools}/lib/libdirectlight_core.so -o -f ${_dl_no_tools}/lib/libdirectlight_core.a \
+    && test ! -e ${_dl_no_tools}/tools \
+    || { tail -20 ${_dl_no_tools}.log; exit 1; }")
+# Labelled `slow`, which the asan suite leaves out: the sanitized libraries again add nothing.
+set_tests_properties(build.without_tools PROPERTIES TIMEOUT 600 LABELS slow)
 
 # --- Python tests (pytest in the project's .venv): dlrender end to end, the batch package ---
 set(DL_PYTHON ${PROJECT_SOURCE_DIR}/.venv/bin/python)
-if(EXISTS ${DL_PYTHON})
+if(NOT TARGET dlrender)
+  # DL_BUILD_TOOLS=OFF: the Python tests run the tools.
+elseif(EXISTS ${DL_PYTHON})
   add_test(NAME python.pytest
     COMMAND ${DL_PYTHON} -m pytest -q -p no:cacheprovider ${CMAKE_CURRENT_SOURCE_DIR}/python
     WORKING_DIRECTORY ${PROJECT_SOURCE_DIR})
