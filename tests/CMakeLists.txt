@@ -2,7 +2,7 @@ find_package(GTest CONFIG REQUIRED)
 include(GoogleTest)
 
 # One GoogleTest binary per subject, named after it.
-set(DL_TESTS alpha_model_test animation_test direct_lighting_test estimator_test import_test light_sampler_test
+set(DL_TESTS alpha_model_test animation_test camera_test direct_lighting_test estimator_test import_test light_sampler_test
   sampler_test
   luminaire_sampling_test
   render_test scene_loader_test scene_test)
