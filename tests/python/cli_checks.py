@@ -1,9 +1,15 @@
-"""Checks of a command-line refusal shared by the tests of dlrender and dlfit."""
+"""Running the tools and checking their refusals, shared by the tests of dlrender, dlfit and
+dlbatch."""
 
 from __future__ import annotations
 
+import os
+import signal
 import subprocess
+import sys
 from pathlib import Path
+
+import pytest
 
 
 def error_line(result: subprocess.CompletedProcess, *names, exit_code: int | None = 2,
@@ -26,3 +32,17 @@ def error_line(result: subprocess.CompletedProcess, *names, exit_code: int | Non
 
 def files_in(folder: Path) -> list[str]:
     return sorted(p.name for p in folder.iterdir())
+
+
+def run_dlbatch(*args, timeout: float = 90) -> subprocess.CompletedProcess:
+    """Runs dlbatch to the end; on a timeout kills its whole session and fails."""
+    process = subprocess.Popen([sys.executable, "-m", "dlbatch", *map(str, args)],
+                               stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                               start_new_session=True)
+    try:
+        stdout, stderr = process.communicate(timeout=timeout)
+    except subprocess.TimeoutExpired:
+        os.killpg(process.pid, signal.SIGKILL)
+        stdout, stderr = process.communicate()
+        pytest.fail(f"dlbatch {args} still running after {timeout} s:\n{stderr}")
+    return subprocess.CompletedProcess(process.args, process.returncode, stdout, stderr)

@@ -30,6 +30,8 @@ from dlbatch.frames import format_frames, parse_frames
 from dlbatch.images import read_image
 from dlbatch.job import ChunkOutcome, Progress, make_chunks
 
+from cli_checks import run_dlbatch
+
 REPO_ROOT = Path(__file__).resolve().parents[2]
 SCENE = REPO_ROOT / "scenes" / "cornell2_anim.json"
 TINY = ["--resolution", "16x16", "--spp", "1"]
@@ -37,20 +39,6 @@ TINY = ["--resolution", "16x16", "--spp", "1"]
 
 # ------------------------------------------------------------------------------------------------
 # Running dlbatch and reading its results
-
-
-def run_dlbatch(*args, timeout: float = 90) -> subprocess.CompletedProcess:
-    """Runs dlbatch to the end; on a timeout kills its whole session and fails."""
-    process = subprocess.Popen([sys.executable, "-m", "dlbatch", *map(str, args)],
-                               stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-                               start_new_session=True)
-    try:
-        stdout, stderr = process.communicate(timeout=timeout)
-    except subprocess.TimeoutExpired:
-        os.killpg(process.pid, signal.SIGKILL)
-        stdout, stderr = process.communicate()
-        pytest.fail(f"dlbatch {args} still running after {timeout} s:\n{stderr}")
-    return subprocess.CompletedProcess(process.args, process.returncode, stdout, stderr)
 
 
 def render_args(dlrender: Path, output: Path, frames: str, *options, extra=TINY) -> list:

@@ -4,25 +4,12 @@ the file; the errors of a render against a ground truth on images whose errors a
 
 from __future__ import annotations
 
-from pathlib import Path
-
 import numpy as np
 import pytest
 
 from dlbatch.image_compare import ImageCompareError, compare_frame
 from dlbatch.images import ImageReadError, read_image, read_images
-
-
-def write(path: Path, pixels: np.ndarray, type: str = "float", **attributes) -> None:
-    import OpenImageIO as oiio
-
-    spec = oiio.ImageSpec(pixels.shape[1], pixels.shape[0], pixels.shape[2], type)
-    for name, value in attributes.items():
-        spec.attribute(name, value)
-    out = oiio.ImageOutput.create(str(path))
-    assert out.open(str(path), spec) and out.write_image(pixels.astype(np.float32)), \
-        out.geterror()
-    out.close()
+from oiio_images import write_image as write
 
 
 def test_float_pixels_and_metadata_exact(tmp_path):

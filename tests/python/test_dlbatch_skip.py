@@ -9,9 +9,7 @@ the scheduler's event, and a dlrender stand-in that kills its own worker on a re
 from __future__ import annotations
 
 import json
-import os
 import re
-import signal
 import socket
 import subprocess
 import sys
@@ -24,6 +22,9 @@ import pytest
 from dlbatch.chunk import (ChunkSpec, FrameFile, dl_metadata, frame_list, mismatch,
                            read_frame_file, run_chunk)
 from dlbatch.job import ChunkOutcome, rerendered_line, worker_lost_line
+
+from cli_checks import run_dlbatch
+from oiio_images import write_image
 
 TINY = ["--spp", "1"]
 
@@ -134,28 +135,15 @@ def test_worker_lost_line():
     assert worker_lost_line({"action": "add-worker", "worker": "w"}, specs) is None
 
 
-def write_exr(path: Path, pixels: np.ndarray, **attributes) -> None:
-    """An EXR written by OpenImageIO directly: another tool's file, without dlrender's keys."""
-    import OpenImageIO as oiio
-
-    spec = oiio.ImageSpec(pixels.shape[1], pixels.shape[0], pixels.shape[2], "float")
-    for name, value in attributes.items():
-        spec.attribute(name, value)
-    out = oiio.ImageOutput.create(str(path))
-    assert out.open(str(path), spec) and out.write_image(pixels.astype(np.float32)), \
-        out.geterror()
-    out.close()
-
-
 def test_read_frame_file_bounds_what_it_decodes(tmp_path):
     """A header larger than any frame dlrender writes is refused before its pixels are
     decoded, and not as a verdict (the file is left alone); a plain EXR reads back whole."""
-    write_exr(tmp_path / "wide.exr", np.zeros((1, 16385, 3)))
+    write_image(tmp_path / "wide.exr", np.zeros((1, 16385, 3)))
     image, why, verdict = read_frame_file(str(tmp_path / "wide.exr"))
     assert image is None and verdict is False
     assert why == ("not a frame dlrender writes: 16385x1 pixels of 3 channels (at most 16384 a "
                    "side and 4 channels)")
-    write_exr(tmp_path / "plain.exr", np.ones((5, 7, 3)), **{"dl:spp": 3})
+    write_image(tmp_path / "plain.exr", np.ones((5, 7, 3)), **{"dl:spp": 3})
     image, why, verdict = read_frame_file(str(tmp_path / "plain.exr"))
     assert (why, verdict) == ("", True)
     assert image == {"width": 7, "height": 5, "channels": 3, "type": "float",
@@ -168,7 +156,7 @@ def test_read_frame_file_failures(tmp_path, monkeypatch):
     (tmp_path / "notes.exr").write_text("not an image\n")
     image, why, verdict = read_frame_file(str(tmp_path / "notes.exr"))
     assert image is None and verdict is True and why.startswith("not a complete image: "), why
-    write_exr(tmp_path / "plain.exr", np.ones((2, 2, 3)))
+    write_image(tmp_path / "plain.exr", np.ones((2, 2, 3)))
     monkeypatch.setitem(sys.modules, "OpenImageIO", None)  # import fails
     image, why, verdict = read_frame_file(str(tmp_path / "plain.exr"))
     assert image is None and verdict is False
@@ -194,7 +182,7 @@ def test_skip_checks_every_frame(dlrender, scene, tmp_path, tiny_description):
     other.write_text(json.dumps(description))
     render(dlrender, other, out / "shot.0003.exr", 3, *TINY)
     render(dlrender, scene, out / "shot.0004.exr", 4, *TINY, "--sampler", "independent")
-    write_exr(out / "shot.0005.exr", np.full((12, 16, 3), 0.5))
+    write_image(out / "shot.0005.exr", np.full((12, 16, 3), 0.5))
     render(dlrender, scene, out / "shot.0006.exr", 6, *TINY)
     data = (out / "shot.0006.exr").read_bytes()
     (out / "shot.0006.exr").write_bytes(data[: len(data) // 2])
@@ -320,7 +308,7 @@ def test_no_dlrender_to_ask(scene, tmp_path):
     naming the binary (Dask retries it)."""
     out = tmp_path / "out"
     out.mkdir()
-    write_exr(out / "shot.0001.exr", np.ones((12, 16, 3)))
+    write_image(out / "shot.0001.exr", np.ones((12, 16, 3)))
     spec = spec_for(tmp_path, tmp_path / "no-dlrender", scene, str(out / "shot.####.exr"), [1],
                     TINY)
     with pytest.raises(RuntimeError) as raised:
@@ -334,19 +322,6 @@ def test_no_dlrender_to_ask(scene, tmp_path):
 
 # ------------------------------------------------------------------------------------------------
 # On a cluster: the console
-
-
-def run_dlbatch(*args, timeout: float = 90) -> subprocess.CompletedProcess:
-    process = subprocess.Popen([sys.executable, "-m", "dlbatch", *map(str, args)],
-                               stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-                               start_new_session=True)
-    try:
-        stdout, stderr = process.communicate(timeout=timeout)
-    except subprocess.TimeoutExpired:
-        os.killpg(process.pid, signal.SIGKILL)
-        stdout, stderr = process.communicate()
-        pytest.fail(f"dlbatch {args} still running after {timeout} s:\n{stderr}")
-    return subprocess.CompletedProcess(process.args, process.returncode, stdout, stderr)
 
 
 def test_console_says_what_it_re_renders(dlrender, scene, tmp_path):
