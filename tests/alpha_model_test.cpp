@@ -787,9 +787,9 @@ TEST(LoadAlphaModel, EveryErrorNamesTheFileAndTheParameter) {
 // --- 4. The .dlref file ------------------------------------------------------------------------
 
 // Offsets of docs/alpha_fitting.md.
-constexpr std::size_t kHeader = 32, kRecordHeader = 16, kEntry = 48;
+constexpr std::size_t kHeader = 40, kHeaderV1 = 32, kRecordHeader = 16, kEntry = 48;
 constexpr std::size_t kOffVersion = 8, kOffFeatures = 12, kOffLights = 16, kOffSettings = 20,
-                      kOffSamples = 24;
+                      kOffSamples = 24, kOffSceneHash = 32;
 constexpr std::size_t kEntryFlags = 0, kEntryFeatures = 4, kEntryReserved = 28, kEntryM1 = 32,
                       kEntryM2 = 40;
 
@@ -798,6 +798,7 @@ dl::ReferenceData hand_built() {
   dl::ReferenceData d;
   d.lights = 3;
   d.samples = 64;
+  d.scene_hash = "2f0e2e589f65ebb7";
   d.settings = dl::ReferenceSettings{EstimatorMode::SunPlusUnion, dl::TriangleSampling::UnitTriangle,
                                      dl::SphereSampling::Visible};
   d.points = {{7, 3, 5}, {-2, 0, 0}, {7, 1919, 1079}};
@@ -841,6 +842,7 @@ std::size_t entry_offset(std::uint32_t lights, std::size_t record, std::size_t l
 void expect_same(const dl::ReferenceData& a, const dl::ReferenceData& b) {
   ASSERT_EQ(a.lights, b.lights);
   ASSERT_EQ(a.samples, b.samples);
+  EXPECT_EQ(a.scene_hash, b.scene_hash);
   EXPECT_EQ(a.settings.has_value(), b.settings.has_value());
   if (a.settings && b.settings) {
     EXPECT_TRUE(*a.settings == *b.settings);
@@ -877,11 +879,14 @@ TEST(ReferenceFile, RoundTripsBitForBit) {
   std::uint64_t samples;
   std::memcpy(u, bytes.data() + kOffVersion, sizeof u);
   std::memcpy(&samples, bytes.data() + kOffSamples, sizeof samples);
-  EXPECT_EQ(u[0], 1u);
+  EXPECT_EQ(u[0], 2u);
   EXPECT_EQ(u[1], 6u);
   EXPECT_EQ(u[2], 3u);
   EXPECT_EQ(u[3], 3u | 2u << 8 | 2u << 16);  // sun+union, unit-triangle, visible: each + 1
   EXPECT_EQ(samples, 64u);
+  std::uint64_t hash;
+  std::memcpy(&hash, bytes.data() + kOffSceneHash, sizeof hash);
+  EXPECT_EQ(hash, 0x2f0e2e589f65ebb7u);
   // The second record's third entry, field by field at the documented offsets.
   const std::size_t e = entry_offset(3, 1, 2);
   std::uint32_t flags;
@@ -903,6 +908,26 @@ TEST(ReferenceFile, RoundTripsBitForBit) {
   dl::write_reference_data((dir / "again.dlref").string(), back);
   EXPECT_EQ(bytes_of(dir / "again.dlref"), bytes);
   EXPECT_EQ(std::distance(fs::directory_iterator(dir), fs::directory_iterator()), 2);
+  fs::remove_all(dir);
+}
+
+// Version 1 (no scene hash: a 32-byte header) still reads, as data from no known scene.
+TEST(ReferenceFile, VersionOneStillReads) {
+  const fs::path dir = temp_dir("version1");
+  const dl::ReferenceData data = hand_built();
+  dl::write_reference_data((dir / "v2.dlref").string(), data);
+  std::string bytes = bytes_of(dir / "v2.dlref");
+  bytes.erase(kHeaderV1, kHeader - kHeaderV1);
+  poke<std::uint32_t>(bytes, kOffVersion, 1);
+  {
+    std::ofstream out(dir / "v1.dlref", std::ios::binary);
+    out.write(bytes.data(), static_cast<std::streamsize>(bytes.size()));
+  }
+  const dl::ReferenceData back = dl::read_reference_data((dir / "v1.dlref").string());
+  EXPECT_EQ(back.scene_hash, "");
+  dl::ReferenceData expected = data;
+  expected.scene_hash.clear();
+  expect_same(back, expected);
   fs::remove_all(dir);
 }
 
@@ -932,6 +957,10 @@ TEST(ReferenceFile, TheWriterRefusesWhatItCannotWrite) {
   const std::string b = (dir / "short.dlref").string();
   EXPECT_NE(error_of([&] { dl::write_reference_data(b, short_entries); }).find(b),
             std::string::npos);
+  dl::ReferenceData bad_hash = hand_built();
+  bad_hash.scene_hash = "2F0E";  // not 16 lowercase hex digits
+  const std::string h = (dir / "hash.dlref").string();
+  EXPECT_NE(error_of([&] { dl::write_reference_data(h, bad_hash); }).find("scene hash"), std::string::npos);
   const std::string c = (dir / "no" / "such" / "folder.dlref").string();
   EXPECT_NE(error_of([&] { dl::write_reference_data(c, hand_built()); }).find(c),
             std::string::npos);
@@ -958,7 +987,8 @@ TEST(ReferenceFile, TheReaderRefusesEveryDefectNamingTheFileAndWhatIsWrong) {
       {"magic", [](std::string& b) { b[3] = 'X'; }, {"DLREFDAT"}},
       {"empty-file", [](std::string& b) { b.clear(); }, {"DLREFDAT"}},
       {"short-header", [](std::string& b) { b.resize(20); }, {"DLREFDAT"}},
-      {"version", [](std::string& b) { poke<std::uint32_t>(b, kOffVersion, 2); }, {"version 2"}},
+      {"short-v2-header", [](std::string& b) { b.resize(36); }, {"40 bytes"}},
+      {"version", [](std::string& b) { poke<std::uint32_t>(b, kOffVersion, 3); }, {"version 3"}},
       {"version-0", [](std::string& b) { poke<std::uint32_t>(b, kOffVersion, 0); }, {"version 0"}},
       {"feature-count",
        [](std::string& b) { poke<std::uint32_t>(b, kOffFeatures, 7); },

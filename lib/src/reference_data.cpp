@@ -14,8 +14,10 @@ namespace {
 static_assert(std::endian::native == std::endian::little, "the .dlref layout is little-endian");
 
 constexpr char kMagic[8] = {'D', 'L', 'R', 'E', 'F', 'D', 'A', 'T'};
-constexpr std::uint32_t kVersion = 1;
-constexpr std::size_t kHeaderBytes = 32, kRecordHeaderBytes = 16, kEntryBytes = 48;
+// Version 2 adds the scene hash to version 1's header (32 bytes): 8 bytes at offset 32.
+constexpr std::uint32_t kVersion = 2;
+constexpr std::size_t kHeaderBytesV1 = 32, kHeaderBytes = 40, kRecordHeaderBytes = 16,
+                      kEntryBytes = 48;
 constexpr std::uint32_t kContributes = 1u, kIsSun = 2u;
 
 template <typename T>
@@ -32,6 +34,26 @@ T get(const char*& p) {
 }
 
 std::size_t record_bytes(std::uint32_t lights) { return kRecordHeaderBytes + lights * kEntryBytes; }
+
+// The 16 hex digits of a scene hash as a number, 0 for none.
+std::uint64_t encode_hash(const std::string& hex, const std::string& path) {
+  if (hex.empty()) return 0;
+  std::uint64_t v = 0;
+  for (char c : hex) {
+    const int d = c >= '0' && c <= '9' ? c - '0' : c >= 'a' && c <= 'f' ? c - 'a' + 10 : -1;
+    if (d < 0 || hex.size() != 16) throw Error(path + ": scene hash '" + excerpt(hex) + "' is not 16 hex digits");
+    v = v << 4 | static_cast<std::uint64_t>(d);
+  }
+  return v;
+}
+
+std::string decode_hash(std::uint64_t v) {
+  if (v == 0) return {};
+  static constexpr char kDigits[] = "0123456789abcdef";
+  std::string hex(16, '0');
+  for (int k = 15; k >= 0; --k, v >>= 4) hex[static_cast<std::size_t>(k)] = kDigits[v & 0xf];
+  return hex;
+}
 
 // The settings word at offset 20: bytes 0-2 the mode, triangle and sphere density, each its
 // enumerator + 1; all 0: not recorded.
@@ -75,6 +97,7 @@ void write_reference_data(const std::string& path, const ReferenceData& data) {
   put(out, data.lights);
   put(out, encode(data.settings));
   put(out, data.samples);
+  put(out, encode_hash(data.scene_hash, path));
   for (std::size_t r = 0; r < data.size(); ++r) {
     const ReferencePoint& pt = data.points[r];
     put(out, pt.frame);
@@ -97,7 +120,7 @@ ReferenceData read_reference_data(const std::string& path) {
   const std::string bytes = read_file(path);
   auto fail = [&](const std::string& what) -> Error { return Error(path + ": " + what); };
 
-  if (bytes.size() < kHeaderBytes || std::memcmp(bytes.data(), kMagic, sizeof kMagic) != 0)
+  if (bytes.size() < kHeaderBytesV1 || std::memcmp(bytes.data(), kMagic, sizeof kMagic) != 0)
     throw fail("not a directlight reference data file (no DLREFDAT header)");
   const char* p = bytes.data() + sizeof kMagic;
   const auto version = get<std::uint32_t>(p);
@@ -106,15 +129,18 @@ ReferenceData read_reference_data(const std::string& path) {
   data.lights = get<std::uint32_t>(p);
   const auto settings = get<std::uint32_t>(p);
   data.samples = get<std::uint64_t>(p);
-  if (version != kVersion)
-    throw fail("version " + std::to_string(version) + ", this build reads version 1");
+  if (version != 1 && version != kVersion)
+    throw fail("version " + std::to_string(version) + ", this build reads versions 1 and 2");
+  const std::size_t header = version == 1 ? kHeaderBytesV1 : kHeaderBytes;
+  if (bytes.size() < header) throw fail("truncated: the version 2 header is 40 bytes");
+  if (version >= 2) data.scene_hash = decode_hash(get<std::uint64_t>(p));
   if (features != kFeatureCount)
-    throw fail(std::to_string(features) + " features per luminaire, version 1 has " +
+    throw fail(std::to_string(features) + " features per luminaire, this version has " +
                std::to_string(kFeatureCount));
   if (data.lights == 0) throw fail("0 luminaires per record");
   data.settings = decode(settings, path);
   if (data.samples == 0) throw fail("0 samples behind the moments");
-  const std::size_t body = bytes.size() - kHeaderBytes, record = record_bytes(data.lights);
+  const std::size_t body = bytes.size() - header, record = record_bytes(data.lights);
   if (body % record != 0)
     throw fail("truncated or padded: " + std::to_string(body) + " bytes after the header is not a " +
                "whole number of " + std::to_string(record) + "-byte records");

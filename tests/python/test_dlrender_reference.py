@@ -52,13 +52,14 @@ def ok(result: subprocess.CompletedProcess) -> subprocess.CompletedProcess:
 # ------------------------------------------------------------------------------------------------
 # The .dlref file, read at the offsets of docs/alpha_fitting.md
 
-HEADER = struct.Struct("<8sIIIIQ")  # magic, version, features, lights, settings, samples
+# magic, version, features, lights, settings, samples, scene hash (version 2)
+HEADER = struct.Struct("<8sIIIIQQ")
 # The settings word of dlrender's default densities (spherical, solid-angle), by mode: each byte
 # is the enumerator + 1 (docs/alpha_fitting.md).
 DEFAULT_SETTINGS = {"union": 0x030302, "sun+union": 0x030303}
 RECORD = struct.Struct("<iiiI")  # frame, x, y, reserved
 ENTRY = struct.Struct("<I6fIdd")  # flags, features, reserved, m1, m2
-assert (HEADER.size, RECORD.size, ENTRY.size) == (32, 16, 48)
+assert (HEADER.size, RECORD.size, ENTRY.size) == (40, 16, 48)
 UNDEFINED = -1.0
 ESTIMATE, POWER, DISTANCE, COS_RECEIVER, COS_LUMINAIRE, SOLID_ANGLE = range(6)  # feature order
 
@@ -96,15 +97,16 @@ class Dlref:
     lights: int
     reserved: int
     samples: int
+    scene_hash: str
     records: list[Record]
 
 
 def read_dlref(path: Path) -> Dlref:
     """Parses a .dlref, asserting the layout: the magic and a size of exactly
-    32 + records * (16 + lights * 48) bytes."""
+    40 + records * (16 + lights * 48) bytes."""
     data = path.read_bytes()
     assert len(data) >= HEADER.size, f"{path}: {len(data)} bytes, shorter than the header"
-    magic, version, features, lights, reserved, samples = HEADER.unpack_from(data, 0)
+    magic, version, features, lights, reserved, samples, scene_hash = HEADER.unpack_from(data, 0)
     assert magic == b"DLREFDAT", f"{path}: magic {magic!r}"
     assert lights >= 1, f"{path}: {lights} luminaires per record"
     record_size = RECORD.size + lights * ENTRY.size
@@ -123,7 +125,7 @@ def read_dlref(path: Path) -> Dlref:
             entries.append(Entry(flags, tuple(values), entry_reserved, m1, m2))
         records.append(Record(frame, x, y, record_reserved, entries))
     assert at == len(data)
-    return Dlref(version, features, lights, reserved, samples, records)
+    return Dlref(version, features, lights, reserved, samples, f"{scene_hash:016x}", records)
 
 
 def check_dlref(ref: Dlref, *, lights: int, samples: int, width: int, height: int,
@@ -132,7 +134,8 @@ def check_dlref(ref: Dlref, *, lights: int, samples: int, width: int, height: in
     """Everything docs/alpha_fitting.md promises of one frame's file."""
     settings = DEFAULT_SETTINGS["union" if sun_in_union else "sun+union"]
     assert (ref.version, ref.features, ref.lights, ref.reserved, ref.samples) == (
-        1, 6, lights, settings, samples)
+        2, 6, lights, settings, samples)
+    assert re.fullmatch(r"[0-9a-f]{16}", ref.scene_hash) and ref.scene_hash != "0" * 16
     assert ref.records, "no records"
     for r in ref.records:
         if frame is not None:
@@ -504,3 +507,38 @@ def test_settings_word_and_the_warning_on_a_mismatch(dlrender, dlfit, tmp_path):
     warnings = [line for line in other.stderr.splitlines() if "warning" in line]
     assert len(warnings) == 1 and "union, area, visible" in warnings[0] and \
         "union, spherical, solid-angle" in warnings[0], other.stderr
+
+
+def test_a_fit_knows_its_scene(dlrender, dlfit, tiny_scene, tmp_path):
+    """The .dlref header holds the scene's hash (dl:sceneHash); dlfit carries each scene and its
+    luminaire count into params.json; dlrender says so once when the fit is from another scene,
+    and refuses one fitted to another luminaire count, before writing anything."""
+    data = tmp_path / "tiny.dlref"
+    image = tmp_path / "probe.exr"
+    ok(run(dlrender, tiny_scene, "--reference-data", data, "--reference-pixels", 200, "-o", image,
+           "--spp", 1, "-q"))
+    scene_hash = read_image(image).meta["dl:sceneHash"]
+    assert read_dlref(data).scene_hash == scene_hash
+    params = tmp_path / "params.json"
+    ok(run(dlfit, data, "-o", params, "-q"))
+    assert json.loads(params.read_text())["data"]["scenes"] == [{"hash": scene_hash, "lights": 2}]
+
+    def render(scene: Path, out: str) -> subprocess.CompletedProcess:
+        return run(dlrender, scene, "--spp", 1, "--alpha", f"fitted:{params}", "-o", tmp_path / out)
+
+    assert "warning" not in ok(render(tiny_scene, "same.exr")).stderr
+    # The same luminaires in another file (another hash): rendered, with one warning.
+    moved = tmp_path / "moved.json"
+    moved.write_text(tiny_scene.read_text().replace('"fov_y": 40', '"fov_y": 41'))
+    warnings = [line for line in ok(render(moved, "moved.exr")).stderr.splitlines()
+                if "warning" in line]
+    assert len(warnings) == 1 and "another scene" in warnings[0] and scene_hash in warnings[0], \
+        warnings
+    # Other luminaires: refused, naming both counts, and nothing written.
+    other = REPO_ROOT / "scenes" / "cornell32.json"
+    result = render(other, "other.exr")
+    assert result.returncode == 2, result.stderr
+    lines = result.stderr.splitlines()
+    assert lines[-1].startswith("dlrender: error: --alpha:") and "2 luminaires" in lines[-1] \
+        and "cornell32.json has" in lines[-1], lines
+    assert not (tmp_path / "other.exr").exists()

@@ -170,6 +170,9 @@ int run(int argc, char** argv) {
   // The settings the data was gathered with: the files must agree (unrecorded ones aside).
   std::optional<dl::ReferenceSettings> gathered_with;
   std::string gathered_by;
+  // Where the data comes from: each scene (its hash) and its luminaire count, once; what
+  // dlrender checks a fit against.
+  nlohmann::json scenes = nlohmann::json::array();
   for (const std::string& f : files) {
     dltools::exit_if_interrupted("while reading " + f);
     try {
@@ -181,6 +184,9 @@ int run(int argc, char** argv) {
     const std::uintmax_t size = fs::file_size(f, ec);
     if (!ec) bytes += size;
     lights = std::max(lights, data.back().lights);
+    const nlohmann::json scene = {{"hash", data.back().scene_hash}, {"lights", data.back().lights}};
+    if (!data.back().scene_hash.empty() && std::find(scenes.begin(), scenes.end(), scene) == scenes.end())
+      scenes.push_back(scene);
     if (const auto& s = data.back().settings) {
       if (gathered_with && !(*gathered_with == *s))
         fail(f + ": gathered with " + dl::to_string(*s) + ", but " + gathered_by + " with " +
@@ -252,6 +258,7 @@ int run(int argc, char** argv) {
         {"terms", r.before.terms},
         {"bytes", bytes},
         {"lights", lights},
+        {"scenes", scenes},
         {"gathered_with", settings_json(gathered_with)}}},
       {"solver",
        {{"summary", r.summary},

@@ -194,8 +194,11 @@ int run(int argc, char** argv) {
   estimator.mode = strategy("--mode", mode, dl::parse_estimator_mode);
   const std::string fitted_prefix = "fitted:";
   if (alpha == fitted_prefix) fail("--alpha: 'fitted:' names no parameters file (fitted:params.json)", 2);
+  // The scenes a fit's data came from (dlfit's data.scenes: hash, luminaires); none recorded:
+  // nothing to check.
+  std::vector<std::pair<std::string, std::uint64_t>> fit_scenes;
+  const std::string params = alpha.starts_with(fitted_prefix) ? alpha.substr(fitted_prefix.size()) : "";
   if (alpha.starts_with(fitted_prefix)) {
-    const std::string params = alpha.substr(fitted_prefix.size());
     estimator.alpha = dl::AlphaStrategy::Fitted;
     std::string params_text;
     try {
@@ -219,6 +222,11 @@ int run(int argc, char** argv) {
         here_mode = g->value("mode", "?");
       const std::string here = here_mode + ", " + std::string(dl::to_string(sampling.triangles)) +
                                ", " + std::string(dl::to_string(sampling.spheres));
+      if (j.is_object() && j.contains("data") && j["data"].is_object() && j["data"].contains("scenes") &&
+          j["data"]["scenes"].is_array())
+        for (const auto& s : j["data"]["scenes"])
+          if (s.is_object() && s.value("hash", "") != "" && s.contains("lights") && s["lights"].is_number_unsigned())
+            fit_scenes.emplace_back(s.value("hash", ""), s["lights"].get<std::uint64_t>());
       if (g && !quiet) {
         const std::string there = g->value("mode", "?") + ", " + g->value("triangle_sampling", "?") +
                                   ", " + g->value("sphere_sampling", "?");
@@ -339,6 +347,16 @@ int run(int argc, char** argv) {
   dltools::exit_if_interrupted("while loading " + scene_file);
   if (!quiet)
     for (const auto& w : description.warnings) std::fprintf(stderr, "dlrender: warning: %s\n", w.c_str());
+  // A fit from another scene is still unbiased here, only not fitted to it: a word. One whose
+  // luminaire count differs is refused at the first frame (its features mean other luminaires).
+  if (!fit_scenes.empty() && !quiet &&
+      std::none_of(fit_scenes.begin(), fit_scenes.end(),
+                   [&](const auto& s) { return s.first == description.source_hash; }))
+    std::fprintf(stderr,
+                 "dlrender: warning: --alpha: %s was fitted to data of another scene (scene hash %s, "
+                 "not %s's %s)\n",
+                 dl::excerpt(params, 240).c_str(), fit_scenes.front().first.c_str(),
+                 dl::excerpt(scene_file, 240).c_str(), description.source_hash.c_str());
   // The tree is the default; asked for by name on a scene with nothing to build it over, it is
   // a mistake worth a word (a sun alone needs no tree).
   if ((app.count("--alpha") || app.count("--tree-leaf-size")) &&
@@ -404,6 +422,14 @@ int run(int argc, char** argv) {
       dl::SceneDescription at = dl::at_frame(description, frame, fps);
       if (resolution) at.camera.resolution = *resolution;
       const dl::Scene scene(at);
+      if (!fit_scenes.empty() &&
+          std::none_of(fit_scenes.begin(), fit_scenes.end(),
+                       [&](const auto& s) { return s.second == scene.lights().size(); }))
+        fail("--alpha: " + dl::excerpt(params, 240) + " was fitted to a scene of " +
+                 std::to_string(fit_scenes.front().second) + " luminaires; " +
+                 dl::excerpt(scene_file, 240) + " has " + std::to_string(scene.lights().size()) +
+                 " " + frame_words("at", frame),
+             2);
       // `auto` becomes sun+union or union by the scene's luminaires; the "wrote" line says which.
       const std::string mode_name(dl::to_string(dl::resolve_mode(estimator.mode, scene.lights(), estimator.alpha)));
       const auto named_settings = dl::settings(settings, scene.lights());
@@ -482,7 +508,8 @@ int run(int argc, char** argv) {
         reference.estimator = estimator;
         reference.progress = progress_lines("pixels", reference.pixels);
         dl::RenderStats stats;
-        const dl::ReferenceData data = dl::gather_reference(scene, reference, &stats);
+        dl::ReferenceData data = dl::gather_reference(scene, reference, &stats);
+        data.scene_hash = description.source_hash;
         dltools::make_output_folder(reference_file);
         dl::write_reference_data(reference_file, data);
         frame_stats.update({{"reference_data", reference_file},

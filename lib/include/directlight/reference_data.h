@@ -46,6 +46,9 @@ DL_API std::string to_string(const ReferenceSettings& s);  // "union, spherical,
 struct DL_API ReferenceData {
   std::uint32_t lights = 0;          // luminaires per record
   std::uint64_t samples = 0;         // samples behind each moment
+  // The scene's SceneDescription::source_hash (16 hex digits), so that a fit knows where it comes
+  // from; empty: not recorded (version 1 files, data made by hand).
+  std::string scene_hash;
   std::optional<ReferenceSettings> settings;  // none: not recorded (data made by hand)
   std::vector<ReferencePoint> points;
   std::vector<ReferenceEntry> entries;  // points.size() * lights, record-major
@@ -56,9 +59,11 @@ struct DL_API ReferenceData {
   }
 };
 
-// Written whole or not at all (dl::write_file, file_io.h). Throws dl::Error.
+// Written whole or not at all (dl::write_file, file_io.h), as version 2. Throws dl::Error, also for
+// a scene_hash that is neither empty nor 16 hex digits.
 DL_API void write_reference_data(const std::string& path, const ReferenceData& data);
-// Reads only a regular file, no further than its size (dl::read_file). Checks everything: the magic and version, the sizes against the file's length, finite and
+// Reads only a regular file, no further than its size (dl::read_file), of version 1 or 2. Checks
+// everything: the magic and version, the sizes against the file's length, finite and
 // non-negative numbers, m2 >= m1^2 (up to rounding), flags. Throws dl::Error naming the file, the
 // record and what is wrong.
 DL_API ReferenceData read_reference_data(const std::string& path);
