@@ -355,7 +355,7 @@ int run(int argc, char** argv) {
     std::fprintf(stderr,
                  "dlrender: warning: --alpha: %s was fitted to data of another scene (scene hash %s, "
                  "not %s's %s)\n",
-                 dl::excerpt(params, 240).c_str(), fit_scenes.front().first.c_str(),
+                 dl::excerpt(params, 240).c_str(), dl::excerpt(fit_scenes.front().first).c_str(),
                  dl::excerpt(scene_file, 240).c_str(), description.source_hash.c_str());
   // The tree is the default; asked for by name on a scene with nothing to build it over, it is
   // a mistake worth a word (a sun alone needs no tree).
