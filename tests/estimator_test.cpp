@@ -1237,7 +1237,9 @@ TEST(ShadowRays, AreTheEstimateInTwoSteps) {
   for (const char* file : {"cornell2.json", "spheres.json", "sunroom.json"}) {
     const dl::Scene scene(paper_scene(file, {6, 5}));
     const auto points = surface_points(scene, 2);
-    dl::Material m;
+    dl::Material m;  // glossy, so that MIS draws BSDF samples
+    m.specular = glm::vec3(0.3f);
+    m.exponent = 20.0f;
     for (EstimatorMode mode : {EstimatorMode::PerLight, EstimatorMode::Union, EstimatorMode::SunPlusUnion})
       for (int k : {1, 3})
       for (bool mis : {false, true}) {

@@ -142,9 +142,10 @@ TEST(Mis, EveryEstimatorIsUnbiasedAgainstPerLight) {
   }
 }
 
-// The paper's scenes: Lambertian, spheres and the sun through a window, at the camera's hits.
+// The paper's scenes (spheres and the sun through a window among them) at the camera's hits,
+// shaded glossy so that MIS draws its BSDF samples.
 TEST(Mis, PaperScenesAreUnbiased) {
-  const dl::Material grey{"grey", vec3(0.5f), vec3(0.0f), 0.0f};
+  const dl::Material grey{"satin", vec3(0.4f), vec3(0.3f), 12.0f};
   const char* files[] = {"cornell2.json", "spheres.json", "sunroom.json"};
   const int points_per_scene = 6;
   const double z = dltest::sidak_z(int(std::size(files)) * points_per_scene * 3, 1e-3);
@@ -252,6 +253,26 @@ TEST(Mis, LuminairePdfAgreesWithItsSamples) {
               << differ << " of " << carrying;
         }
     }
+}
+
+// A Lambertian point is light-sampled alone with MIS on: the same estimate from the same numbers,
+// and no BSDF ray.
+TEST(Mis, LambertianPointsAreLightSampledAlone) {
+  const dl::Material matte{"matte", vec3(0.6f), vec3(0.0f), 0.0f};
+  const dl::Scene scene(glossy_room(matte));
+  for (EstimatorMode mode : {EstimatorMode::PerLight, EstimatorMode::Union, EstimatorMode::SunPlusUnion}) {
+    const dl::DirectLighting plain(scene, options(mode, AlphaStrategy::Tree, false));
+    const dl::DirectLighting mis(scene, options(mode, AlphaStrategy::Tree, true));
+    for (const FloorPoint& p : kFloorPoints) {
+      const dltest::PhongPoint sp(p.x, {0, 1, 0}, p.wo, matte);
+      for (int j = 0; j < 50; ++j) {
+        dl::Sampler a(dl::Rng::for_sample(9, 0, j)), b(dl::Rng::for_sample(9, 0, j));
+        std::uint64_t ra = 0, rb = 0;
+        ASSERT_EQ(plain.estimate(sp, a, ra), mis.estimate(sp, b, rb)) << dl::to_string(mode);
+        ASSERT_EQ(ra, rb) << dl::to_string(mode);
+      }
+    }
+  }
 }
 
 // MIS leaves the numbers of the light samples where they were and asks for more after them.

@@ -34,6 +34,16 @@ float power_heuristic(float a, float b) {
   return a2 / (a2 + b2);
 }
 
+// Where MIS draws BSDF samples: at points whose reflection has a glossy lobe, or may have one
+// (a Bsdf without a bound). A Lambertian point is light-sampled alone: its BSDF samples would
+// carry weights near 0 there (the light densities are far sharper than the cosine) at the cost of
+// a ray each. Decided per point, so that both strategies of a point weigh each other.
+bool glossy(const LightSampleContext& ctx) {
+  if (!ctx.bsdf) return false;  // Lambertian of albedo 1
+  const std::optional<ReflectionBound> b = ctx.bsdf->bound();
+  return !b || b->specular > 0.0f;
+}
+
 std::ptrdiff_t find_sun(const LightSet& lights) {
   for (std::size_t i = 0; i < lights.size(); ++i)
     if (std::holds_alternative<SunLuminaire>(lights[i])) return static_cast<std::ptrdiff_t>(i);
@@ -86,7 +96,7 @@ bool DirectLighting::shadow_ray(std::size_t i, const LightSampleContext& ctx, gl
   const LightSample s = lights_->sample(i, ctx.p, ctx.n, u);
   const glm::vec3 value = detail::unoccluded(s, ctx);
   if (value == glm::vec3(0.0f)) return false;
-  if (strategy > 0.0f && options_.mis && !s.is_delta) {
+  if (strategy > 0.0f && !s.is_delta) {
     const Bsdf& f = ctx.bsdf ? *ctx.bsdf : kWhite;
     const float k = static_cast<float>(options_.shadow_rays);
     weight *= power_heuristic(strategy * s.pdf, k * f.pdf(ctx.n, s.wi, ctx.wo));
@@ -161,6 +171,8 @@ glm::vec3 DirectLighting::generate(const ShadingPoint& sp, Sampler& sampler, std
   const LightSampleContext ctx = context(sp);
   const int k = options_.shadow_rays;
   const float kf = static_cast<float>(k), inv_k = 1.0f / kf;
+  const bool mis = options_.mis && glossy(ctx);
+  const float light_count = mis ? kf : 0.0f;  // the light strategies' sample counts; 0: no MIS
   ShadowRay q;
 
   if (options_.mode == EstimatorMode::PerLight) {
@@ -169,17 +181,17 @@ glm::vec3 DirectLighting::generate(const ShadingPoint& sp, Sampler& sampler, std
       const bool contributes = lights.can_contribute(i, sp.point, sp.normal);
       for (int j = 0; j < k; ++j) {
         const glm::vec2 u = sampler.get2d();  // drawn even when skipped: dimensions stay put
-        if (contributes && shadow_ray(i, ctx, u, inv_k, q, kf)) emit(q);
+        if (contributes && shadow_ray(i, ctx, u, inv_k, q, light_count)) emit(q);
       }
     }
-    return options_.mis ? bsdf_samples(ctx, sampler, traced) : glm::vec3(0.0f);
+    return mis ? bsdf_samples(ctx, sampler, traced) : glm::vec3(0.0f);
   }
 
   // sec. 5: the sun on its own, then the union of the rest.
   if (options_.mode == EstimatorMode::SunPlusUnion && sun_ >= 0) {
     const glm::vec2 u = sampler.get2d();
     const auto sun = static_cast<std::size_t>(sun_);
-    if (lights.can_contribute(sun, sp.point, sp.normal) && shadow_ray(sun, ctx, u, 1.0f, q, 1.0f))
+    if (lights.can_contribute(sun, sp.point, sp.normal) && shadow_ray(sun, ctx, u, 1.0f, q, mis ? 1.0f : 0.0f))
       emit(q);
   }
 
@@ -200,10 +212,10 @@ glm::vec3 DirectLighting::generate(const ShadingPoint& sp, Sampler& sampler, std
     sampler_->sample_many(ctx, std::span<const float>(u_select, m), std::span<SampledLight>(chosen, m));
     for (int j = 0; j < m; ++j)
       if (chosen[j].p > 0.0f && shadow_ray(chosen[j].index, ctx, u_point[j], inv_k / chosen[j].p, q,
-                                           kf * chosen[j].p))
+                                           light_count * chosen[j].p))
         emit(q);
   }
-  return options_.mis ? bsdf_samples(ctx, sampler, traced) : glm::vec3(0.0f);
+  return mis ? bsdf_samples(ctx, sampler, traced) : glm::vec3(0.0f);
 }
 
 glm::vec3 DirectLighting::shadow_rays(const ShadingPoint& sp, Sampler& sampler,

@@ -68,7 +68,9 @@ struct DL_API EstimatorOptions {
   int tree_leaf_size = 1;    // `tree`: luminaires per cluster, in [1, 64] (1: measured best)
   // Multiple importance sampling (Veach 1995): beside each light sample one sample of the Bsdf,
   // traced to the first surface it hits, the two combined by the power heuristic with the light
-  // sampler's pmf and the luminaire's pdf. A delta sun is light-sampled alone.
+  // sampler's pmf and the luminaire's pdf. Only at points whose Bsdf has a glossy lobe (its
+  // bound() has a specular part, or it gives no bound): Lambertian points, and a delta sun, are
+  // light-sampled alone.
   bool mis = false;
 };
 

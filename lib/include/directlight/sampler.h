@@ -3,8 +3,8 @@
 // start_pixel_sample(pixel, k); then every get1d()/get2d()/get3d() is the next dimension, in the
 // order the renderer asks: the pixel jitter (2D), then the estimator's (direct_lighting.h: the
 // sun's point (2D); for each shadow ray of the union, the luminaire choice and the point on it
-// together (3D); per-light, each luminaire's points in order (2D each); then, with MIS, each BSDF
-// sample's direction (2D each)). Both kinds are
+// together (3D); per-light, each luminaire's points in order (2D each); then, with MIS at a glossy
+// point, each BSDF sample's direction (2D each)). Both kinds are
 // deterministic in (seed, pixel, k, dimension), so an image does not depend on the thread count.
 //
 //   independent  every number from PCG32, seeded by (seed, pixel, k): the Rng of rng.h.
