@@ -86,12 +86,13 @@ The phases (1 and 3 on the cluster, with the same options as dlbatch render):
   2. the fit: dlfit on those files, writing -o (on this machine)
   3. validation: per frame of --validation-frames, a per-light ground truth at
      --ground-truth-spp (seed + 1), held-out reference data (seed + 2) and, for each spp of
-     --spp-list, the union with --alpha estimate and with --alpha fitted:PARAMS (seed + 2:
-     held out from the fit's data)
+     --spp-list, the union with --alpha estimate and with --alpha fitted:PARAMS at each of
+     --validation-seeds seeds (seed + 2, seed + 3, ...: held out from the fit's data)
   4. the report: dlfit --evaluate of the fitted and the start parameters on the held-out
      data; MSE, relMSE and the median pixel error against the ground truth per spp and
-     method, time per frame, the equal-spp and equal-time ratios, a conclusion (--report),
-     and a plot (--plot)
+     method, time per frame, the ratios fitted over estimate at equal spp and at equal time
+     (below 1: fitted has less error) with standard errors from the seeds, a conclusion whose
+     first line is the verdict (--report), and a plot (--plot)
 
 Exit status: 0 when every phase did all its frames, 1 when frames failed (the report lists the
 validation's), dlfit failed or its held-out evaluation did, 2 for a command-line error, 130
@@ -285,7 +286,7 @@ def build_parser() -> argparse.ArgumentParser:
                            "(default 64)")
     data.add_argument("--seed", type=_seed, default=0, metavar="S",
                       help="seed of the reference data; the ground truth uses S+1, the "
-                           "validation renders S+2 (default 0)")
+                           "validation renders S+2 onwards (default 0)")
     data.add_argument("--mode", choices=["union", "sun+union"], default="union",
                       help="the estimator alpha is fitted for and validated with "
                            "(default union)")
@@ -308,13 +309,16 @@ def build_parser() -> argparse.ArgumentParser:
                        help="frames to validate on (default: --frames)")
     check.add_argument("--spp-list", default="1,2,4,8,16", metavar="N,N,...",
                        help="samples per pixel of the compared renders (default 1,2,4,8,16)")
+    check.add_argument("--validation-seeds", type=_positive_int, default=3, metavar="N",
+                       help="seeds each compared render is repeated at, for the ratios' error "
+                            "bars (default 3)")
     check.add_argument("--ground-truth-spp", type=_spp, default=1024, metavar="N",
                        help="samples per pixel of the per-light ground truth (default 1024)")
     check.add_argument("--report", metavar="FILE.json",
                        help="the report (default: -o with the suffix .report.json)")
     check.add_argument("--plot", metavar="FILE.png",
-                       help="MSE and relMSE against spp, MSE against time (default: -o with "
-                            "the suffix .report.png)")
+                       help="MSE and median pixel error against spp, the ratios with error "
+                            "bars, MSE against time (default: -o with the suffix .report.png)")
     _add_job_options(fit, render=False)
     _add_cluster_options(fit)
     return parser
@@ -607,6 +611,7 @@ def fit(args: argparse.Namespace, extra: list[str]) -> int:
         log_dir=str(log_root / _run_name(str(output))), dlrender=dlrender, dlfit=dlfit,
         reference_pixels=args.reference_pixels, reference_samples=args.reference_samples,
         seed=args.seed, mode=args.mode, resolution=args.resolution, spp_list=spp_list,
+        validation_seeds=args.validation_seeds,
         ground_truth_spp=args.ground_truth_spp, max_iterations=args.max_iterations,
         objective=args.objective, emitted=args.with_emitted,
         chunk_size=args.chunk, retries=args.retries, timeout=args.timeout, extra=extra,

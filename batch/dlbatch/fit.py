@@ -58,10 +58,13 @@ class FitSettings:
     dlfit: str
     reference_pixels: int = 4096
     reference_samples: int = 64
-    seed: int = 0  # the reference data's; the ground truth uses seed + 1, validation seed + 2
+    seed: int = 0  # the reference data's; the ground truth uses seed + 1, validation seed + 2 on
     mode: str = "union"
     resolution: str | None = None
     spp_list: list[int] = field(default_factory=lambda: [1, 2, 4, 8, 16])
+    # Each compared render is repeated at this many seeds: the spread of the ratios over them is
+    # the report's error bar.
+    validation_seeds: int = 3
     ground_truth_spp: int = 1024
     max_iterations: int | None = None
     objective: str = "absolute"  # dlfit --objective, for the fit and the held-out evaluation
@@ -83,6 +86,11 @@ class FitSettings:
     def validation_seed(self) -> int:
         return (self.seed + 2) % _SEED_RANGE
 
+    def render_seed(self, index: int) -> int:
+        """The seed of the compared renders' repeat ``index``; the first is the held-out
+        reference data's."""
+        return (self.validation_seed + index) % _SEED_RANGE
+
     def reference_pattern(self) -> str:
         return str(Path(self.workdir) / "reference" / "ref.####.dlref")
 
@@ -100,8 +108,9 @@ class FitSettings:
     def variance_pattern(self) -> str:
         return str(Path(self.workdir) / "validation" / "truth.variance.####.exr")
 
-    def render_pattern(self, method: str, spp: int) -> str:
-        return str(Path(self.workdir) / "validation" / f"{method}.spp{spp:04d}.####.exr")
+    def render_pattern(self, method: str, spp: int, index: int) -> str:
+        return str(Path(self.workdir) / "validation"
+                   / f"{method}.spp{spp:04d}.seed{index}.####.exr")
 
 
 def _say(settings: FitSettings, line: str) -> None:
@@ -143,11 +152,12 @@ def reference_job(settings: FitSettings, cluster: Cluster) -> Job:
 
 
 def validation_jobs(settings: FitSettings,
-                    cluster: Cluster) -> tuple[Job, Job, dict[tuple[str, int], Job]]:
+                    cluster: Cluster) -> tuple[Job, Job, dict[tuple[str, int, int], Job]]:
     """The ground truth's job, the held-out reference data's (the validation frames at the
-    validation seed, for dlfit --evaluate), and one job per method and spp. The ground truth
-    goes first and the largest spp next (the longest chunks first leave the shortest tail); at
-    each spp the two methods go one after the other, so they share the cluster's load alike."""
+    validation seed, for dlfit --evaluate), and one job per method, spp and seed. The ground
+    truth goes first and the largest spp next (the longest chunks first leave the shortest
+    tail); at each spp and seed the two methods go one after the other, so they share the
+    cluster's load alike."""
     log_dir = str(Path(settings.log_dir) / "validation")
     frames = settings.validation_frames
     emitted = [] if settings.emitted else ["--no-emitted"]
@@ -160,15 +170,16 @@ def validation_jobs(settings: FitSettings,
                     "--reference-samples", str(settings.reference_samples),
                     "--seed", str(settings.validation_seed), "--mode", settings.mode],
                    log_dir, output_flag="--reference-data")
-    renders: dict[tuple[str, int], Job] = {}
+    renders: dict[tuple[str, int, int], Job] = {}
     for spp in sorted(settings.spp_list, reverse=True):
-        for method in METHODS:
-            alpha = "estimate" if method == "estimate" else f"fitted:{settings.params}"
-            renders[method, spp] = _job(
-                settings, cluster, f"{method}-{spp}spp", frames,
-                settings.render_pattern(method, spp),
-                [*emitted, "--mode", settings.mode, "--alpha", alpha, "--spp", str(spp),
-                 "--seed", str(settings.validation_seed)], log_dir)
+        for index in range(settings.validation_seeds):
+            for method in METHODS:
+                alpha = "estimate" if method == "estimate" else f"fitted:{settings.params}"
+                renders[method, spp, index] = _job(
+                    settings, cluster, f"{method}-{spp}spp-seed{index}", frames,
+                    settings.render_pattern(method, spp, index),
+                    [*emitted, "--mode", settings.mode, "--alpha", alpha, "--spp", str(spp),
+                     "--seed", str(settings.render_seed(index))], log_dir)
     return truth, heldout, renders
 
 
@@ -367,7 +378,7 @@ def heldout_prediction(settings: FitSettings, fitted: dict[str, Any], job: Job,
 # Measuring the validation renders
 
 
-def measure(settings: FitSettings, truth: Job, renders: dict[tuple[str, int], Job],
+def measure(settings: FitSettings, truth: Job, renders: dict[tuple[str, int, int], Job],
             missing: dict[str, set[int]]) -> fit_report.Measurements:
     """Each frame's errors of every render against its ground truth (each image read once;
     frames in parallel), what the ground truth's own noise adds
@@ -445,8 +456,9 @@ def run_fit(cluster: Cluster, settings: FitSettings) -> int:
     jobs = [truth, heldout, *renders.values()]
     _say(settings, f"[3/4] validation: {_frames(settings.validation_frames)} x (a per-light "
                    f"ground truth at {settings.ground_truth_spp} spp + held-out reference data "
-                   f"+ estimate and fitted at spp {','.join(map(str, settings.spp_list))}), "
-                   f"seed {settings.validation_seed}")
+                   f"+ estimate and fitted at spp {','.join(map(str, settings.spp_list))} "
+                   f"x {settings.validation_seeds} seeds), seeds {settings.validation_seed} "
+                   f"onwards")
     reports = _run_phase(settings, cluster, jobs)
     if any(r.refused for r in reports):
         for r in reports:

@@ -15,18 +15,28 @@ strategy, and a conclusion that states each, whichever way it comes out; as JSON
    (dlrender --no-emitted) unless --with-emitted is given.
 3. **Time**: dlrender's render time per frame, t_m.
 
-With E_m one of the image errors of method m, at each spp:
+With E_m one of the image errors of method m (the baseline is estimate), at each spp, every
+ratio is **fitted over the baseline: below 1, fitted has less error**:
 
-* equal-spp ratio = E_estimate / E_fitted: > 1 when fitted has less error per sample;
-* equal-time ratio = (E_estimate t_estimate) / (E_fitted t_fitted): the ratio of the methods'
-  efficiencies 1 / (E t), > 1 when fitted has less error in the same time.
+* ``METRIC_ratio_fitted_over_baseline_equal_spp`` = E_fitted / E_estimate;
+* ``METRIC_ratio_fitted_over_baseline_equal_time`` = (E_fitted t_fitted) / (E_estimate
+  t_estimate): the error fitted would have in the baseline's time, over the baseline's (the
+  inverse of the ratio of efficiencies 1 / (E t));
+* ``time_ratio_fitted_over_baseline`` = t_fitted / t_estimate.
 
-The MSE's ratios have the plain keys (``equal_spp_ratio``, ``summary.equal_spp``), the others
-their metric's prefix. The summary of each ratio is its geometric mean over the spp; its range
-(about 95%) is two standard errors of the mean log ratio, from the spread of the ratios of the
-single frames over all frames and spp. The ground truth's own variance adds to both methods'
-errors alike (the renders are independent of it), which pulls the ratios towards 1: the report
-states what it adds to each metric, and the conclusion warns when that is not small.
+Every compared render is repeated at --validation-seeds seeds (3 by default); each ratio holds
+its value (the ratio of the means over frames and seeds), its standard error from the spread of
+the per-seed ratios (in the log, by the delta method) and a range of two standard errors. The
+summary, under the same keys, is the geometric mean over the spp with the combined standard
+error of the per-spp logs, and the trend: the weighted slope of the log ratio over log2 spp,
+"falls" or "rises" when it is clear (more than two standard errors and a change of more than
+1% over the spp measured). A clear trend with spp that disagree is "depends on spp", never "no
+difference". The conclusion's first line is the verdict on the fit's own measure (MSE, or
+relMSE with --objective relative), then one sentence per view.
+
+The ground truth's own variance adds to both methods' errors alike (the renders are independent
+of it), which pulls the ratios towards 1: the report states what it adds to each metric, and the
+conclusion warns when that is not small.
 """
 
 from __future__ import annotations
@@ -43,7 +53,7 @@ if TYPE_CHECKING:
     from dlbatch.image_compare import Errors
 
 FORMAT = "dlbatch-fit-report"
-VERSION = 1
+VERSION = 2  # 2: every ratio fitted over the baseline, with standard errors from seeds
 METHODS = ("estimate", "fitted")
 # The image errors (fields of image_compare.Errors) and their names in the conclusion.
 METRICS = {"mse": "image MSE", "relmse": "relMSE", "median_error": "median pixel error"}
@@ -58,24 +68,20 @@ _NEGLIGIBLE = 0.01
 
 @dataclass
 class Measurements:
-    """What the validation renders measured, per frame; frames that failed are absent."""
+    """What the validation renders measured, per frame; renders that failed are absent."""
 
     truth_noise: dict[int, Errors | None]  # what the ground truth's variance adds to each error
     truth_seconds: dict[int, float]
-    errors: dict[tuple[str, int], dict[int, Errors]]  # (method, spp) -> frame -> errors
-    seconds: dict[tuple[str, int], dict[int, float]]  # (method, spp) -> frame -> render time
+    # (method, spp, seed index) -> frame -> errors, and -> frame -> render time
+    errors: dict[tuple[str, int, int], dict[int, Errors]]
+    seconds: dict[tuple[str, int, int], dict[int, float]]
 
 
 def ratio_keys(metric: str) -> tuple[str, str]:
-    """The keys of ``metric``'s equal-spp and equal-time ratios in a validation entry."""
-    prefix = "" if metric == "mse" else f"{metric}_"
-    return f"{prefix}equal_spp_ratio", f"{prefix}equal_time_ratio"
-
-
-def summaries(report: dict[str, Any]) -> dict[str, dict[str, Any]]:
-    """metric -> {"equal_spp": ..., "equal_time": ...} of the report's summary."""
-    summary = report["summary"]
-    return {metric: summary if metric == "mse" else summary[metric] for metric in METRICS}
+    """The keys of ``metric``'s equal-spp and equal-time ratios (fitted over the baseline) in a
+    validation entry and in the summary."""
+    return (f"{metric}_ratio_fitted_over_baseline_equal_spp",
+            f"{metric}_ratio_fitted_over_baseline_equal_time")
 
 
 def _mean(values: list[float]) -> float | None:
@@ -86,70 +92,112 @@ def _ratio(a: float | None, b: float | None) -> float | None:
     return a / b if a is not None and b is not None and b > 0 and a > 0 else None
 
 
-def _geometric_summary(ratios: list[float | None], cells: list[float]) -> dict[str, Any]:
-    """The geometric mean of ``ratios`` with a range of two standard errors from the spread of
-    the log ``cells`` (the per-frame ratios)."""
-    logs = [math.log(r) for r in ratios if r is not None]
-    if not logs:
-        return {"ratio": None, "range": None, "cells": len(cells)}
-    centre = sum(logs) / len(logs)
-    cell_logs = [math.log(c) for c in cells]
-    if len(cell_logs) >= 2:
-        m = sum(cell_logs) / len(cell_logs)
-        sd = math.sqrt(sum((x - m) ** 2 for x in cell_logs) / (len(cell_logs) - 1))
-        half = 2 * sd / math.sqrt(len(cell_logs))
-        spread = [math.exp(centre - half), math.exp(centre + half)]
-    else:
-        spread = None  # one frame at one spp: no spread to judge by
-    return {"ratio": math.exp(centre), "range": spread, "cells": len(cells)}
+def _with_error(ratio: float | None, log_se: float | None, seeds: int) -> dict[str, Any]:
+    """A ratio with its standard error (from the log's, by the delta method) and a range of two
+    standard errors either side in the log, which stays positive."""
+    if ratio is None:
+        return {"ratio": None, "standard_error": None, "log_standard_error": None,
+                "range": None, "seeds": seeds}
+    spread = ([ratio * math.exp(-2 * log_se), ratio * math.exp(2 * log_se)]
+              if log_se is not None else None)
+    return {"ratio": ratio, "standard_error": ratio * log_se if log_se is not None else None,
+            "log_standard_error": log_se, "range": spread, "seeds": seeds}
 
 
-def _spp_entry(spp: int, m: Measurements, frames: list[int]) -> dict[str, Any]:
-    """One spp's figures over the frames every render of it (and the ground truth) has."""
+def _seed_log_se(per_seed: list[float | None]) -> float | None:
+    """The standard error of the mean log ratio over the seeds; None below two seeds."""
+    logs = [math.log(r) for r in per_seed if r is not None]
+    if len(logs) < 2:
+        return None
+    m = sum(logs) / len(logs)
+    return math.sqrt(sum((x - m) ** 2 for x in logs) / (len(logs) - 1) / len(logs))
+
+
+def _spp_entry(spp: int, m: Measurements, frames: list[int], seeds: int) -> dict[str, Any]:
+    """One spp's figures over the frames every render of it at every seed (and the ground
+    truth) has. Each seed is an independent repeat of the whole comparison; the ratios' error
+    bars come from their spread over the seeds."""
+    keys = [(method, spp, s) for method in METHODS for s in range(seeds)]
     common = [f for f in frames if f in m.truth_noise
-              and all(f in m.errors[method, spp] for method in METHODS)]
-    entry: dict[str, Any] = {"spp": spp, "frames": common}
+              and all(f in m.errors.get(k, {}) for k in keys)]
+    entry: dict[str, Any] = {"spp": spp, "frames": common, "seeds": seeds}
+
+    def mean_of(method: str, metric: str, s: int | None = None) -> float | None:
+        chosen = range(seeds) if s is None else [s]
+        return _mean([getattr(m.errors[method, spp, i][f], metric) for i in chosen
+                      for f in common])
+
+    def time_of(method: str, s: int | None = None) -> float | None:
+        chosen = range(seeds) if s is None else [s]
+        values = [m.seconds.get((method, spp, i), {}).get(f) for i in chosen for f in common]
+        return None if None in values else _mean(values)  # type: ignore[arg-type]
+
     for method in METHODS:
-        errors = m.errors[method, spp]
-        seconds = m.seconds[method, spp]
         entry[method] = {
-            **{metric: _mean([getattr(errors[f], metric) for f in common])
-               for metric in METRICS},
-            "seconds_per_frame": _mean([seconds[f] for f in common if f in seconds]),
-            "per_frame": [{"frame": f, **{metric: getattr(errors[f], metric)
-                                          for metric in METRICS},
-                           "seconds": seconds.get(f)} for f in common],
+            **{metric: mean_of(method, metric) for metric in METRICS},
+            "seconds_per_frame": time_of(method),
+            "per_render": [{"frame": f, "seed_index": s,
+                            **{metric: getattr(m.errors[method, spp, s][f], metric)
+                               for metric in METRICS},
+                            "seconds": m.seconds.get((method, spp, s), {}).get(f)}
+                           for s in range(seeds) for f in common],
         }
     e, f = entry["estimate"], entry["fitted"]
-    te, tf = e["seconds_per_frame"], f["seconds_per_frame"]
-    entry["time_ratio"] = _ratio(tf, te)  # fitted's time per frame over estimate's
+    time_ratio = _ratio(f["seconds_per_frame"], e["seconds_per_frame"])
+    entry["time_ratio_fitted_over_baseline"] = time_ratio
     for metric in METRICS:
         spp_key, time_key = ratio_keys(metric)
-        entry[spp_key] = _ratio(e[metric], f[metric])
-        entry[time_key] = (_ratio(e[metric] * te, f[metric] * tf)
-                           if None not in (e[metric], f[metric], te, tf) else None)
+        per_seed = [_ratio(mean_of("fitted", metric, s), mean_of("estimate", metric, s))
+                    for s in range(seeds)] if common else []
+        per_seed_time = [_ratio(r * tf, te) if r is not None and tf and te else None
+                         for r, tf, te in zip(per_seed, (time_of("fitted", s) for s in
+                                                         range(seeds)),
+                                              (time_of("estimate", s) for s in range(seeds)))]
+        ratio = _ratio(f[metric], e[metric])
+        entry[spp_key] = _with_error(ratio, _seed_log_se(per_seed), seeds)
+        entry[time_key] = _with_error(
+            ratio * time_ratio if ratio is not None and time_ratio is not None else None,
+            _seed_log_se(per_seed_time), seeds)
     return entry
 
 
+def _trend(points: list[tuple[int, dict[str, Any]]]) -> dict[str, Any] | None:
+    """The slope of the log ratio over log2 spp, weighted by the seeds' standard errors, with
+    its own standard error; "falls" or "rises" when it is more than two of them from 0 and the
+    fitted line moves the ratio by more than _NEGLIGIBLE over the spp measured, else "flat"."""
+    usable = [(math.log2(spp), math.log(r["ratio"]), r["log_standard_error"])
+              for spp, r in points if r["ratio"] is not None and r["log_standard_error"]]
+    if len(usable) < 2 or len({x for x, _, _ in usable}) < 2:
+        return None
+    w = [1 / se ** 2 for _, _, se in usable]
+    xm = sum(wi * x for wi, (x, _, _) in zip(w, usable)) / sum(w)
+    ym = sum(wi * y for wi, (_, y, _) in zip(w, usable)) / sum(w)
+    sxx = sum(wi * (x - xm) ** 2 for wi, (x, _, _) in zip(w, usable))
+    slope = sum(wi * (x - xm) * (y - ym) for wi, (x, y, _) in zip(w, usable)) / sxx
+    slope_se = math.sqrt(1 / sxx)
+    span = max(x for x, _, _ in usable) - min(x for x, _, _ in usable)
+    clear = abs(slope) > 2 * slope_se and abs(slope * span) > math.log1p(_NEGLIGIBLE)
+    return {"log_ratio_per_doubling": slope, "standard_error": slope_se,
+            "direction": ("falls" if slope < 0 else "rises") if clear else "flat"}
+
+
 def _metric_summary(validation: list[dict[str, Any]], metric: str) -> dict[str, Any]:
-    """The geometric means over spp of ``metric``'s two ratios, with the frames' spread."""
-    cells: dict[str, list[float]] = {"spp": [], "time": []}
-    for entry in validation:
-        for e, f in zip(entry["estimate"]["per_frame"], entry["fitted"]["per_frame"]):
-            if e[metric] > 0 and f[metric] > 0:
-                cells["spp"].append(e[metric] / f[metric])
-                if e["seconds"] and f["seconds"]:
-                    cells["time"].append(e[metric] * e["seconds"]
-                                         / (f[metric] * f["seconds"]))
-    spp_key, time_key = ratio_keys(metric)
-    result = {
-        "equal_spp": _geometric_summary([e[spp_key] for e in validation], cells["spp"]),
-        "equal_time": _geometric_summary([e[time_key] for e in validation], cells["time"]),
-    }
-    reduction = "mse_reduction" if metric == "mse" else "reduction"
-    for key in ("equal_spp", "equal_time"):
-        r = result[key]["ratio"]
-        result[key][reduction] = 1 - 1 / r if r is not None else None
+    """The geometric means over spp of ``metric``'s two ratios, with the standard error of the
+    mean log ratio from the per-spp ones (the spp are independent renders), and the trend."""
+    result: dict[str, Any] = {}
+    for key in ratio_keys(metric):
+        cells = [e[key] for e in validation if e[key]["ratio"] is not None]
+        if not cells:
+            result[key] = {**_with_error(None, None, 0), "error_reduction": None, "trend": None}
+            continue
+        centre = sum(math.log(c["ratio"]) for c in cells) / len(cells)
+        ses = [c["log_standard_error"] for c in cells]
+        log_se = (math.sqrt(sum(se ** 2 for se in ses)) / len(ses)
+                  if None not in ses else None)
+        summary = _with_error(math.exp(centre), log_se, min(c["seeds"] for c in cells))
+        summary["error_reduction"] = 1 - summary["ratio"]
+        summary["trend"] = _trend([(e["spp"], e[key]) for e in validation])
+        result[key] = summary
     return result
 
 
@@ -179,135 +227,151 @@ def _times(x: float) -> str:
     return f"{x:.2f}x" if 0.0995 <= x < 99.5 else f"{x:.2g}x"
 
 
-def _state(summary: dict[str, Any]) -> str:
-    """"better" | "worse" | "same" | "uncertain" (no spread to judge by) | "unknown" (no ratio)
-    of a summarized ratio (> 1: fitted better). A change below _NEGLIGIBLE is "same", however
-    sure it is."""
-    ratio, spread = summary["ratio"], summary["range"]
-    if ratio is None:
+def state(ratio: dict[str, Any]) -> str:
+    """The verdict on one ratio of fitted over the baseline (below 1: fitted has less error):
+    "better" | "worse" (its two-standard-error range is below or above 1) | "no clear
+    difference" (the range holds 1) | "no difference" (within _NEGLIGIBLE of 1, however sure)
+    | "uncertain" (one seed: no error bar) | "unknown" (not measured)."""
+    r, spread = ratio["ratio"], ratio["range"]
+    if r is None:
         return "unknown"
     if spread is None:
         return "uncertain"
-    if abs(1 - 1 / ratio if ratio >= 1 else 1 / ratio - 1) < _NEGLIGIBLE:
-        return "same"
-    if spread[0] > 1:
-        return "better"
+    if abs(math.log(r)) < math.log1p(_NEGLIGIBLE):
+        return "no difference"
     if spread[1] < 1:
+        return "better"
+    if spread[0] > 1:
         return "worse"
-    return "same"
+    return "no clear difference"
 
 
-_VERDICTS = {"better": "better", "worse": "worse", "same": "no difference",
-             "uncertain": "no verdict"}
+def _overall(summary: dict[str, Any], per_spp: list[tuple[int, str]]) -> str:
+    """A metric's verdict over all spp: the summary's, unless the trend is clear and the spp
+    disagree: then "depends on spp: worse at 1 spp, better at 4, 16 spp", never "no
+    difference"."""
+    trend = summary["trend"]
+    if trend and trend["direction"] != "flat" and len({s for _, s in per_spp}) > 1:
+        groups: dict[str, list[int]] = {}
+        for spp, verdict in per_spp:
+            groups.setdefault(verdict, []).append(spp)
+        return "depends on spp: " + ", ".join(
+            f"{verdict} at {', '.join(map(str, spps))} spp" for verdict, spps in groups.items())
+    return state(summary)
 
 
-def _judged(summary: dict[str, Any], invert: bool, where: str) -> str:
-    """"0.99x at equal spp (no difference, 2-sigma 0.98x to 1.00x)": the ratio (inverted:
-    fitted's error relative to estimate's), where, the verdict and the range."""
-    ratio, spread = summary["ratio"], summary["range"]
-    text = f"{_times(1 / ratio if invert else ratio)} {where} ({_VERDICTS[_state(summary)]}"
-    if spread is not None:
-        ends = sorted(1 / r if invert else r for r in spread)
-        text += f", 2-sigma {_times(ends[0])} to {_times(ends[1])}"
-    return text + ")"
-
-
-def _metric_phrase(name: str, summary: dict[str, Any]) -> str:
-    if summary["equal_spp"]["ratio"] is None:
-        return f"{name} not measured"
-    text = f"{name} {_judged(summary['equal_spp'], True, 'at equal spp')}"
-    if summary["equal_time"]["ratio"] is not None:
-        text += f", efficiency {_judged(summary['equal_time'], False, 'at equal time')}"
+def _pm(ratio: dict[str, Any]) -> str:
+    """"0.82x +- 0.03" (one standard error), or the ratio alone without one."""
+    text = _times(ratio["ratio"])
+    if ratio["standard_error"] is not None:
+        text += f" +- {ratio['standard_error']:.2g}"
     return text
 
 
-def _names(names: list[str]) -> str:
-    return names[0] if len(names) == 1 else f"{', '.join(names[:-1])} and {names[-1]}"
-
-
-def _grouped(states: dict[str, str]) -> str:
-    """"better on relMSE and median pixel error, no different on image MSE"."""
-    words = {"better": "better", "worse": "worse", "same": "no different"}
-    if len(set(states.values())) == 1:
-        (state,) = set(states.values())
-        return f"{words[state]} on all {len(states)} image measures"
-    return ", ".join(f"{words[state]} on {_names([n for n, s in states.items() if s == state])}"
-                     for state in ("better", "same", "worse")
-                     if state in states.values())
-
-
-def _heldout_phrase(report: dict[str, Any]) -> str:
-    heldout, fit = report["heldout"], report["fit"]
-    ratio = heldout["predicted_variance_ratio_heldout"]
-    if ratio is None:
-        return f"no held-out prediction ({heldout['error'] or 'no figures'})"
-    word = ("lower" if ratio < 1 - _NEGLIGIBLE else "higher" if ratio > 1 + _NEGLIGIBLE
-            else "no difference")
-    text = f"predicted variance on held-out reference data {_times(ratio)} estimate's ({word}"
-    before, after = fit.get("predicted_variance_before"), fit.get("predicted_variance_after")
-    if _positive(before) and _number(after):
-        text += f"; {_times(after / before)} on the fit's own data"
+def _view_phrase(summary: dict[str, Any], verdict: str, where: str) -> str:
+    text = f"{_times(summary['ratio'])} {where} ({verdict}"
+    if summary["range"] is not None:
+        text += f", 2 s.e. {_times(summary['range'][0])} to {_times(summary['range'][1])}"
     return text + ")"
 
 
+def _metric_sentence(report: dict[str, Any], metric: str) -> str:
+    """"Image MSE: fitted has 0.82x the baseline's at equal spp (better, ...), 1.05x at equal
+    time (worse, ...); per spp 1.27x +- 0.04 at 1, ...: falls with spp."."""
+    name = METRICS[metric]
+    summary = report["summary"]
+    spp_key, time_key = ratio_keys(metric)
+    if summary[spp_key]["ratio"] is None:
+        return f"{name[0].upper()}{name[1:]}: not measured."
+    rows = [e for e in report["validation"] if e[spp_key]["ratio"] is not None]
+    views = []
+    for key, where in ((spp_key, "the baseline's at equal spp"), (time_key, "at equal time")):
+        if summary[key]["ratio"] is not None:
+            verdict = _overall(summary[key], [(e["spp"], state(e[key])) for e in rows])
+            views.append(_view_phrase(summary[key], verdict, where))
+    text = f"{name[0].upper()}{name[1:]}: fitted has {', '.join(views)}"
+    text += "; per spp " + ", ".join(f"{_pm(e[spp_key])} at {e['spp']}" for e in rows)
+    trend = summary[spp_key]["trend"]
+    if trend is not None:
+        text += (f": {trend['direction']} with spp" if trend["direction"] != "flat"
+                 else ": no clear trend with spp")
+    return text + "."
+
+
+def verdict_line(report: dict[str, Any]) -> str:
+    """The report's first line: who won on the fit's own measure (relMSE for --objective
+    relative, else the image MSE), at equal spp and at equal time."""
+    metric = "relmse" if report["settings"]["objective"] == "relative" else "mse"
+    name = {"mse": "MSE", "relmse": "relMSE"}[metric]
+    summary = report["summary"]
+    spp_key, time_key = ratio_keys(metric)
+    if summary[spp_key]["ratio"] is None:
+        return (f"No verdict: the validation renders left no frame with the ground truth and "
+                f"both methods at some spp.")
+    parts = []
+    for key, where in ((spp_key, "equal spp"), (time_key, "equal time")):
+        if summary[key]["ratio"] is not None:
+            verdict = _overall(summary[key], [(e["spp"], state(e[key]))
+                                              for e in report["validation"]
+                                              if e[key]["ratio"] is not None])
+            parts.append((_times(summary[key]["ratio"]), where, verdict))
+    (r0, w0, v0), rest = parts[0], parts[1:]
+    text = f"fitted has {r0} the baseline's (estimate's) {name} at {w0} ({v0})"
+    text += "".join(f", {r} at {w} ({v})" for r, w, v in rest)
+    if "uncertain" in (v for _, _, v in parts):
+        text += "; one seed leaves no error bar (give --validation-seeds 2 or more)"
+    return text + "."
+
+
+def _heldout_sentence(report: dict[str, Any]) -> str:
+    heldout, fit = report["heldout"], report["fit"]
+    ratio = heldout["predicted_variance_ratio_heldout"]
+    if ratio is None:
+        return f"No held-out prediction ({heldout['error'] or 'no figures'})."
+    word = ("lower" if ratio < 1 - _NEGLIGIBLE else "higher" if ratio > 1 + _NEGLIGIBLE
+            else "no difference")
+    text = (f"Predicted variance on held-out reference data: fitted has {_times(ratio)} the "
+            f"start's ({word}")
+    before, after = fit.get("predicted_variance_before"), fit.get("predicted_variance_after")
+    if _positive(before) and _number(after):
+        text += f"; {_times(after / before)} on the fit's own data"
+    return text + ")."
+
+
 def conclusion(report: dict[str, Any]) -> str:
-    """One paragraph that states every view of the fit, with a verdict per metric, whichever
-    way they come out."""
-    summary = summaries(report)
-    phrases = [_heldout_phrase(report)]
-    phrases += [_metric_phrase(name, summary[metric]) for metric, name in METRICS.items()]
-    slower = report["summary"]["time_ratio"]
+    """The verdict line, then one sentence per view of the fit, whichever way they come out.
+    Every ratio is fitted over the baseline (estimate): below 1, fitted has less error."""
+    lines = [verdict_line(report), _heldout_sentence(report)]
+    lines += [_metric_sentence(report, metric) for metric in METRICS]
+    slower = report["summary"]["time_ratio_fitted_over_baseline"]
     if slower is not None:
-        phrases.append(f"fitted takes {_times(slower)} estimate's time per frame")
+        lines.append(f"Time per frame: fitted takes {_times(slower)} the baseline's.")
     frames = sorted({f for e in report["validation"] for f in e["frames"]})
-    spps = [e["spp"] for e in report["validation"] if e["equal_spp_ratio"] is not None]
-    text = "fitted against estimate: " + "; ".join(phrases)
+    spps = [e["spp"] for e in report["validation"] if e["frames"]]
     if spps:
-        text += (f" (image figures: geometric means over spp {','.join(map(str, spps))} and "
-                 f"{_count(len(frames), 'frame')}, against a {report['ground_truth']['spp']} "
-                 f"spp per-light ground truth)")
-    text += "."
-
-    states = {view: {name: _state(summary[metric][view]) for metric, name in METRICS.items()}
-              for view in ("equal_spp", "equal_time")}
-    every = [s for view in states.values() for s in view.values()]
-    if "unknown" in every:
-        text += (" No verdict on the images: the validation renders left no frame with the "
-                 "ground truth and both methods at some spp.")
-    elif "uncertain" in every:
-        text += (" No verdict on the images from one frame at one spp, which leaves no spread "
-                 "to judge the noise by (give more frames or spp).")
-    else:
-        paying = [n for n, s in states["equal_time"].items() if s == "better"]
-        bottom = ("it does not pay" if not paying else
-                  "it pays" if len(paying) == len(METRICS) else f"it pays on {_names(paying)} only")
-        text += (f" Verdict: at equal spp fitted is {_grouped(states['equal_spp'])}; at equal "
-                 f"time it is {_grouped(states['equal_time'])}, so at equal time {bottom}.")
-        spp_states = states["equal_spp"]
-        if spp_states["image MSE"] != spp_states["median pixel error"]:
-            means = ["image MSE"] + (["relMSE"] if spp_states["relMSE"] == spp_states["image MSE"]
-                                     else [])
-            text += (f" The measures disagree because the {_names(means)} "
-                     f"{'is' if len(means) == 1 else 'are'} dominated by a few pixels whose "
-                     f"noise is the camera's jitter (footprints straddling edges, shadow "
-                     f"boundaries and, with --with-emitted, luminaires seen directly), the same for every alpha; the median pixel error shows "
-                     f"the typical pixel, where alpha acts"
-                     + ("" if len(means) == 2 else
-                        " (relMSE, relative to each pixel's brightness, sides with it)") + ".")
-
+        seeds = report["settings"]["validation_seeds"]
+        lines.append(f"Ratios are fitted over the baseline (below 1: fitted has less error), "
+                     f"geometric means over spp {','.join(map(str, spps))}, "
+                     f"{_count(len(frames), 'frame')} and {_count(seeds, 'seed')}, against a "
+                     f"{report['ground_truth']['spp']} spp per-light ground truth; +- is one "
+                     f"standard error from the spread over the seeds.")
     truth = report["ground_truth"]
     noisy = [f"{_percent(truth[f'share_of_smallest_{metric}'])} of the smallest {name}"
              for metric, name in METRICS.items()
              if (truth[f"share_of_smallest_{metric}"] or 0) > _TRUTH_NOISE_WARNING]
     if noisy:
-        text += (f" Caution: the ground truth's own noise is {_names(noisy)}, which pulls those "
-                 f"ratios towards 1; raise --ground-truth-spp.")
+        lines.append(f"Caution: the ground truth's own noise is {_names(noisy)}, which pulls "
+                     f"those ratios towards 1; raise --ground-truth-spp.")
     if report["failed"]:
         failed = sum(len(f["frames"]) for f in report["failed"])
-        text += (f" {_count(failed, 'validation render')} of a frame failed and "
-                 f"{'is' if failed == 1 else 'are'} left out, with the frames of the other "
-                 f"method at the same spp (see 'failed').")
-    return text
+        lines.append(f"{_count(failed, 'validation render')} of a frame failed and "
+                     f"{'is' if failed == 1 else 'are'} left out, with that frame's other "
+                     f"renders at the same spp (see 'failed').")
+    return "\n".join(lines)
+
+
+def _names(names: list[str]) -> str:
+    return names[0] if len(names) == 1 else f"{', '.join(names[:-1])} and {names[-1]}"
 
 
 # ------------------------------------------------------------------------------------------------
@@ -325,13 +389,16 @@ def build_report(settings: FitSettings, params: dict[str, Any], fit_seconds: flo
                  reference: dict[str, Any], prediction: dict[str, Any], m: Measurements,
                  failed: list[dict[str, Any]], wall_seconds: float) -> dict[str, Any]:
     frames = settings.validation_frames
-    validation = [_spp_entry(spp, m, frames) for spp in sorted(settings.spp_list)]
-    time_ratios = [e["time_ratio"] for e in validation if e["time_ratio"] is not None]
+    validation = [_spp_entry(spp, m, frames, settings.validation_seeds)
+                  for spp in sorted(settings.spp_list)]
+    time_ratios = [e["time_ratio_fitted_over_baseline"] for e in validation
+                   if e["time_ratio_fitted_over_baseline"] is not None]
     summary = {
-        **_metric_summary(validation, "mse"),
-        "time_ratio": (math.exp(sum(map(math.log, time_ratios)) / len(time_ratios))
-                       if time_ratios else None),
-        **{metric: _metric_summary(validation, metric) for metric in METRICS if metric != "mse"},
+        "time_ratio_fitted_over_baseline": (
+            math.exp(sum(map(math.log, time_ratios)) / len(time_ratios)) if time_ratios
+            else None),
+        **{key: value for metric in METRICS
+           for key, value in _metric_summary(validation, metric).items()},
     }
 
     noises = [n for n in m.truth_noise.values() if n is not None]
@@ -366,6 +433,7 @@ def build_report(settings: FitSettings, params: dict[str, Any], fit_seconds: flo
             "reference_samples": settings.reference_samples, "seed": settings.seed,
             "ground_truth_seed": settings.ground_truth_seed,
             "validation_seed": settings.validation_seed,
+            "validation_seeds": settings.validation_seeds,
             "ground_truth_spp": settings.ground_truth_spp, "spp_list": sorted(settings.spp_list),
             "max_iterations": settings.max_iterations, "objective": settings.objective,
             "emitted": settings.emitted,
@@ -411,26 +479,29 @@ def _positive(x: Any) -> bool:
 
 
 def spp_line(entry: dict[str, Any]) -> str:
-    """A progress line of one spp's figures."""
+    """A progress line of one spp: each metric's ratio fitted over the baseline with its
+    standard error, at equal spp and at equal time, then the methods' own figures."""
+    head = (f"{entry['spp']} spp, {_count(len(entry['frames']), 'frame')} x "
+            f"{_count(entry['seeds'], 'seed')}")
+    if entry["estimate"]["mse"] is None:
+        return head + ": not measured"
+    ratios = []
+    for metric in METRICS:
+        spp_key, time_key = ratio_keys(metric)
+        if entry[spp_key]["ratio"] is not None:
+            text = f"{metric} {_pm(entry[spp_key])}"
+            if entry[time_key]["ratio"] is not None:
+                text += f" (equal time {_pm(entry[time_key])})"
+            ratios.append(text)
+
     def figures(method: str) -> str:
         e = entry[method]
-        if e["mse"] is None:
-            return f"{method} -"
         seconds = e["seconds_per_frame"]
         return (f"{method} MSE {e['mse']:.4g} relMSE {e['relmse']:.4g} median "
                 f"{e['median_error']:.3g}" + (f" {1000 * seconds:.1f} ms" if seconds else ""))
 
-    def ratios(view: int) -> str:
-        values = [(metric, entry[ratio_keys(metric)[view]]) for metric in METRICS]
-        return " ".join(f"{metric} {r:.3f}" for metric, r in values if r is not None)
-
-    text = (f"{entry['spp']} spp, {_count(len(entry['frames']), 'frame')}: "
+    return (f"{head}: fitted/estimate {', '.join(ratios)}; "
             f"{figures('estimate')}, {figures('fitted')}")
-    if entry["equal_spp_ratio"] is not None:
-        text += f"; ratio (estimate/fitted) at equal spp: {ratios(0)}"
-        if entry["equal_time_ratio"] is not None:
-            text += f"; at equal time: {ratios(1)}"
-    return text
 
 
 def _write_atomically(path: str, write) -> None:
@@ -450,56 +521,98 @@ def write_json(report: dict[str, Any], path: str) -> None:
     _write_atomically(path, lambda p: p.write_text(text))
 
 
+def _fit_axis(axes, values: list[float], axis: str) -> None:
+    """Limits from the data with a margin; log scale where the values span a decade or more."""
+    values = [v for v in values if v is not None and v > 0 and math.isfinite(v)]
+    if not values:
+        return
+    low, high = min(values), max(values)
+    setter = axes.set_xlim if axis == "x" else axes.set_ylim
+    if high / low >= 10:
+        (axes.set_xscale if axis == "x" else axes.set_yscale)("log")
+        margin = (high / low) ** 0.05
+        setter(low / margin, high * margin)
+    else:
+        margin = 0.08 * (high - low) or 0.05 * high
+        setter(max(low - margin, 0), high + margin)
+
+
 def write_plot(report: dict[str, Any], path: str) -> None:
-    """MSE against spp, relMSE against spp, and MSE against render time per frame (the
-    equal-time view: lower at the same time is better), log-log, for both methods; what the
-    ground truth's noise adds, dashed."""
+    """Four panels: the MSE and the median pixel error against spp for both methods (what the
+    ground truth's noise adds, dashed); every ratio fitted over the baseline against spp with
+    two-standard-error bars from the seeds (below the line at 1, fitted has less error); the
+    MSE against render time per frame (the equal-time view). Axes fit the data."""
     import matplotlib
 
     matplotlib.use("Agg")
     from matplotlib import pyplot as plt
     from matplotlib.ticker import NullFormatter
 
-    styles = {"estimate": ("tab:blue", "o", "--alpha estimate"),
+    styles = {"estimate": ("tab:blue", "o", "--alpha estimate (baseline)"),
               "fitted": ("tab:orange", "s", "--alpha fitted")}
-    figure, (by_spp, relative, by_time) = plt.subplots(1, 3, figsize=(15, 4.2), dpi=100)
-    panels = ((by_spp, "mse", "spp", "MSE against the ground truth"),
-              (relative, "relmse", "spp", "relMSE against the ground truth"),
-              (by_time, "mse", "seconds_per_frame", "MSE against the ground truth"))
+    figure, (mse, median, ratios, by_time) = plt.subplots(1, 4, figsize=(18, 4.2), dpi=100)
+    validation = [e for e in report["validation"] if e["frames"]]
+    spps = [e["spp"] for e in validation]
     truth = report["ground_truth"]
-    for axes, metric, x, label in panels:
+    for axes, metric, x, label in ((mse, "mse", "spp", "MSE against the ground truth"),
+                                   (median, "median_error", "spp", "median pixel error"),
+                                   (by_time, "mse", "seconds_per_frame",
+                                    "MSE against the ground truth")):
+        xs, ys = [], []
         for method, (colour, marker, name) in styles.items():
-            points = [(e[x] if x == "spp" else e[method][x], e[method][metric])
-                      for e in report["validation"] if e[method][metric]]
-            points = [p for p in points if p[0]]
+            points = [(e["spp"] if x == "spp" else e[method][x], e[method][metric])
+                      for e in validation]
+            points = [p for p in points if p[0] and p[1]]
             if points:
                 axes.plot([p[0] for p in points], [p[1] for p in points], marker=marker,
                           color=colour, label=name)
+                xs += [p[0] for p in points]
+                ys += [p[1] for p in points]
         noise = truth[_NOISE_KEYS[metric]]
-        if noise:
+        # Drawn only where it is near the data: a line far below would stretch the axis over
+        # decades that hold nothing.
+        if noise and ys and noise >= min(ys) / 10:
             axes.axhline(noise, color="grey", linestyle="--", linewidth=1,
                          label="ground truth's noise")
-        axes.set_xscale("log")
-        axes.set_yscale("log")
+            ys.append(noise)
+        _fit_axis(axes, xs, "x")
+        _fit_axis(axes, ys, "y")
         axes.set_ylabel(label)
         axes.grid(True, which="both", alpha=0.3)
         axes.legend(fontsize="small")
-    spps = [e["spp"] for e in report["validation"]]
-    for axes in (by_spp, relative):
+
+    colours = {"mse": "tab:red", "relmse": "tab:green", "median_error": "tab:purple"}
+    spread = [1.0]
+    for i, metric in enumerate(METRICS):
+        key = ratio_keys(metric)[0]
+        rows = [e for e in validation if e[key]["ratio"] is not None]
+        if not rows:
+            continue
+        # Side by side around each spp so that the bars do not hide each other.
+        xs = [e["spp"] * 2 ** (0.06 * (i - 1)) for e in rows]
+        ys = [e[key]["ratio"] for e in rows]
+        bars = [[r - e[key]["range"][0] for r, e in zip(ys, rows)],
+                [e[key]["range"][1] - r for r, e in zip(ys, rows)]] \
+            if all(e[key]["range"] for e in rows) else None
+        ratios.errorbar(xs, ys, yerr=bars, marker="o", capsize=3, color=colours[metric],
+                        label=METRICS[metric])
+        spread += ys + ([e[key]["range"][j] for e in rows for j in (0, 1)] if bars else [])
+    ratios.axhline(1, color="black", linewidth=1)
+    _fit_axis(ratios, spread, "y")
+    ratios.set_ylabel("error ratio fitted / estimate at equal spp\n(below 1: fitted better)")
+    ratios.grid(True, which="both", alpha=0.3)
+    ratios.legend(fontsize="small")
+
+    for axes in (mse, median, ratios):
+        axes.set_xscale("log")
         axes.set_xlabel("samples per pixel")
-        axes.set_xticks(spps, [str(n) for n in spps])
+        if spps:
+            axes.set_xlim(min(spps) / 1.3, max(spps) * 1.3)
+            axes.set_xticks(spps, [str(n) for n in spps])
         axes.xaxis.set_minor_formatter(NullFormatter())
     by_time.set_xlabel("render time per frame (s)")
     by_time.xaxis.set_minor_formatter(NullFormatter())
-    title = f"{Path(report['scene']).name}: fitted vs estimate alpha"
-    multiples = [f"{name} {_times(1 / summaries(report)[metric]['equal_spp']['ratio'])}"
-                 for metric, name in METRICS.items()
-                 if summaries(report)[metric]["equal_spp"]["ratio"] is not None]
-    if multiples:
-        title += f"; fitted's error at equal spp: {', '.join(multiples)} estimate's"
-    heldout = report["heldout"]["predicted_variance_ratio_heldout"]
-    if heldout is not None:
-        title += f"; predicted variance (held-out) {_times(heldout)}"
+    title = f"{Path(report['scene']).name}: {verdict_line(report)}"
     figure.suptitle(title, fontsize="medium")
     figure.tight_layout()
     _write_atomically(path, lambda p: figure.savefig(p, format="png"))
