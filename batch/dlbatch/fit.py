@@ -490,5 +490,6 @@ def run_fit(cluster: Cluster, settings: FitSettings) -> int:
     for entry in result["validation"]:
         _say(settings, fit_report.spp_line(entry))
     _say(settings, f"[4/4] wrote {settings.report} and {settings.plot}")
-    print(f"dlbatch: fit: {result['conclusion']}", file=sys.stderr, flush=True)
+    for line in result["conclusion"].splitlines():  # the verdict first
+        print(f"dlbatch: fit: {line}", file=sys.stderr, flush=True)
     return 1 if failed or prediction["error"] else 0

@@ -343,6 +343,13 @@ def conclusion(report: dict[str, Any]) -> str:
     Every ratio is fitted over the baseline (estimate): below 1, fitted has less error."""
     lines = [verdict_line(report), _heldout_sentence(report)]
     lines += [_metric_sentence(report, metric) for metric in METRICS]
+    spp_states = {metric: state(report["summary"][ratio_keys(metric)[0]]) for metric in METRICS}
+    if spp_states["mse"] != spp_states["median_error"] and "unknown" not in spp_states.values():
+        lines.append("The measures disagree: the means (MSE, relMSE) are dominated by a few "
+                     "pixels whose noise is the camera's jitter (footprints straddling edges, "
+                     "shadow boundaries and, with --with-emitted, luminaires seen directly), "
+                     "the same for every alpha; the median pixel error shows the typical "
+                     "pixel, where alpha acts.")
     slower = report["summary"]["time_ratio_fitted_over_baseline"]
     if slower is not None:
         lines.append(f"Time per frame: fitted takes {_times(slower)} the baseline's.")

@@ -33,9 +33,8 @@ PARAMETERS = {"estimate", "power", "distance", "cos_receiver", "cos_luminaire", 
 SMALL = ["--resolution", "32x24", "--reference-pixels", "256", "--reference-samples", "8",
          "--max-iterations", "30", "--ground-truth-spp", "64", "--workers", "2"]
 METRICS = ("mse", "relmse", "median_error")
-RATIO_KEYS = {"mse": ("equal_spp_ratio", "equal_time_ratio"),
-              "relmse": ("relmse_equal_spp_ratio", "relmse_equal_time_ratio"),
-              "median_error": ("median_error_equal_spp_ratio", "median_error_equal_time_ratio")}
+RATIO_KEYS = {metric: (f"{metric}_ratio_fitted_over_baseline_equal_spp",
+                       f"{metric}_ratio_fitted_over_baseline_equal_time") for metric in METRICS}
 NAMES = {"mse": "image MSE", "relmse": "relMSE", "median_error": "median pixel error"}
 LUMINANCE = np.array([0.2126, 0.7152, 0.0722])
 
@@ -70,10 +69,6 @@ def nulls(value, path: str = "report") -> list[str]:
     return []
 
 
-def metric_summary(report: dict, metric: str) -> dict:
-    return report["summary"] if metric == "mse" else report["summary"][metric]
-
-
 def oiio_mse(truth: Path, image: Path) -> float:
     """RMS error squared, from OpenImageIO's ImageBufAlgo.compare: its own arithmetic on the
     files, not dlbatch's numpy."""
@@ -103,12 +98,13 @@ def test_fit_runs_every_phase(fitted):
     assert result.returncode == 0, result.stderr
     for phase in ("[1/4] reference data", "[2/4] dlfit", "[3/4] validation", "[4/4] wrote"):
         assert f"dlbatch: fit: {phase}" in result.stderr, result.stderr
-    assert re.search(r"^dlbatch: fit: 4 spp, 2 frames: estimate MSE \S+ relMSE \S+ median \S+",
-                     result.stderr, re.M)
+    assert re.search(r"^dlbatch: fit: 4 spp, 2 frames x 3 seeds: fitted/estimate mse \S+x \+- "
+                     r"\S+ \(equal time \S+x \+- \S+\), .*; estimate MSE \S+ relMSE \S+ median \S+",
+                     result.stderr, re.M), result.stderr
     assert re.search(r"^dlbatch: fit: held-out prediction \(\d+ records of 2 frames \(1-2\)\): "
                      r"predicted variance \S+ at the start, \S+ fitted$", result.stderr, re.M)
-    assert re.search(r"^dlbatch: fit: fitted against estimate: predicted variance on held-out "
-                     r".*equal spp.*equal time", result.stderr, re.M)
+    assert re.search(r"^dlbatch: fit: fitted has \S+x the baseline's \(estimate's\) MSE at equal "
+                     r"spp \(.*\), \S+x at equal time \(.*\)\.$", result.stderr, re.M), result.stderr
     assert "dlbatch: error" not in result.stderr
     work = out / "params.json.work"
     assert sorted(p.name for p in (work / "reference").iterdir()) == \
@@ -147,6 +143,7 @@ def test_report_has_every_figure(fitted):
     assert (settings["seed"], settings["ground_truth_seed"], settings["validation_seed"]) == \
         (0, 1, 2)
     assert settings["spp_list"] == [1, 4] and settings["ground_truth_spp"] == 64
+    assert settings["validation_seeds"] == 3
     params = json.loads((out / "params.json").read_text())
     fit = report["fit"]
     assert fit["parameters"] == params["parameters"]
@@ -161,57 +158,71 @@ def test_report_has_every_figure(fitted):
                 "share_of_smallest_median_error"):
         assert truth[key] > 0, key
     for e in report["validation"]:
-        for key in ("time_ratio", *(k for keys in RATIO_KEYS.values() for k in keys)):
-            assert e[key] > 0, key
-    for metric in METRICS:
-        for view in ("equal_spp", "equal_time"):
-            assert metric_summary(report, metric)[view]["ratio"] > 0, (metric, view)
-    # Every figure is a finite number, and none is missing: the only null of a clean run is
-    # the held-out prediction's error.
-    assert nulls(report) == ["report.heldout.error"], nulls(report)
+        assert e["time_ratio_fitted_over_baseline"] > 0
+        for key in (k for keys in RATIO_KEYS.values() for k in keys):
+            assert e[key]["ratio"] > 0 and e[key]["standard_error"] > 0, key
+            assert e[key]["seeds"] == 3, key
+    for key in (k for keys in RATIO_KEYS.values() for k in keys):
+        assert report["summary"][key]["ratio"] > 0, key
+    # No key of the old, two-directional report is left.
+    old = {"equal_spp_ratio", "equal_time_ratio", "time_ratio", "equal_spp", "equal_time"}
+    assert not old & set(report["summary"]) and not old & set(report["validation"][0])
+    # Every figure is a finite number, and none is missing: the only nulls of a clean run are
+    # the held-out prediction's error and trends, which two spp without a clear one may lack.
+    assert [n for n in nulls(report) if not n.endswith(".trend")] == ["report.heldout.error"], \
+        nulls(report)
     for where, value in numbers(report):
         assert math.isfinite(value), where
     assert isinstance(report["conclusion"], str) and len(report["conclusion"]) > 40
 
 
 def test_report_figures_agree(fitted):
+    """Every ratio is fitted over the baseline, computed from the report's own per-render
+    figures; its standard error is the seeds' spread, its summary the geometric mean."""
     out, result = fitted
     assert result.returncode == 0, result.stderr
     report = json.loads((out / "params.report.json").read_text())
     entries = report["validation"]
     assert [e["spp"] for e in entries] == [1, 4]
     for e in entries:
-        assert e["frames"] == [1, 2]
+        assert e["frames"] == [1, 2] and e["seeds"] == 3
         for method in ("estimate", "fitted"):
             m = e[method]
             assert m["seconds_per_frame"] > 0
+            assert sorted((r["seed_index"], r["frame"]) for r in m["per_render"]) == \
+                [(s, f) for s in range(3) for f in (1, 2)]
             for metric in METRICS:
                 assert m[metric] > 0
-                assert m[metric] == pytest.approx(np.mean([f[metric] for f in m["per_frame"]]))
+                assert m[metric] == pytest.approx(np.mean([r[metric] for r in m["per_render"]]))
             assert m["seconds_per_frame"] == pytest.approx(
-                np.mean([f["seconds"] for f in m["per_frame"]]))
+                np.mean([r["seconds"] for r in m["per_render"]]))
         est, fit = e["estimate"], e["fitted"]
-        assert e["time_ratio"] == pytest.approx(fit["seconds_per_frame"] / est["seconds_per_frame"])
+        time_ratio = fit["seconds_per_frame"] / est["seconds_per_frame"]
+        assert e["time_ratio_fitted_over_baseline"] == pytest.approx(time_ratio)
         for metric, (spp_key, time_key) in RATIO_KEYS.items():
-            assert e[spp_key] == pytest.approx(est[metric] / fit[metric])
-            assert e[time_key] == pytest.approx(
-                est[metric] * est["seconds_per_frame"] / (fit[metric] * fit["seconds_per_frame"]))
+            assert e[spp_key]["ratio"] == pytest.approx(fit[metric] / est[metric])
+            assert e[time_key]["ratio"] == pytest.approx(
+                fit[metric] * fit["seconds_per_frame"] / (est[metric] * est["seconds_per_frame"]))
+            per_seed = [np.mean([r[metric] for r in fit["per_render"] if r["seed_index"] == s])
+                        / np.mean([r[metric] for r in est["per_render"] if r["seed_index"] == s])
+                        for s in range(3)]
+            log_se = np.std(np.log(per_seed), ddof=1) / math.sqrt(3)
+            assert e[spp_key]["log_standard_error"] == pytest.approx(log_se)
+            assert e[spp_key]["standard_error"] == pytest.approx(e[spp_key]["ratio"] * log_se)
     # More samples, less error, for both methods and every metric.
     for method in ("estimate", "fitted"):
         for metric in METRICS:
             assert entries[1][method][metric] < entries[0][method][metric], (method, metric)
-    for metric, keys in RATIO_KEYS.items():
-        summary = metric_summary(report, metric)
-        reduction = "mse_reduction" if metric == "mse" else "reduction"
-        for view, ratio in zip(("equal_spp", "equal_time"), keys):
-            geometric = math.exp(np.mean([math.log(e[ratio]) for e in entries]))
-            assert summary[view]["ratio"] == pytest.approx(geometric)
-            low, high = summary[view]["range"]
-            assert low <= summary[view]["ratio"] <= high
-            assert summary[view]["cells"] == 4
-            assert summary[view][reduction] == pytest.approx(1 - 1 / geometric)
-    assert report["summary"]["time_ratio"] == pytest.approx(
-        math.exp(np.mean([math.log(e["time_ratio"]) for e in entries])))
+    summary = report["summary"]
+    for keys in RATIO_KEYS.values():
+        for key in keys:
+            geometric = math.exp(np.mean([math.log(e[key]["ratio"]) for e in entries]))
+            assert summary[key]["ratio"] == pytest.approx(geometric)
+            low, high = summary[key]["range"]
+            assert low < summary[key]["ratio"] < high
+            assert summary[key]["error_reduction"] == pytest.approx(1 - geometric)
+    assert summary["time_ratio_fitted_over_baseline"] == pytest.approx(
+        math.exp(np.mean([math.log(e["time_ratio_fitted_over_baseline"]) for e in entries])))
 
 
 def test_heldout_prediction_is_dlfits(fitted, dlfit):
@@ -251,61 +262,88 @@ def test_heldout_prediction_is_dlfits(fitted, dlfit):
         (work / "reference" / "ref.0001.dlref").read_bytes()
 
 
-def _verdict(summary: dict) -> str:
-    """The verdict the conclusion must give a summarized ratio (> 1: fitted better)."""
-    ratio, (low, high) = summary["ratio"], summary["range"]
-    change = 1 - 1 / ratio if ratio >= 1 else 1 / ratio - 1
-    if change < 0.01:
+def _verdict(ratio: dict) -> str:
+    """The verdict the report must give a ratio fitted over the baseline (below 1: better)."""
+    r, (low, high) = ratio["ratio"], ratio["range"]
+    if abs(math.log(r)) < math.log(1.01):
         return "no difference"
-    return "better" if low > 1 else "worse" if high < 1 else "no difference"
+    return "better" if high < 1 else "worse" if low > 1 else "no clear difference"
 
 
 def test_conclusion_states_every_view(fitted):
+    """The verdict first, then the held-out prediction, one sentence per metric with the
+    report's own numbers and verdicts, the time, and what the ratios are."""
     out, result = fitted
     assert result.returncode == 0, result.stderr
     report = json.loads((out / "params.report.json").read_text())
-    text = report["conclusion"]
+    lines = report["conclusion"].splitlines()
+    summary = report["summary"]
+    spp_key, time_key = RATIO_KEYS["mse"]
+    m = re.fullmatch(r"fitted has (\S+)x the baseline's \(estimate's\) MSE at equal spp "
+                     r"\(([^)]+)\), (\S+)x at equal time \(([^)]+)\)\.", lines[0])
+    assert m, lines[0]
+    assert float(m[1]) == pytest.approx(summary[spp_key]["ratio"], rel=0.01)
+    assert float(m[3]) == pytest.approx(summary[time_key]["ratio"], rel=0.01)
+    for verdict, key in ((m[2], spp_key), (m[4], time_key)):
+        per_spp = {_verdict(e[key]) for e in report["validation"]}
+        assert verdict == _verdict(summary[key]) or (
+            verdict.startswith("depends on spp: ") and len(per_spp) > 1), verdict
+    assert result.stderr.splitlines()[-len(lines):] == [f"dlbatch: fit: {x}" for x in lines]
+
     ratio = report["heldout"]["predicted_variance_ratio_heldout"]
-    m = re.match(r"fitted against estimate: predicted variance on held-out reference data "
-                 r"(\S+)x estimate's \((lower|higher|no difference); \S+x on the fit's own "
-                 r"data\); ", text)
-    assert m, text
-    assert float(m[1]) == pytest.approx(ratio, abs=0.01)
+    m = re.fullmatch(r"Predicted variance on held-out reference data: fitted has (\S+)x the "
+                     r"start's \((lower|higher|no difference); \S+x on the fit's own data\)\.",
+                     lines[1])
+    assert m, lines[1]
+    assert float(m[1]) == pytest.approx(ratio, rel=0.01)
     assert m[2] == ("lower" if ratio < 0.99 else "higher" if ratio > 1.01 else "no difference")
-    for metric, name in NAMES.items():
-        summary = metric_summary(report, metric)
-        m = re.search(rf"{name} (\S+)x at equal spp \(([a-z ]+), 2-sigma \S+x to \S+x\), "
-                      rf"efficiency (\S+)x at equal time \(([a-z ]+), 2-sigma", text)
-        assert m, (name, text)
-        assert float(m[1]) == pytest.approx(1 / summary["equal_spp"]["ratio"], abs=0.01)
-        assert float(m[3]) == pytest.approx(summary["equal_time"]["ratio"], abs=0.01)
-        assert (m[2], m[4]) == (_verdict(summary["equal_spp"]), _verdict(summary["equal_time"]))
-    m = re.search(r"fitted takes (\S+)x estimate's time per frame", text)
-    assert m and float(m[1]) == pytest.approx(report["summary"]["time_ratio"], abs=0.01), text
-    assert "geometric means over spp 1,4 and 2 frames, against a 64 spp per-light" in text
-    assert re.search(r"Verdict: at equal spp fitted is .*; at equal time it is .*, so at equal "
-                     r"time it (does not pay|pays|pays on .* only)\.", text), text
+    for line, (metric, name) in zip(lines[2:5], NAMES.items()):
+        spp_key, time_key = RATIO_KEYS[metric]
+        m = re.match(rf"{name[0].upper()}{name[1:]}: fitted has (\S+)x the baseline's at equal "
+                     rf"spp \((.+), 2 s\.e\. \S+x to \S+x\), (\S+)x at equal time \((.+), 2 "
+                     rf"s\.e\. \S+x to \S+x\); per spp (\S+)x \+- \S+ at 1, (\S+)x \+- \S+ at 4",
+                     line)
+        assert m, line
+        assert float(m[1]) == pytest.approx(summary[spp_key]["ratio"], rel=0.01)
+        assert float(m[3]) == pytest.approx(summary[time_key]["ratio"], rel=0.01)
+        for value, entry in zip((m[5], m[6]), report["validation"]):
+            assert float(value) == pytest.approx(entry[spp_key]["ratio"], rel=0.01)
+    m = re.fullmatch(r"Time per frame: fitted takes (\S+)x the baseline's\.", lines[5])
+    assert m and float(m[1]) == pytest.approx(summary["time_ratio_fitted_over_baseline"],
+                                              rel=0.01), lines[5]
+    assert lines[6].startswith("Ratios are fitted over the baseline (below 1: fitted has less "
+                               "error), geometric means over spp 1,4, 2 frames and 3 seeds, "
+                               "against a 64 spp per-light ground truth"), lines[6]
 
 
-def _synthetic_report(median_factor: float, slower: float) -> dict:
-    """build_report over made-up measurements of 2 frames at 2 spp: fitted with estimate's MSE
-    and relMSE, ``median_factor`` times its median error, ``slower`` times its time."""
+def _synthetic_report(factors: list[float], slower: float = 1.0, jitter: float = 0.02,
+                      seeds: int = 3, median: list[float] | None = None,
+                      objective: str = "absolute") -> dict:
+    """build_report over made-up measurements of 2 frames at spp 1, 4, 16 and ``seeds`` seeds:
+    fitted's errors ``factors[i]`` times estimate's at the i-th spp (the median error
+    ``median[i]`` times), scattered over the seeds by ``jitter``; fitted ``slower`` times
+    estimate's time."""
     from dlbatch.fit import FitSettings
     from dlbatch.image_compare import Errors
 
+    spps = [1, 4, 16]
     settings = FitSettings(scene="scene.json", frames=[1, 2], validation_frames=[1, 2],
                            params="p.json", workdir="w", report="r.json", plot="r.png",
-                           log_dir="l", dlrender="dlrender", dlfit="dlfit", spp_list=[1, 4])
+                           log_dir="l", dlrender="dlrender", dlfit="dlfit", spp_list=spps,
+                           validation_seeds=seeds, objective=objective)
     errors, seconds = {}, {}
-    for spp in (1, 4):
-        for method in ("estimate", "fitted"):
-            factor = median_factor if method == "fitted" else 1.0
-            errors[method, spp] = {f: Errors(mse=1.0 / spp, relmse=0.1 / spp,
-                                             median_error=factor * (1 + 0.01 * f) / spp)
-                                   for f in (1, 2)}
-            seconds[method, spp] = {f: spp * (slower if method == "fitted" else 1.0)
-                                    * (1 + 0.01 * f) for f in (1, 2)}
-    m = fit_report.Measurements(truth_noise={f: Errors(1e-3, 1e-4, 1e-6) for f in (1, 2)},
+    for i, spp in enumerate(spps):
+        for s in range(seeds):
+            wobble = 1 + jitter * (s - (seeds - 1) / 2)
+            k = factors[i] * wobble
+            km = (median[i] if median else factors[i]) * wobble
+            errors["estimate", spp, s] = {f: Errors(1.0 / spp, 0.1 / spp, 0.01 / spp)
+                                          for f in (1, 2)}
+            errors["fitted", spp, s] = {f: Errors(k / spp, 0.1 * k / spp, 0.01 * km / spp)
+                                        for f in (1, 2)}
+            seconds["estimate", spp, s] = {f: 0.01 * spp for f in (1, 2)}
+            seconds["fitted", spp, s] = {f: 0.01 * spp * slower for f in (1, 2)}
+    m = fit_report.Measurements(truth_noise={f: Errors(1e-6, 1e-7, 1e-9) for f in (1, 2)},
                                 truth_seconds={1: 1.0, 2: 1.0}, errors=errors, seconds=seconds)
     prediction = {"predicted_variance_start": 2.0, "predicted_variance_fitted": 1.5,
                   "error": None}
@@ -314,22 +352,153 @@ def _synthetic_report(median_factor: float, slower: float) -> dict:
     return fit_report.build_report(settings, params, 1.0, {}, prediction, m, [], 1.0)
 
 
-@pytest.mark.parametrize("median_factor, slower, verdict", [
-    (0.5, 1.25, "at equal time it is better on median pixel error, worse on image MSE and "
-                "relMSE, so at equal time it pays on median pixel error only."),
-    (0.5, 1.0, "at equal time it is better on median pixel error, no different on image MSE "
-               "and relMSE, so at equal time it pays on median pixel error only."),
-    (1.0, 2.0, "at equal spp fitted is no different on all 3 image measures; at equal time it "
-               "is worse on all 3 image measures, so at equal time it does not pay."),
+def state_of(report: dict) -> str:
+    return fit_report.state(report["summary"]["mse_ratio_fitted_over_baseline_equal_spp"])
+
+
+@pytest.mark.parametrize("factors, slower, jitter, first", [
+    # Fitted has less error everywhere and costs nothing: better, better.
+    ([0.8, 0.8, 0.8], 1.0, 0.02, "fitted has 0.80x the baseline's (estimate's) MSE at equal spp "
+                                 "(better), 0.80x at equal time (better)."),
+    # Less error per sample, but slower by more than it gains: better, then worse.
+    ([0.8, 0.8, 0.8], 1.5, 0.02, "fitted has 0.80x the baseline's (estimate's) MSE at equal spp "
+                                 "(better), 1.20x at equal time (worse)."),
+    # More error per sample: worse, worse.
+    ([1.2, 1.2, 1.2], 1.0, 0.02, "fitted has 1.20x the baseline's (estimate's) MSE at equal spp "
+                                 "(worse), 1.20x at equal time (worse)."),
+    # A 3% change the seeds' scatter of 20% cannot tell from none.
+    ([1.03, 1.03, 1.03], 1.0, 0.2, "fitted has 1.030x the baseline's (estimate's) MSE at equal "
+                                   "spp (no clear difference), 1.030x at equal time (no clear "
+                                   "difference)."),
+    # Within 1% of 1, however sure: no difference.
+    ([1.005, 1.005, 1.005], 1.0, 0.001, "fitted has 1.005x the baseline's (estimate's) MSE at "
+                                        "equal spp (no difference), 1.005x at equal time (no "
+                                        "difference)."),
+    # The issue's trend, 1.27x, 0.92x, 0.82x: it depends on spp, never "no difference".
+    ([1.27, 0.92, 0.82], 1.0, 0.02, "fitted has 0.986x the baseline's (estimate's) MSE at equal "
+                                    "spp (depends on spp: worse at 1 spp, better at 4, 16 spp), "
+                                    "0.986x at equal time (depends on spp: worse at 1 spp, "
+                                    "better at 4, 16 spp)."),
 ])
-def test_conclusion_verdicts(median_factor, slower, verdict):
-    report = _synthetic_report(median_factor, slower)
-    text = report["conclusion"]
-    assert text.startswith("fitted against estimate: predicted variance on held-out reference "
-                           "data 0.75x estimate's (lower; 0.80x on the fit's own data); "), text
-    assert verdict in text, text
-    assert ("The measures disagree" in text) == (median_factor != 1.0), text
-    assert report["heldout"]["predicted_variance_ratio_heldout"] == pytest.approx(0.75)
+def test_verdict_line(factors, slower, jitter, first):
+    report = _synthetic_report(factors, slower, jitter)
+    lines = report["conclusion"].splitlines()
+    assert lines[0] == first, lines[0]
+    assert fit_report.verdict_line(report) == first
+    assert lines[1] == ("Predicted variance on held-out reference data: fitted has 0.75x the "
+                        "start's (lower; 0.80x on the fit's own data).")
+    assert not any(x.startswith("The measures disagree") for x in lines)
+    disagree = _synthetic_report(factors, slower, jitter, median=[0.3, 0.3, 0.3])
+    assert any(x.startswith("The measures disagree") for x in
+               disagree["conclusion"].splitlines()) == (state_of(report) != "better")
+
+
+def test_trend_is_stated_per_spp():
+    """The trend of the issue is a clear fall with spp, in the summary and in the sentence."""
+    report = _synthetic_report([1.27, 0.92, 0.82])
+    summary = report["summary"]["mse_ratio_fitted_over_baseline_equal_spp"]
+    assert summary["trend"]["direction"] == "falls"
+    assert summary["trend"]["log_ratio_per_doubling"] < 0
+    (mse_line,) = [x for x in report["conclusion"].splitlines() if x.startswith("Image MSE:")]
+    assert re.search(r"; per spp 1\.27x \+- \S+ at 1, 0\.920x \+- \S+ at 4, 0\.82x \+- \S+ at "
+                     r"16: falls with spp\.$", mse_line), mse_line
+    assert "no difference" not in mse_line
+    flat = _synthetic_report([0.8, 0.8, 0.8])
+    assert flat["summary"]["mse_ratio_fitted_over_baseline_equal_spp"]["trend"]["direction"] \
+        == "flat"
+    assert "no clear trend with spp" in flat["conclusion"]
+
+
+def test_every_ratio_is_fitted_over_the_baseline():
+    """Fitted with half the baseline's error and twice its time: every equal-spp ratio is 0.5
+    (below 1: fitted better), every equal-time ratio 1.0, the time ratio 2, per spp and in the
+    summary; the spp line and the verdict read the same way."""
+    report = _synthetic_report([0.5, 0.5, 0.5], slower=2.0, jitter=0.0)
+    summary = report["summary"]
+    assert summary["time_ratio_fitted_over_baseline"] == pytest.approx(2.0)
+    for spp_key, time_key in RATIO_KEYS.values():
+        for where in (summary, *report["validation"]):
+            assert where[spp_key]["ratio"] == pytest.approx(0.5)
+            assert where[time_key]["ratio"] == pytest.approx(1.0)
+        assert summary[spp_key]["error_reduction"] == pytest.approx(0.5)
+    for entry in report["validation"]:
+        assert entry["time_ratio_fitted_over_baseline"] == pytest.approx(2.0)
+        line = fit_report.spp_line(entry)
+        assert f"{entry['spp']} spp, 2 frames x 3 seeds: fitted/estimate mse 0.50x +- 0 " \
+               "(equal time 1.000x +- 0)" in line, line
+    assert report["conclusion"].startswith("fitted has 0.50x the baseline's (estimate's) MSE at "
+                                           "equal spp (better)")
+    assert "Time per frame: fitted takes 2.00x the baseline's." in report["conclusion"]
+    # --objective relative: the verdict is on relMSE, whose ratio differs here.
+    relative = _synthetic_report([0.5, 0.5, 0.5], median=[2.0, 2.0, 2.0], objective="relative")
+    assert relative["conclusion"].startswith("fitted has 0.50x the baseline's (estimate's) "
+                                             "relMSE at equal spp (better)")
+    (median_line,) = [x for x in relative["conclusion"].splitlines()
+                      if x.startswith("Median pixel error:")]
+    assert median_line.startswith("Median pixel error: fitted has 2.00x the baseline's at equal "
+                                  "spp (worse"), median_line
+
+
+def test_error_bars_from_three_seeds():
+    """Per-seed ratios 0.9, 1.0, 1.1 at every spp (jitter 0.1 around 1): the ratio is the
+    ratio of the means over seeds, 1.0; its standard error the per-seed logs' over sqrt(3); the
+    range two of them either side in the log. One seed: no error bar, and the verdict says so."""
+    report = _synthetic_report([1.0, 1.0, 1.0], jitter=0.1)
+    logs = np.log([0.9, 1.0, 1.1])
+    log_se = np.std(logs, ddof=1) / math.sqrt(3)
+    for entry in report["validation"]:
+        ratio = entry["mse_ratio_fitted_over_baseline_equal_spp"]
+        assert ratio["seeds"] == 3 and entry["seeds"] == 3
+        assert len(entry["fitted"]["per_render"]) == 6  # 2 frames x 3 seeds
+        assert ratio["ratio"] == pytest.approx(1.0)
+        assert ratio["log_standard_error"] == pytest.approx(log_se)
+        assert ratio["standard_error"] == pytest.approx(log_se)
+        assert ratio["range"] == pytest.approx([math.exp(-2 * log_se), math.exp(2 * log_se)])
+    summary = report["summary"]["mse_ratio_fitted_over_baseline_equal_spp"]
+    # Three independent spp: the mean of their logs has sqrt(3) times less error.
+    assert summary["log_standard_error"] == pytest.approx(log_se / math.sqrt(3))
+    one = _synthetic_report([0.8, 0.8, 0.8], seeds=1)
+    entry = one["validation"][0]["mse_ratio_fitted_over_baseline_equal_spp"]
+    assert entry["standard_error"] is None and entry["range"] is None
+    assert one["conclusion"].splitlines()[0] == (
+        "fitted has 0.80x the baseline's (estimate's) MSE at equal spp (uncertain), 0.80x at "
+        "equal time (uncertain); one seed leaves no error bar (give --validation-seeds 2 or "
+        "more).")
+
+
+def test_plot_axes_fit_the_data(tmp_path):
+    """The plot of a synthetic report: four panels (MSE, median pixel error, the ratios with
+    error bars, MSE against time), limits from the data; log where the ratios span decades."""
+    from matplotlib import pyplot as plt
+
+    captured = {}
+    real_savefig = plt.Figure.savefig
+
+    def capture(figure, *args, **kwargs):
+        captured["axes"] = figure.axes
+        return real_savefig(figure, *args, **kwargs)
+
+    for factors, scale in (([1.27, 0.92, 0.82], "linear"), ([30.0, 1.0, 0.05], "log")):
+        report = _synthetic_report(factors)
+        plt.Figure.savefig = capture
+        try:
+            fit_report.write_plot(report, str(tmp_path / "plot.png"))
+        finally:
+            plt.Figure.savefig = real_savefig
+        mse, median, ratios, by_time = captured["axes"]
+        assert "median pixel error" in median.get_ylabel()
+        assert "fitted / estimate" in ratios.get_ylabel() and "below 1" in ratios.get_ylabel()
+        assert ratios.get_yscale() == scale
+        low, high = ratios.get_ylim()
+        values = [e["mse_ratio_fitted_over_baseline_equal_spp"]["ratio"]
+                  for e in report["validation"]]
+        assert low < min(values) and max(values) < high
+        assert high / low < 2 * max(values) / min(values)  # a margin, not the decades of old
+        lo, hi = mse.get_ylim()
+        errors = [e[m]["mse"] for e in report["validation"] for m in ("estimate", "fitted")]
+        # The ground truth's 1e-6, far below, is not drawn and does not stretch the axis.
+        assert min(errors) / 2 < lo < min(errors) and max(errors) < hi < 2 * max(errors)
+    assert (tmp_path / "plot.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
 
 
 def test_errors_match_the_images(fitted):
@@ -340,20 +509,21 @@ def test_errors_match_the_images(fitted):
     assert result.returncode == 0, result.stderr
     report = json.loads((out / "params.report.json").read_text())
     v = out / "params.json.work" / "validation"
-    paths = (v / "truth.0002.exr", v / "truth.variance.0002.exr", v / "estimate.spp0001.0002.exr",
-             v / "fitted.spp0004.0002.exr")
+    paths = (v / "truth.0002.exr", v / "truth.variance.0002.exr",
+             v / "estimate.spp0001.seed0.0002.exr", v / "fitted.spp0004.seed2.0002.exr")
     truth, variance, estimate, fitted_ = read_images(*paths)
     entries = {e["spp"]: e for e in report["validation"]}
-    for image, path, spp, method in ((estimate, paths[2], 1, "estimate"),
-                                     (fitted_, paths[3], 4, "fitted")):
-        (frame,) = [f for f in entries[spp][method]["per_frame"] if f["frame"] == 2]
+    for image, path, spp, method, seed in ((estimate, paths[2], 1, "estimate", 0),
+                                           (fitted_, paths[3], 4, "fitted", 2)):
+        (frame,) = [r for r in entries[spp][method]["per_render"]
+                    if r["frame"] == 2 and r["seed_index"] == seed]
         assert frame["mse"] == pytest.approx(oiio_mse(paths[0], path), rel=1e-4)
         error = image.pixels - truth.pixels
         assert frame["relmse"] == pytest.approx(
             np.mean(error ** 2 / (truth.pixels ** 2 + 0.01)), rel=1e-9)
         assert frame["median_error"] == pytest.approx(np.median((error @ LUMINANCE) ** 2),
                                                       rel=1e-9)
-        assert image.meta["dl:seed"] == "2" and image.meta["dl:spp"] == spp
+        assert image.meta["dl:seed"] == str(2 + seed) and image.meta["dl:spp"] == spp
         assert image.meta["dl:mode"] == "union"
     assert fitted_.meta["dl:alpha"] == f"fitted:{out / 'params.json'}"
     assert estimate.meta["dl:alpha"] == "estimate"
@@ -380,7 +550,7 @@ def test_plot_is_a_png(fitted):
     plot = out / "params.report.png"
     assert plot.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     image = read_images(plot)[0]
-    assert (image.width, image.height, image.channels in (3, 4)) == (1500, 420, True)
+    assert (image.width, image.height, image.channels in (3, 4)) == (1800, 420, True)
 
 
 # ------------------------------------------------------------------------------------------------
@@ -393,6 +563,7 @@ def test_plot_is_a_png(fitted):
     ({"options": ["--validation-frames", "x"]}, "--validation-frames: frame range 'x'"),
     ({"options": ["--spp-list", "1,x"]}, "--spp-list: '1,x': 'x' is not a whole number"),
     ({"options": ["--spp-list", "0,4"]}, "--spp-list: '0,4': 0 is not at least 1"),
+    ({"options": ["--validation-seeds", "0"]}, "argument --validation-seeds: 0 is not at least 1"),
     ({"options": ["--spp-list", "4,4"]}, "--spp-list: '4,4' names a sample count twice"),
     ({"options": ["--spp-list", ""]}, "--spp-list: '': '' is not a whole number"),
     ({"scene": "missing.json"}, "scene missing.json does not exist"),
@@ -451,8 +622,8 @@ def test_failing_dlfit_leaves_no_params(dlrender, tmp_path):
 def test_failed_validation_frame_is_reported(dlrender, dlfit, tmp_path):
     """A dlrender that fails the fitted render of frame 2, and a dlfit whose held-out evaluation
     of the fitted parameters fails: the report lists the frame, compares the methods on frame 1
-    alone (one frame at one spp: no verdict), says why there is no held-out prediction, and the
-    exit status is 1."""
+    alone (at both seeds of --validation-seeds 2), says why there is no held-out prediction, and
+    the exit status is 1."""
     wrapper = tmp_path / "dlrender"
     wrapper.write_text(f"""#!/bin/sh
 case " $* " in
@@ -473,28 +644,32 @@ exec {dlfit} "$@"
     fake_dlfit.chmod(0o755)
     out = tmp_path / "out"
     result = run_dlbatch(*fit_args(wrapper, fake_dlfit, out / "params.json", "--chunk", "1",
-                                   "--retries", "0", spp_list="1"), timeout=90)
+                                   "--retries", "0", "--validation-seeds", "2", spp_list="1"),
+                         timeout=90)
     assert result.returncode == 1, result.stderr
-    assert re.search(r"^dlbatch: error: validation fitted-1spp frames 2: frame 2: injected "
-                     r"failure \(log: .*fitted-1spp\.chunk002\.0002-0002\.try1\.log\)$",
-                     result.stderr, re.M), result.stderr
+    for seed in (0, 1):
+        assert re.search(rf"^dlbatch: error: validation fitted-1spp-seed{seed} frames 2: frame 2: "
+                         rf"injected failure \(log: .*fitted-1spp-seed{seed}\.chunk002\."
+                         rf"0002-0002\.try1\.log\)$", result.stderr, re.M), result.stderr
     assert re.search(r"^dlbatch: error: held-out prediction: dlfit --evaluate fitted failed "
                      r"\(exit status 1\): dlfit: error: injected evaluation failure \(log: "
                      r".*dlfit-evaluate-fitted\.log\)$", result.stderr, re.M), result.stderr
     report = json.loads((out / "params.report.json").read_text())
-    (failure,) = report["failed"]
-    assert failure["render"] == "fitted-1spp" and failure["frames"] == [2]
-    assert "injected failure" in failure["error"]
+    assert sorted(f["render"] for f in report["failed"]) == ["fitted-1spp-seed0",
+                                                             "fitted-1spp-seed1"]
+    for failure in report["failed"]:
+        assert failure["frames"] == [2] and "injected failure" in failure["error"]
     (entry,) = report["validation"]
-    assert entry["frames"] == [1]
-    assert [f["frame"] for f in entry["estimate"]["per_frame"]] == [1]
+    assert entry["frames"] == [1] and entry["seeds"] == 2
+    assert sorted((r["seed_index"], r["frame"]) for r in entry["estimate"]["per_render"]) == \
+        [(0, 1), (1, 1)]
+    assert entry["mse_ratio_fitted_over_baseline_equal_spp"]["seeds"] == 2
     heldout = report["heldout"]
     assert "injected evaluation failure" in heldout["error"]
     assert heldout["predicted_variance_fitted"] is None
     assert heldout["predicted_variance_ratio_heldout"] is None
-    text = report["conclusion"]
-    assert text.startswith("fitted against estimate: no held-out prediction (dlfit --evaluate "
-                           "fitted failed"), text
-    assert "No verdict on the images from one frame at one spp" in text
-    assert "1 validation render of a frame failed" in text
+    lines = report["conclusion"].splitlines()
+    assert lines[0].startswith("fitted has "), lines
+    assert lines[1].startswith("No held-out prediction (dlfit --evaluate fitted failed"), lines
+    assert "2 validation renders of a frame failed" in lines[-1], lines
     assert (out / "params.json").is_file() and (out / "params.report.png").is_file()
