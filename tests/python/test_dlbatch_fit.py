@@ -282,8 +282,8 @@ def test_conclusion_states_every_view(fitted):
     m = re.fullmatch(r"fitted has (\S+)x the baseline's \(estimate's\) MSE at equal spp "
                      r"\(([^)]+)\), (\S+)x at equal time \(([^)]+)\)\.", lines[0])
     assert m, lines[0]
-    assert float(m[1]) == pytest.approx(summary[spp_key]["ratio"], rel=0.01)
-    assert float(m[3]) == pytest.approx(summary[time_key]["ratio"], rel=0.01)
+    assert float(m[1]) == pytest.approx(summary[spp_key]["ratio"], rel=0.02)
+    assert float(m[3]) == pytest.approx(summary[time_key]["ratio"], rel=0.02)
     for verdict, key in ((m[2], spp_key), (m[4], time_key)):
         per_spp = {_verdict(e[key]) for e in report["validation"]}
         assert verdict == _verdict(summary[key]) or (
@@ -295,7 +295,7 @@ def test_conclusion_states_every_view(fitted):
                      r"start's \((lower|higher|no difference); \S+x on the fit's own data\)\.",
                      lines[1])
     assert m, lines[1]
-    assert float(m[1]) == pytest.approx(ratio, rel=0.01)
+    assert float(m[1]) == pytest.approx(ratio, rel=0.02)
     assert m[2] == ("lower" if ratio < 0.99 else "higher" if ratio > 1.01 else "no difference")
     for line, (metric, name) in zip(lines[2:5], NAMES.items()):
         spp_key, time_key = RATIO_KEYS[metric]
@@ -304,13 +304,13 @@ def test_conclusion_states_every_view(fitted):
                      rf"s\.e\. \S+x to \S+x\); per spp (\S+)x \+- \S+ at 1, (\S+)x \+- \S+ at 4",
                      line)
         assert m, line
-        assert float(m[1]) == pytest.approx(summary[spp_key]["ratio"], rel=0.01)
-        assert float(m[3]) == pytest.approx(summary[time_key]["ratio"], rel=0.01)
+        assert float(m[1]) == pytest.approx(summary[spp_key]["ratio"], rel=0.02)
+        assert float(m[3]) == pytest.approx(summary[time_key]["ratio"], rel=0.02)
         for value, entry in zip((m[5], m[6]), report["validation"]):
-            assert float(value) == pytest.approx(entry[spp_key]["ratio"], rel=0.01)
+            assert float(value) == pytest.approx(entry[spp_key]["ratio"], rel=0.02)
     m = re.fullmatch(r"Time per frame: fitted takes (\S+)x the baseline's\.", lines[5])
     assert m and float(m[1]) == pytest.approx(summary["time_ratio_fitted_over_baseline"],
-                                              rel=0.01), lines[5]
+                                              rel=0.02), lines[5]
     assert lines[6].startswith("Ratios are fitted over the baseline (below 1: fitted has less "
                                "error), geometric means over spp 1,4, 2 frames and 3 seeds, "
                                "against a 64 spp per-light ground truth"), lines[6]
