@@ -276,20 +276,22 @@ def _view_phrase(summary: dict[str, Any], verdict: str, where: str) -> str:
 
 
 def _metric_sentence(report: dict[str, Any], metric: str) -> str:
-    """"Image MSE: fitted has 0.82x the baseline's at equal spp (better, ...), 1.05x at equal
+    """"On the image MSE, fitted has 0.82x the baseline's at equal spp (better, ...), 1.05x at equal
     time (worse, ...); per spp 1.27x +- 0.04 at 1, ...: falls with spp."."""
     name = METRICS[metric]
     summary = report["summary"]
     spp_key, time_key = ratio_keys(metric)
     if summary[spp_key]["ratio"] is None:
-        return f"{name[0].upper()}{name[1:]}: not measured."
+        return f"The {name} was not measured."
     rows = [e for e in report["validation"] if e[spp_key]["ratio"] is not None]
     views = []
     for key, where in ((spp_key, "the baseline's at equal spp"), (time_key, "at equal time")):
         if summary[key]["ratio"] is not None:
             verdict = _overall(summary[key], [(e["spp"], state(e[key])) for e in rows])
             views.append(_view_phrase(summary[key], verdict, where))
-    text = f"{name[0].upper()}{name[1:]}: fitted has {', '.join(views)}"
+    # "On the median pixel error, ...", not "Median pixel error: ...": a line with "error:"
+    # reads as an error line to whoever greps the log.
+    text = f"On the {name}, fitted has {', '.join(views)}"
     text += "; per spp " + ", ".join(f"{_pm(e[spp_key])} at {e['spp']}" for e in rows)
     trend = summary[spp_key]["trend"]
     if trend is not None:

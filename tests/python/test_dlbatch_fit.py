@@ -299,7 +299,7 @@ def test_conclusion_states_every_view(fitted):
     assert m[2] == ("lower" if ratio < 0.99 else "higher" if ratio > 1.01 else "no difference")
     for line, (metric, name) in zip(lines[2:5], NAMES.items()):
         spp_key, time_key = RATIO_KEYS[metric]
-        m = re.match(rf"{name[0].upper()}{name[1:]}: fitted has (\S+)x the baseline's at equal "
+        m = re.match(rf"On the {name}, fitted has (\S+)x the baseline's at equal "
                      rf"spp \((.+), 2 s\.e\. \S+x to \S+x\), (\S+)x at equal time \((.+), 2 "
                      rf"s\.e\. \S+x to \S+x\); per spp (\S+)x \+- \S+ at 1, (\S+)x \+- \S+ at 4",
                      line)
@@ -388,6 +388,7 @@ def test_verdict_line(factors, slower, jitter, first):
     assert lines[1] == ("Predicted variance on held-out reference data: fitted has 0.75x the "
                         "start's (lower; 0.80x on the fit's own data).")
     assert not any(x.startswith("The measures disagree") for x in lines)
+    assert "error:" not in report["conclusion"]  # no line may read as an error line
     disagree = _synthetic_report(factors, slower, jitter, median=[0.3, 0.3, 0.3])
     assert any(x.startswith("The measures disagree") for x in
                disagree["conclusion"].splitlines()) == (state_of(report) != "better")
@@ -399,7 +400,7 @@ def test_trend_is_stated_per_spp():
     summary = report["summary"]["mse_ratio_fitted_over_baseline_equal_spp"]
     assert summary["trend"]["direction"] == "falls"
     assert summary["trend"]["log_ratio_per_doubling"] < 0
-    (mse_line,) = [x for x in report["conclusion"].splitlines() if x.startswith("Image MSE:")]
+    (mse_line,) = [x for x in report["conclusion"].splitlines() if x.startswith("On the image MSE,")]
     assert re.search(r"; per spp 1\.27x \+- \S+ at 1, 0\.920x \+- \S+ at 4, 0\.82x \+- \S+ at "
                      r"16: falls with spp\.$", mse_line), mse_line
     assert "no difference" not in mse_line
@@ -429,14 +430,14 @@ def test_every_ratio_is_fitted_over_the_baseline():
     assert report["conclusion"].startswith("fitted has 0.50x the baseline's (estimate's) MSE at "
                                            "equal spp (better)")
     assert "Time per frame: fitted takes 2.00x the baseline's." in report["conclusion"]
-    # --objective relative: the verdict is on relMSE, whose ratio differs here.
+    # --objective relative: the verdict line names relMSE; the median, twice as bad, is worse.
     relative = _synthetic_report([0.5, 0.5, 0.5], median=[2.0, 2.0, 2.0], objective="relative")
     assert relative["conclusion"].startswith("fitted has 0.50x the baseline's (estimate's) "
                                              "relMSE at equal spp (better)")
     (median_line,) = [x for x in relative["conclusion"].splitlines()
-                      if x.startswith("Median pixel error:")]
-    assert median_line.startswith("Median pixel error: fitted has 2.00x the baseline's at equal "
-                                  "spp (worse"), median_line
+                      if x.startswith("On the median pixel error,")]
+    assert median_line.startswith("On the median pixel error, fitted has 2.00x the baseline's "
+                                  "at equal spp (worse"), median_line
 
 
 def test_error_bars_from_three_seeds():
