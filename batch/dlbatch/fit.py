@@ -5,12 +5,13 @@
 2. The fit: ``dlfit`` on those files, here, writing the parameters to -o.
 3. Validation, on the cluster, with seeds the reference data did not use: a per-light ground
    truth of each frame with its variance image, held-out reference data of each frame at the
-   validation seed, and for every spp the union with ``--alpha estimate`` and with
-   ``--alpha fitted:PARAMS``, each with its render time.
+   validation seed, and for every spp and each of ``validation_seeds`` seeds the union with
+   ``--alpha estimate`` and with ``--alpha fitted:PARAMS``, each with its render time.
 4. The report (fit_report.py): ``dlfit --evaluate`` of the fitted and of the start parameters
    on the held-out data (the fit's own prediction, on data it was not fitted to); MSE, relMSE
    and the median pixel error against the ground truth, time per frame, their equal-spp and
-   equal-time ratios and a conclusion, as JSON and as a plot.
+   equal-time ratios (fitted over estimate, with standard errors from the seeds) and a
+   conclusion whose first line is the verdict, as JSON and as a plot.
 """
 
 from __future__ import annotations

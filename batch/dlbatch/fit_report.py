@@ -6,9 +6,9 @@ strategy, and a conclusion that states each, whichever way it comes out; as JSON
    rendered at the validation seed, which the fit never saw. It is the variance of the union's
    one-sample estimate at shading points, the part of the noise alpha can change.
 2. **Image errors** against the per-light ground truth, per spp and method: MSE (the mean over
-   pixels and channels of the squared error; over frames, their mean), relMSE (each squared
+   pixels and channels of the squared error; over frames and seeds, their mean), relMSE (each squared
    error over ref^2 + 0.01) and the median pixel error (the median over pixels of the
-   luminance's squared error; over frames, the mean of the medians). The means are dominated by
+   luminance's squared error; over frames and seeds, the mean of the medians). The means are dominated by
    a few pixels whose noise is the camera's jitter (footprints straddling edges, shadow
    boundaries and, with --with-emitted, luminaires seen directly), the same for every alpha; the
    median says what the typical pixel does. The images hold the reflected direct light alone

@@ -4,10 +4,12 @@ refusals and failures it must report: a bad command line, a failing dlfit, a fai
 frame with a failing held-out evaluation. The report's MSEs are checked against OpenImageIO's
 ImageBufAlgo.compare, its relMSE and median pixel errors against numpy on the images read
 back, its held-out prediction against dlfit --evaluate; the conclusion's verdicts against the
-report's figures.
+report's figures. The report's own logic (verdict line, ratio directions, error bars from
+seeds, trend, plot axes) is tested on made-up measurements through build_report directly.
 
-About 25 s on two idle cores (35 s beside a build): one full run, one run whose dlfit fails, one whose fitted render of
-one frame and held-out evaluation fail, and the refused command lines (no cluster).
+About 20 s on two shared cores: one full run (3 seeds), one run whose dlfit fails, one whose
+fitted render of one frame and held-out evaluation fail (2 seeds), the refused command lines
+(no cluster) and the synthetic reports.
 """
 
 from __future__ import annotations
