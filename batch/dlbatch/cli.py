@@ -59,7 +59,8 @@ Cluster (one of):
                      dask-jobqueue; --print-job-script shows the job script and submits nothing
 
 The output and log folders must be the same paths on every worker (shared storage), and so
-must the scene and dlrender (found on PATH, or --dlrender).
+must the scene and dlrender (--dlrender, $DLRENDER, PATH, beside dlbatch's Python, or the
+checkout's build trees).
 
 Exit status: 0 when every frame exists at the end and reads back whole, 1 when some do not
 (listed) or the scheduler cannot be reached, 2 for a command-line error (dlbatch's: a bad flag,
@@ -205,7 +206,8 @@ def _add_job_options(parser: argparse.ArgumentParser, render: bool) -> None:
                           + ("logs/ beside the output" if render else "WORKDIR/logs")
                           + "); each job writes a folder of its own in it")
     job.add_argument("--dlrender", metavar="PATH",
-                     help="the dlrender binary (default: dlrender on PATH)")
+                     help="the dlrender binary (default: $DLRENDER, else dlrender on PATH, "
+                          "beside dlbatch's Python, or in the checkout's build trees)")
     job.add_argument("--threads", type=_count, metavar="N",
                      help="dlrender --threads (default: local cores / workers; the farm "
                           "machine's cores with --scheduler; --cores with --slurm/--pbs)")
