@@ -355,13 +355,33 @@ def load_scene(path: Path) -> Scene:
 # --------------------------------------------------------------------------------------------
 
 def find_libllvm() -> Optional[str]:
-    """The newest Debian libLLVM; Dr.Jit 1.x needs LLVM >= 16 (15 fails on llvm.maximum)."""
+    """The newest system libLLVM that the installed Dr.Jit can use (None if there is none).
+
+    Checked on Debian 12 (libLLVM-14/15/16; x86-64 with AVX2, no AVX-512):
+    - drjit 1.5.0 (mitsuba 3.9.1) emits llvm.minimum/llvm.maximum for dr.minimum/dr.maximum,
+      which X86 instruction selection cannot lower before LLVM 17: LLVM 15 and 16 abort with
+      "LLVM ERROR: Cannot select: ... fminimum" (not a CPU-feature problem), 14 is refused.
+    - drjit 1.4.0 (mitsuba 3.9.0) still emits minnum/maxnum: works with LLVM 15 and 16
+      (14 is refused: drjit-core 1.4 needs opaque pointers): pip install mitsuba==3.9.0.
+    - drjit 1.3.1 (mitsuba 3.8.0) and 0.4.6 (mitsuba 3.5.2) work with LLVM 14, 15 and 16.
+    """
+    try:
+        from importlib.metadata import version
+        drjit = tuple(int(x) for x in re.findall(r"\d+", version("drjit"))[:2])
+    except Exception:
+        drjit = (1, 4)
+    need = 17 if drjit >= (1, 5) else 15 if drjit >= (1, 4) else 14
     best: tuple[int, str] | None = None
     for p in glob.glob("/usr/lib/x86_64-linux-gnu/libLLVM*.so*") + glob.glob("/usr/lib/llvm-*/lib/libLLVM*.so*"):
         m = re.search(r"libLLVM(?:-|\.so\.)(\d+)", p)
         if m and (best is None or int(m.group(1)) > best[0]):
             best = (int(m.group(1)), p)
-    return best[1] if best and best[0] >= 16 else None
+    if not best or best[0] < need:
+        print(f"warning: drjit {'.'.join(map(str, drjit))} needs libLLVM >= {need}, found "
+              f"{best[1] if best else 'none'}; use mitsuba 3.9.0 (drjit 1.4.0) with LLVM 15/16",
+              file=sys.stderr)
+        return None
+    return best[1]
 
 
 def import_mitsuba(variant: str, threads: int, jit_cache: Optional[str] = None) -> tuple[Any, Any]:
@@ -369,6 +389,10 @@ def import_mitsuba(variant: str, threads: int, jit_cache: Optional[str] = None) 
         # Dr.Jit keeps compiled kernels in $HOME/.drjit; an empty folder makes every first
         # render pay for its LLVM compilation, as a new scene or a new machine would.
         os.environ["DRJIT_CACHE_DIR"] = jit_cache
+        # drjit < 1.5 ignores DRJIT_CACHE_DIR and reads $HOME/.drjit once, when the backend
+        # starts: point HOME there until the variant is set.
+        real_home = os.environ.get("HOME")
+        os.environ["HOME"] = jit_cache
     if variant.startswith("llvm") and "DRJIT_LIBLLVM_PATH" not in os.environ:
         lib = find_libllvm()
         if lib:
@@ -376,6 +400,11 @@ def import_mitsuba(variant: str, threads: int, jit_cache: Optional[str] = None) 
     import drjit as dr
     import mitsuba as mi
     mi.set_variant(variant)
+    if jit_cache is not None:
+        if real_home is None:
+            del os.environ["HOME"]
+        else:
+            os.environ["HOME"] = real_home
     mi.set_log_level(mi.LogLevel.Warn)
     if variant.startswith("llvm"):
         dr.set_thread_count(threads)  # the nanothread pool that runs every LLVM kernel
