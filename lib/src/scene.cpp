@@ -271,11 +271,16 @@ RTCRayHit embree_ray_hit(const Ray& ray) {
 // Rays per call of Embree's stream API: the arrays live on the stack.
 constexpr std::size_t kStream = 64;
 
-std::optional<SurfaceHit> surface_hit(const std::vector<GeometryInfo>& geometries, const Ray& ray,
-                                      const RTCRayHit& rh) {
-  if (rh.hit.geomID == RTC_INVALID_GEOMETRY_ID) return std::nullopt;
+// Fills `out` in place: built as a temporary and copied, the hit went through the stack in
+// pieces that the copy read back whole (store-forwarding stalls, 10 % of a render's time).
+void surface_hit(const std::vector<GeometryInfo>& geometries, const Ray& ray, const RTCRayHit& rh,
+                 std::optional<SurfaceHit>& out) {
+  if (rh.hit.geomID == RTC_INVALID_GEOMETRY_ID) {
+    out.reset();
+    return;
+  }
   const GeometryInfo& g = geometries[rh.hit.geomID];
-  SurfaceHit hit;
+  SurfaceHit& hit = out.emplace();
   hit.t = rh.ray.tfar;
   hit.geometry = rh.hit.geomID;
   hit.primitive = rh.hit.primID;
@@ -294,7 +299,6 @@ std::optional<SurfaceHit> surface_hit(const std::vector<GeometryInfo>& geometrie
     hit.point = p0 + rh.hit.u * e1 + rh.hit.v * e2;
     hit.normal = glm::normalize(glm::cross(e1, e2));
   }
-  return hit;
 }
 
 }  // namespace
@@ -304,7 +308,9 @@ std::optional<SurfaceHit> Scene::intersect(const Ray& ray) const {
   rtcInitIntersectContext(&context);
   RTCRayHit rh = embree_ray_hit(ray);
   rtcIntersect1(impl_->scene, &context, &rh);
-  return surface_hit(impl_->geometries, ray, rh);
+  std::optional<SurfaceHit> hit;
+  surface_hit(impl_->geometries, ray, rh, hit);
+  return hit;
 }
 
 bool Scene::occluded(const Ray& ray) const {
@@ -325,7 +331,7 @@ void Scene::intersect(std::span<const Ray> rays, std::span<std::optional<Surface
     const std::size_t n = std::min(kStream, rays.size() - i0);
     for (std::size_t i = 0; i < n; ++i) rh[i] = embree_ray_hit(rays[i0 + i]);
     rtcIntersect1M(impl_->scene, &context, rh, static_cast<unsigned>(n), sizeof(RTCRayHit));
-    for (std::size_t i = 0; i < n; ++i) hits[i0 + i] = surface_hit(impl_->geometries, rays[i0 + i], rh[i]);
+    for (std::size_t i = 0; i < n; ++i) surface_hit(impl_->geometries, rays[i0 + i], rh[i], hits[i0 + i]);
   }
 }
 
