@@ -4,8 +4,9 @@
 //                  x span a planar triangle Q, sampled uniformly and mapped along its rays onto the
 //                  real triangle; close to uniform in solid angle, at a fraction of the cost;
 //   spherical      exactly uniform in the solid angle of the spherical triangle (Arvo 1995).
-// The directional densities work in double precision: the unit directions to the vertices of a
-// small or distant triangle differ only in their last float digits.
+// The directional densities work in float where the triangle subtends a fair solid angle and in
+// double elsewhere: the unit directions to the vertices of a small or distant triangle differ
+// only in their last float digits.
 
 #include "triangle_sampling.h"
 
@@ -18,65 +19,95 @@
 namespace dl::detail {
 namespace {
 
-using glm::dvec3;
-
-// The triangle seen from x, relative to x: what the directional densities and their fallback
-// test share, computed once per call.
+// The triangle seen from x, relative to x, in T = float or double: what the directional densities
+// and their fallback test share, computed once per call.
+template <typename T>
 struct View {
-  dvec3 p0;       // p0 - x
-  dvec3 a, b;     // unit directions to the vertices p0 and p0 + e1
-  dvec3 ab, ac;   // b - a, c - a: the edges of the imaginary triangle Q
-  dvec3 n;        // ab x ac, normal to Q with |n| = 2 area_Q
-  double triple;  // a . n = a . (b x c), taken from the differences: accurate for tiny triangles
-  double den;     // 1 + a.b + a.c + b.c: tan(Omega / 2) = |triple| / den (Van Oosterom &
-                  // Strackee 1983)
+  using V = glm::vec<3, T>;
+  V p0;       // p0 - x
+  V a, b;     // unit directions to the vertices p0 and p0 + e1
+  V ab, ac;   // b - a, c - a: the edges of the imaginary triangle Q
+  V n;        // ab x ac, normal to Q with |n| = 2 area_Q
+  T triple;   // a . n = a . (b x c), taken from the differences: accurate for tiny triangles
+  T den;      // 1 + a.b + a.c + b.c: tan(Omega / 2) = |triple| / den (Van Oosterom &
+              // Strackee 1983)
 };
 
-View view(const TriangleLuminaire& t, const glm::vec3& x) {
-  View v;
-  v.p0 = dvec3(t.p0) - dvec3(x);
-  v.a = glm::normalize(v.p0);
-  v.b = glm::normalize(v.p0 + dvec3(t.e1));
-  const dvec3 c = glm::normalize(v.p0 + dvec3(t.e2));
-  v.ab = v.b - v.a;
-  v.ac = c - v.a;
+template <typename T>
+View<T> view(const TriangleLuminaire& t, const glm::vec3& x) {
+  using V = glm::vec<3, T>;
+  View<T> v;
+  v.p0 = V(t.p0) - V(x);
+  const V e1(t.e1), e2(t.e2);
+  const V p1 = v.p0 + e1, p2 = v.p0 + e2;
+  const T l0 = glm::length(v.p0), l1 = glm::length(p1), l2 = glm::length(p2);
+  v.a = v.p0 / l0;
+  v.b = p1 / l1;
+  const V c = p2 / l2;
+  // b - a = e1 / l1 + p0 (1 / l1 - 1 / l0), with 1 / l1 - 1 / l0 = (l0^2 - l1^2) / (l0 l1 (l0 + l1))
+  // and l0^2 - l1^2 = -(2 p0 + e1) . e1: no cancellation however small the triangle looks, so
+  // the edges of Q keep float's relative precision (b - a itself would keep only its absolute).
+  v.ab = e1 / l1 - v.p0 * (glm::dot(T(2) * v.p0 + e1, e1) / (l0 * l1 * (l0 + l1)));
+  v.ac = e2 / l2 - v.p0 * (glm::dot(T(2) * v.p0 + e2, e2) / (l0 * l2 * (l0 + l2)));
   v.n = glm::cross(v.ab, v.ac);
   v.triple = glm::dot(v.a, v.n);
-  v.den = 1.0 + glm::dot(v.a, v.b) + glm::dot(v.a, c) + glm::dot(v.b, c);
+  v.den = T(1) + glm::dot(v.a, v.b) + glm::dot(v.a, c) + glm::dot(v.b, c);
   return v;
 }
 
-double solid_angle(const View& v) {
-  return 2.0 * std::atan2(std::abs(v.triple), v.den);
+template <typename T>
+T solid_angle(const View<T>& v) {
+  return T(2) * std::atan2(std::abs(v.triple), v.den);
 }
 
-// Omega in [kMin, kMax] without the arctangent: with num = |triple| >= 0, atan2(num, den) >=
-// kMin / 2 iff num >= tan(kMin / 2) den, and <= kMax / 2 iff num >= tan(pi - kMax / 2) (-den).
-// num > 0 sends x in the plane (where atan2 gives 0, or pi for den <= 0) and NaN to area.
-const double kTanHalfMin = std::tan(0.5 * kMinTriangleSolidAngle);
-const double kTanHalfMaxComplement = std::tan(std::numbers::pi - 0.5 * kMaxTriangleSolidAngle);
+// Omega in [lo, hi] without the arctangent: with num = |triple| >= 0, atan2(num, den) >= lo / 2
+// iff num >= tan(lo / 2) den, and <= hi / 2 iff num >= tan(pi - hi / 2) (-den). num > 0 sends x
+// in the plane (where atan2 gives 0, or pi for den <= 0) and NaN out.
+struct SolidAngleRange {
+  double tan_half_lo, tan_half_hi_complement;
+  SolidAngleRange(double lo, double hi)
+      : tan_half_lo(std::tan(0.5 * lo)), tan_half_hi_complement(std::tan(std::numbers::pi - 0.5 * hi)) {}
+  template <typename T>
+  bool holds(const View<T>& v) const {
+    const T num = std::abs(v.triple);
+    return num > T(0) && num >= T(tan_half_lo) * v.den && num >= -T(tan_half_hi_complement) * v.den;
+  }
+};
+const SolidAngleRange kDirectional(kMinTriangleSolidAngle, kMaxTriangleSolidAngle);
 
-bool directional(const View& v) {
-  const double num = std::abs(v.triple);
-  return num > 0.0 && num >= kTanHalfMin * v.den && num >= -kTanHalfMaxComplement * v.den;
+// Where float carries enough digits: with Q's edges free of cancellation (view), the triple
+// product keeps float's relative precision down to tiny triangles. Beyond a hemisphere x is
+// close to a large triangle, where Arvo's sub-triangle loses digits as alpha - Omega / 2
+// shrinks. Elsewhere double: float's arithmetic and its atan2 and sincos cost about half.
+const SolidAngleRange kFloatView(1e-6, std::numbers::pi);
+
+// Calls f with the view in the precision the triangle needs at x (float where kFloatView holds,
+// else double), so that a sample and its pdf() always take the same path.
+template <typename F>
+auto with_view(const TriangleLuminaire& t, const glm::vec3& x, F&& f) {
+  const View<float> vf = view<float>(t, x);
+  if (kFloatView.holds(vf)) return f(vf);
+  return f(view<double>(t, x));
 }
 
 // The record of a sample along unit direction w with solid-angle pdf `pdf`: the point where the
 // ray from x along w meets the triangle's plane, at the distance along w (not re-measured from
 // the rounded point).
-LightSample directional_record(const TriangleLuminaire& t, const glm::vec3& x, const View& v,
-                               const dvec3& w, double pdf) {
-  const dvec3 n(t.normal);
-  const double cos_n = glm::dot(w, n);
-  const double dist = glm::dot(v.p0, n) / cos_n;
+template <typename T>
+LightSample directional_record(const TriangleLuminaire& t, const glm::vec3& x, const View<T>& v,
+                               const glm::vec<3, T>& w, T pdf) {
+  using V = glm::vec<3, T>;
+  const V n(t.normal);
+  const T cos_n = glm::dot(w, n);
+  const T dist = glm::dot(v.p0, n) / cos_n;
   LightSample s;
-  s.point = glm::vec3(dvec3(x) + dist * w);
+  s.point = glm::vec3(V(x) + dist * w);
   s.wi = glm::vec3(w);
   s.distance = static_cast<float>(std::abs(dist));
   // From the float direction the caller gets: where it is parallel to the plane, nothing is sent.
   const float cos_l = -glm::dot(t.normal, s.wi);
   s.normal = cos_l >= 0.0f ? t.normal : -t.normal;
-  if (!(pdf > 0.0) || !std::isfinite(pdf) || cos_l == 0.0f) return s;
+  if (!(pdf > T(0)) || !std::isfinite(pdf) || cos_l == 0.0f) return s;
   s.Le = emitted_radiance(t.emission, cos_l);
   s.pdf = static_cast<float>(pdf);
   return s;
@@ -104,17 +135,19 @@ LightSample sample_area(const TriangleLuminaire& t, const glm::vec3& x, glm::vec
 // cos = h / r to Q's normal, h = |triple| / |n| the distance of Q's plane from x. With
 // area_Q = |n| / 2 no length is needed: the pdf is 2 r^3 / |triple| at a point of Q r from x,
 // and 2 triple^2 / (n . w)^3 along a direction w (n oriented away from x).
-LightSample sample_unit_triangle(const TriangleLuminaire& t, const glm::vec3& x, const View& v,
+template <typename T>
+LightSample sample_unit_triangle(const TriangleLuminaire& t, const glm::vec3& x, const View<T>& v,
                                  glm::vec2 u) {
-  const double su = std::sqrt(double(u.x));
-  const dvec3 p = v.a + v.ab * (su * (1.0 - double(u.y))) + v.ac * (su * double(u.y));
-  const double r = glm::length(p);
-  return directional_record(t, x, v, p / r, 2.0 * r * r * r / std::abs(v.triple));
+  const T su = std::sqrt(T(u.x));
+  const glm::vec<3, T> p = v.a + v.ab * (su * (T(1) - T(u.y))) + v.ac * (su * T(u.y));
+  const T r = glm::length(p);
+  return directional_record(t, x, v, p / r, T(2) * r * r * r / std::abs(v.triple));
 }
 
-float pdf_unit_triangle(const View& v, const glm::vec3& wi) {
-  const double c = std::copysign(1.0, v.triple) * glm::dot(v.n, dvec3(wi));
-  return c > 0 ? static_cast<float>(2.0 * v.triple * v.triple / (c * c * c)) : 0.0f;
+template <typename T>
+float pdf_unit_triangle(const View<T>& v, const glm::vec3& wi) {
+  const T c = std::copysign(T(1), v.triple) * glm::dot(v.n, glm::vec<3, T>(wi));
+  return c > T(0) ? static_cast<float>(T(2) * v.triple * v.triple / (c * c * c)) : 0.0f;
 }
 
 // Arvo (1995), "Stratified sampling of spherical triangles": u.x picks the sub-triangle A B C' of
@@ -130,71 +163,72 @@ float pdf_unit_triangle(const View& v, const glm::vec3& wi) {
 // m = sin(theta) (1 + cos c) and d = |triple| cos(theta) - (n_ab . n_ac) sin(theta). cos b' and
 // sin b' are rational in it, so C' costs one sincos and no inverse trigonometric function, square
 // root or normalization.
-LightSample sample_spherical(const TriangleLuminaire& t, const glm::vec3& x, const View& v,
-                             glm::vec2 u, double omega) {
-  const dvec3 &A = v.a, &B = v.b;
+template <typename T>
+LightSample sample_spherical(const TriangleLuminaire& t, const glm::vec3& x, const View<T>& v,
+                             glm::vec2 u) {
+  using V = glm::vec<3, T>;
+  const V &A = v.a, &B = v.b;
+  const T omega = solid_angle(v);
   // A x (B - A) rather than A x B: the same vector, without the cancellation of tiny triangles.
-  const dvec3 nab = glm::cross(A, v.ab), nac = glm::cross(A, v.ac);
-  const double theta = 0.5 * double(u.x) * omega;
-  const double sin_t = std::sin(theta), cos_t = std::cos(theta);
-  const dvec3 apb = A + B;
-  const double m = sin_t * 0.5 * glm::dot(apb, apb);  // 1 + cos c as |A + B|^2 / 2
+  const V nab = glm::cross(A, v.ab), nac = glm::cross(A, v.ac);
+  const T theta = T(0.5) * T(u.x) * omega;
+  const T sin_t = std::sin(theta), cos_t = std::cos(theta);
+  const V apb = A + B;
+  const T m = sin_t * T(0.5) * glm::dot(apb, apb);  // 1 + cos c as |A + B|^2 / 2
   // >= 0 but for rounding where alpha - Omega / 2 is tiny (x close to a huge triangle).
-  const double d = std::max(0.0, std::abs(v.triple) * cos_t - glm::dot(nab, nac) * sin_t);
-  const double mm = m * m * glm::dot(nac, nac);
+  const T d = std::max(T(0), std::abs(v.triple) * cos_t - glm::dot(nab, nac) * sin_t);
+  const T mm = m * m * glm::dot(nac, nac);
   // C' - A = (cos b' - 1) A + sin b' (C - (C.A) A) / |n_ac|, with C - (C.A) A = n_ac x A; kept
   // relative to A so that C' - B keeps its digits when the triangle is tiny.
-  const dvec3 cpa = (2.0 / (d * d + mm)) * ((m * d) * glm::cross(nac, A) - mm * A);
-  const dvec3 e = cpa - v.ab;  // C' - B
+  const V cpa = (T(2) / (d * d + mm)) * ((m * d) * glm::cross(nac, A) - mm * A);
+  const V e = cpa - v.ab;  // C' - B
   // 1 - C'.B as |C' - B|^2 / 2, and the tangent at B towards C' as e - (e.B) B = C' - (C'.B) B.
-  const double omz = double(u.y) * 0.5 * glm::dot(e, e);
-  const dvec3 perp = e - glm::dot(e, B) * B;
-  const double perp2 = glm::dot(perp, perp);
-  const dvec3 w = perp2 > 0 ? (1.0 - omz) * B + std::sqrt(omz * (2.0 - omz) / perp2) * perp : B;
-  return directional_record(t, x, v, w, 1.0 / omega);
+  const T omz = T(u.y) * T(0.5) * glm::dot(e, e);
+  const V perp = e - glm::dot(e, B) * B;
+  const T perp2 = glm::dot(perp, perp);
+  const V w = perp2 > T(0) ? (T(1) - omz) * B + std::sqrt(omz * (T(2) - omz) / perp2) * perp : B;
+  return directional_record(t, x, v, w, T(1) / omega);
 }
 
 }  // namespace
 
 double triangle_solid_angle(const TriangleLuminaire& t, const glm::vec3& x) {
-  return solid_angle(view(t, x));
+  return solid_angle(view<double>(t, x));
 }
 
 TriangleSampling effective_sampling(const TriangleLuminaire& t, TriangleSampling s,
                                     const glm::vec3& x, double* omega) {
   if (s == TriangleSampling::Area) return s;
-  const View v = view(t, x);
-  if (omega) *omega = solid_angle(v);
-  return directional(v) ? s : TriangleSampling::Area;
+  return with_view(t, x, [&](const auto& v) {
+    if (omega) *omega = double(solid_angle(v));
+    return kDirectional.holds(v) ? s : TriangleSampling::Area;
+  });
 }
 
 LightSample sample_triangle(const TriangleLuminaire& t, TriangleSampling strategy,
                             const glm::vec3& x, glm::vec2 u) {
-  if (strategy != TriangleSampling::Area) {
-    const View v = view(t, x);
-    if (directional(v)) {
-      return strategy == TriangleSampling::UnitTriangle
-                 ? sample_unit_triangle(t, x, v, u)
-                 : sample_spherical(t, x, v, u, solid_angle(v));
-    }
-  }
-  return sample_area(t, x, u);
+  if (strategy == TriangleSampling::Area) return sample_area(t, x, u);
+  return with_view(t, x, [&](const auto& v) {
+    if (!kDirectional.holds(v)) return sample_area(t, x, u);
+    return strategy == TriangleSampling::UnitTriangle ? sample_unit_triangle(t, x, v, u)
+                                                      : sample_spherical(t, x, v, u);
+  });
 }
 
 float pdf_triangle(const TriangleLuminaire& t, TriangleSampling strategy, const glm::vec3& x,
                    const glm::vec3& wi) {
   const float dist = intersect_triangle(x, wi, t.p0, t.e1, t.e2);
   if (!(dist > 0.0f)) return 0.0f;
-  if (strategy != TriangleSampling::Area) {
-    const View v = view(t, x);
-    if (directional(v)) {
-      return strategy == TriangleSampling::UnitTriangle
-                 ? pdf_unit_triangle(v, wi)
-                 : static_cast<float>(1.0 / solid_angle(v));
-    }
-  }
-  const float cos_l = std::abs(glm::dot(t.normal, wi));
-  return cos_l > 0.0f ? dist * dist / (t.area * cos_l) : 0.0f;
+  const auto area = [&] {
+    const float cos_l = std::abs(glm::dot(t.normal, wi));
+    return cos_l > 0.0f ? dist * dist / (t.area * cos_l) : 0.0f;
+  };
+  if (strategy == TriangleSampling::Area) return area();
+  return with_view(t, x, [&](const auto& v) {
+    if (!kDirectional.holds(v)) return area();
+    return strategy == TriangleSampling::UnitTriangle ? pdf_unit_triangle(v, wi)
+                                                      : static_cast<float>(1 / solid_angle(v));
+  });
 }
 
 }  // namespace dl::detail
