@@ -141,6 +141,84 @@ TEST(Sampler, DeterministicInSeedPixelSampleAndDimension) {
   }
 }
 
+// get2d_with_first: Sobol's dimensions 2 and 3 at the pixel jitter's index. Each of its
+// coordinates is stratified in 1D (every Sobol dimension is), and with the jitter it is 4D
+// Sobol: the jitter's x with the new point's x is a (0, m, 2)-net for 2^m = 4 and 16 samples.
+TEST(Sobol, WithFirstIsStratifiedWithThePixelJitter) {
+  Sampler s(SamplerType::Sobol, 21);
+  for (int m = 0; m <= 10; ++m) {
+    const int n = 1 << m;
+    for (std::uint64_t pixel : {0ull, 3ull, 77777ull}) {
+      std::vector<glm::vec2> jitter(n), u(n), later(n), cross(n);
+      for (int i = 0; i < n; ++i) {
+        s.start_pixel_sample(pixel, static_cast<std::uint32_t>(i));
+        jitter[i] = s.get2d();
+        u[i] = s.get2d_with_first();
+        (void)s.get3d();
+        later[i] = s.get2d_with_first();  // later dimensions: the same 4D points, scrambled anew
+        cross[i] = {jitter[i].x, u[i].x};
+      }
+      for (const std::vector<glm::vec2>* d : {&u, &later})
+        for (int axis = 0; axis < 2; ++axis) {
+          std::vector<int> count(n, 0);
+          for (const glm::vec2& v : *d) {
+            ASSERT_TRUE(v.x >= 0 && v.x < 1 && v.y >= 0 && v.y < 1);
+            ++count[static_cast<int>(v[axis] * float(n))];
+          }
+          for (int c : count) ASSERT_EQ(c, 1) << "axis " << axis << ", " << n << " samples, pixel " << pixel;
+        }
+      if (m == 2 || m == 4) {
+        EXPECT_TRUE(is_net(cross, m, 0)) << n << " samples, pixel " << pixel;
+      }
+    }
+  }
+}
+
+// What it is for: an integrand that depends on the jitter and the point together (a shadow's
+// edge crossing the pixel: 1 where j.x + u.x < 1 and j.y > u.y) has a lower variance of its
+// pixel mean at 64 samples than with get2d, whose dimensions are paired at random; measured over
+// 4000 pixels, each its own scramble: 0.39 of get2d's variance with this seed. Both are unbiased.
+TEST(Sobol, WithFirstLowersTheVarianceOfAShadowEdge) {
+  Sampler s(SamplerType::Sobol, 8);
+  const int n = 64, pixels = 4000;
+  double mean[2] = {0, 0}, var[2] = {0, 0};
+  for (int with_first = 0; with_first < 2; ++with_first) {
+    std::vector<double> means(pixels);
+    for (int q = 0; q < pixels; ++q) {
+      double sum = 0;
+      for (int i = 0; i < n; ++i) {
+        s.start_pixel_sample(static_cast<std::uint64_t>(q), static_cast<std::uint32_t>(i));
+        const glm::vec2 j = s.get2d();
+        const glm::vec2 u = with_first ? s.get2d_with_first() : s.get2d();
+        sum += (j.x + u.x < 1.0f && j.y > u.y) ? 1.0 : 0.0;
+      }
+      means[q] = sum / n;
+      mean[with_first] += means[q] / pixels;
+    }
+    for (double m : means) var[with_first] += (m - mean[with_first]) * (m - mean[with_first]) / (pixels - 1);
+  }
+  // The exact integral: the area of {a + b < 1} times that of {c > d}, 1/4.
+  for (int k = 0; k < 2; ++k)
+    EXPECT_NEAR(mean[k], 0.25, 4.0 * std::sqrt(var[k] / pixels)) << (k ? "get2d_with_first" : "get2d");
+  EXPECT_LT(var[1], 0.6 * var[0]) << "variance " << var[1] << " against get2d's " << var[0];
+}
+
+// Independent numbers, or a first dimension that is not 2D: get2d_with_first is get2d.
+TEST(Sampler, WithFirstFallsBackToGet2d) {
+  for (SamplerType type : {SamplerType::Independent, SamplerType::Sobol}) {
+    Sampler a(type, 4), b(type, 4);
+    a.start_pixel_sample(6, 5);
+    b.start_pixel_sample(6, 5);
+    EXPECT_EQ(a.get1d(), b.get1d());
+    EXPECT_EQ(a.get2d_with_first(), b.get2d());
+  }
+  Sampler a(SamplerType::Independent, 4), b(SamplerType::Independent, 4);
+  a.start_pixel_sample(6, 5);
+  b.start_pixel_sample(6, 5);
+  EXPECT_EQ(a.get2d(), b.get2d());
+  EXPECT_EQ(a.get2d_with_first(), b.get2d());
+}
+
 TEST(Sampler, NamesParseAndUnknownOnesAreRefused) {
   EXPECT_EQ(dl::parse_sampler_type("sobol"), SamplerType::Sobol);
   EXPECT_EQ(dl::parse_sampler_type("independent"), SamplerType::Independent);

@@ -189,7 +189,14 @@ glm::vec3 DirectLighting::generate(const ShadingPoint& sp, Sampler& sampler, std
 
   // sec. 5: the sun on its own, then the union of the rest.
   if (options_.mode == EstimatorMode::SunPlusUnion && sun_ >= 0) {
-    const glm::vec2 u = sampler.get2d();
+    // At a Lambertian point the sun's point is stratified together with the pixel jitter
+    // (Sampler::get2d_with_first): its penumbrae are edges in both at once. Against get2d
+    // (bench/sampler_pairing.md, sunroom): 0.47-0.92x the variance at 8 to 64 spp, but 1.2-1.4x
+    // at 4 spp. Not at glossy points, where area luminaires' points lost 1.3x with it (their own
+    // 2D stratification matters more to a highlight), nor for area luminaires elsewhere: they
+    // lost 1.2-2.5x at 8 and 24 spp (Sobol's dimensions 2 and 3 are not a (0, m, 2)-net for
+    // most m) for 0.44-0.96x at 64.
+    const glm::vec2 u = glossy(ctx) ? sampler.get2d() : sampler.get2d_with_first();
     const auto sun = static_cast<std::size_t>(sun_);
     if (lights.can_contribute(sun, sp.point, sp.normal) && shadow_ray(sun, ctx, u, 1.0f, q, mis ? 1.0f : 0.0f))
       emit(q);

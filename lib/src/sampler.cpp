@@ -36,10 +36,11 @@ constexpr std::pair<SamplerType, std::string_view> kSamplerNames[] = {
   return x;
 }
 
-// Sobol's second and third dimensions, bit-reversed. Column j of a generator matrix is its
+// Sobol's second, third and fourth dimensions, bit-reversed. Column j of a generator matrix is its
 // direction number v_j (Bratley & Fox 1988): for the primitive polynomial x + 1, v_0 = 2^31 and
 // v_j = v_{j-1} xor (v_{j-1} >> 1) (the Pascal matrix mod 2); for x^2 + x + 1, with m = 1, 3
-// (Joe & Kuo's), v_0 = 2^31, v_1 = 3 * 2^30 and v_j = v_{j-1} xor v_{j-2} xor (v_{j-2} >> 2).
+// (Joe & Kuo's), v_0 = 2^31, v_1 = 3 * 2^30 and v_j = v_{j-1} xor v_{j-2} xor (v_{j-2} >> 2); for
+// x^3 + x + 1, with m = 1, 3, 1, v_2 = 2^29 and v_j = v_{j-2} xor v_{j-3} xor (v_{j-3} >> 3).
 // Tabulated per byte of the index, so a point costs four lookups instead of a loop over 32
 // bits; kept bit-reversed because the scramble works on reversed bits.
 using ByteTables = std::array<std::array<std::uint32_t, 256>, 4>;
@@ -69,7 +70,15 @@ constexpr ByteTables sobol2_tables() {
   for (int j = 2; j < 32; ++j) v[j] = v[j - 1] ^ v[j - 2] ^ (v[j - 2] >> 2);
   return byte_tables(v);
 }
-constexpr ByteTables kSobol1 = sobol1_tables(), kSobol2 = sobol2_tables();
+constexpr ByteTables sobol3_tables() {
+  std::array<std::uint32_t, 32> v{};
+  v[0] = 0x80000000u;
+  v[1] = 0xc0000000u;
+  v[2] = 0x20000000u;
+  for (int j = 3; j < 32; ++j) v[j] = v[j - 2] ^ v[j - 3] ^ (v[j - 3] >> 3);
+  return byte_tables(v);
+}
+constexpr ByteTables kSobol1 = sobol1_tables(), kSobol2 = sobol2_tables(), kSobol3 = sobol3_tables();
 
 [[gnu::always_inline]] inline std::uint32_t lookup(const ByteTables& t, std::uint32_t i) {
   return t[0][i & 255u] ^ t[1][(i >> 8) & 255u] ^ t[2][(i >> 16) & 255u] ^ t[3][i >> 24];
@@ -105,6 +114,7 @@ void Sampler::start_pixel_sample(std::uint64_t pixel, std::uint32_t index) {
   pixel_seed_ = detail::mix64(seed_ ^ detail::mix64(pixel + 0x9e3779b97f4a7c15ull));
   reversed_index_ = reverse_bits(index);
   dimension_ = 0;
+  first_is_2d_ = false;
 }
 
 // Every dimension of a pixel has its own seeds, so dimensions are independent of one another.
@@ -126,8 +136,21 @@ glm::vec2 Sampler::get2d() {
   if (type_ == SamplerType::Independent) return rng_.uniform2();
   const std::uint64_t h = dimension_seed(), h2 = detail::mix64(h);
   const std::uint32_t i = shuffle(reversed_index_, static_cast<std::uint32_t>(h));
+  if (dimension_ == 1) {
+    first_index_ = i;
+    first_is_2d_ = true;
+  }
   return {scramble(i, static_cast<std::uint32_t>(h >> 32)),
           scramble(lookup(kSobol1, i), static_cast<std::uint32_t>(h2))};
+}
+
+// Sobol's dimensions 2 and 3 at the first dimension's shuffled index: with it, 4D Sobol points,
+// each dimension Owen-scrambled with its own seed.
+glm::vec2 Sampler::get2d_with_first() {
+  if (type_ == SamplerType::Independent || !first_is_2d_) return get2d();
+  const std::uint64_t h = dimension_seed(), h2 = detail::mix64(h);
+  return {scramble(lookup(kSobol2, first_index_), static_cast<std::uint32_t>(h >> 32)),
+          scramble(lookup(kSobol3, first_index_), static_cast<std::uint32_t>(h2))};
 }
 
 glm::vec3 Sampler::get3d() {

@@ -4,7 +4,8 @@
 // order the renderer asks: the pixel jitter (2D), then the estimator's (direct_lighting.h: the
 // sun's point (2D); for each shadow ray of the union, the luminaire choice and the point on it
 // together (3D); per-light, each luminaire's points in order (2D each); then, with MIS at a glossy
-// point, each BSDF sample's direction (2D each)). Both kinds are
+// point, each BSDF sample's direction (2D each)). At a Lambertian point the sun's point is
+// get2d_with_first(): stratified together with the jitter. Both kinds are
 // deterministic in (seed, pixel, k, dimension), so an image does not depend on the thread count.
 //
 //   independent  every number from PCG32, seeded by (seed, pixel, k): the Rng of rng.h.
@@ -47,6 +48,12 @@ class DL_API Sampler {
 
   float get1d();      // in [0, 1)
   glm::vec2 get2d();  // in [0, 1)^2
+  // The next 2D dimension in [0, 1)^2, stratified together with the sample's first dimension
+  // if that was a get2d() (the pixel jitter in render()): sobol takes Sobol's dimensions 2 and 3 at the first one's
+  // index, so that the two form 4D Owen-scrambled Sobol points. Its own 2D projection is then
+  // not a (0, m, 2)-net, but what depends on both (a shadow's edge crossing the pixel, seen
+  // through each point of a luminaire) is stratified in 4D. independent: get2d().
+  glm::vec2 get2d_with_first();
   glm::vec3 get3d();  // in [0, 1)^3
 
  private:
@@ -57,6 +64,8 @@ class DL_API Sampler {
   std::uint64_t pixel_seed_ = 0;
   std::uint32_t reversed_index_ = 0;  // the sample index, bit-reversed
   std::uint32_t dimension_ = 0;
+  std::uint32_t first_index_ = 0;  // the first dimension's shuffled index (get2d_with_first)
+  bool first_is_2d_ = false;
   Rng rng_;
 };
 
