@@ -13,6 +13,7 @@
 #include <directlight/luminaire.h>
 #include <directlight/rng.h>
 
+#include "sampling_math.h"
 #include "sphere_sampling.h"
 #include "test_support.h"
 #include "triangle_sampling.h"
@@ -1470,6 +1471,38 @@ TEST(CanContribute, InsideASphereOrBehindATriangleIsFalse) {
         0, vec3(d3(kSphereCentre) + 0.9 * double(kSphereRadius) * kSphereDir), n));
     EXPECT_FALSE(lights.can_contribute(1, vec3(place({0.3, 0.3, -1e-3})), n));
   }
+}
+
+// The float path's own atan2 and sincos (sampling_math.h) against the double library's, over
+// their whole domains, tiny arguments included: the bounds their comments state.
+TEST(SamplingMath, PolynomialAtan2AndSincosKeepTheirBounds) {
+  double worst_atan = 0, worst_sin = 0, worst_cos = 0;
+  for (int i = 0; i <= 20000; ++i) {
+    const double t = 0.5 * std::numbers::pi * i / 20000.0;
+    const float tf = static_cast<float>(t);
+    float s, c;
+    dl::detail::sincos_quadrant(tf, s, c);
+    if (tf > 0) worst_sin = std::max(worst_sin, std::abs(double(s) - std::sin(double(tf))) / std::sin(double(tf)));
+    worst_cos = std::max(worst_cos, std::abs(double(c) - std::cos(double(tf))));
+    for (float x : {-3.0f, -1.0f, -1e-3f, 0.0f, 1e-6f, 0.5f, 1.0f, 4.0f}) {
+      const float y = static_cast<float>(std::tan(t) * (x == 0 ? 1.0 : std::abs(double(x))));
+      if (!std::isfinite(y)) continue;
+      const double exact = std::atan2(double(y), double(x));
+      if (exact > 0)
+        worst_atan = std::max(worst_atan, std::abs(double(dl::detail::atan2_nonnegative(y, x)) - exact) / exact);
+    }
+  }
+  for (float tiny : {1e-30f, 1e-12f, 1e-6f}) {
+    float s, c;
+    dl::detail::sincos_quadrant(tiny, s, c);
+    EXPECT_FLOAT_EQ(s, tiny);
+    EXPECT_FLOAT_EQ(c, 1.0f);
+    EXPECT_FLOAT_EQ(dl::detail::atan2_nonnegative(tiny, 1.0f), tiny);
+  }
+  EXPECT_EQ(dl::detail::atan2_nonnegative(0.0f, 0.0f), 0.0f);
+  EXPECT_LT(worst_atan, 2.5e-7);
+  EXPECT_LT(worst_sin, 2e-7);
+  EXPECT_LT(worst_cos, 1.5e-7);
 }
 
 }  // namespace

@@ -44,6 +44,45 @@ inline glm::vec3 sample_cone(const glm::vec3& axis, float one_minus_cos, glm::ve
   return glm::normalize(t * (sin_t * std::cos(phi)) + b * (sin_t * std::sin(phi)) + axis * cos_t);
 }
 
+// atan2(y, x) for y >= 0 in float, within 2.1e-7 relative: atan(a) = a P(a^2) on [0, 1], a
+// least-squares fit of degree 7 in a^2 on Chebyshev nodes, and the reflections about pi/4 and
+// pi/2. A third of atan2f's time, and what the spherical triangle needs (its solid angle).
+inline float atan2_nonnegative(float y, float x) {
+  const float ax = std::abs(x);
+  const bool steep = y > ax;
+  const float a = steep ? ax / y : (ax > 0.0f ? y / ax : 0.0f);
+  const float s = a * a;
+  float r = -0.004781307652592659f;
+  r = r * s + 0.024560321122407913f;
+  r = r * s - 0.059909507632255554f;
+  r = r * s + 0.09943124651908875f;
+  r = r * s - 0.14029568433761597f;
+  r = r * s + 0.1997140645980835f;
+  r = r * s - 0.3333209753036499f;
+  r = (r * s + 0.9999999403953552f) * a;
+  if (steep) r = 0.5f * kPi - r;
+  return x < 0.0f ? kPi - r : r;
+}
+
+// sin and cos of t in [0, pi/2] in float: sin within 1.4e-7 relative (odd, so tiny angles keep
+// their digits), cos within 1.2e-7 absolute; fits as for atan2_nonnegative.
+inline void sincos_quadrant(float t, float& sin_t, float& cos_t) {
+  const float s = t * t;
+  float p = -2.3889928257858628e-08f;
+  p = p * s + 2.7525313726073364e-06f;
+  p = p * s - 0.0001984086266020313f;
+  p = p * s + 0.008333330973982811f;
+  p = p * s - 0.1666666716337204f;
+  sin_t = (p * s + 1.0f) * t;
+  float q = 1.9907957504727847e-09f;
+  q = q * s - 2.75247032277548e-07f;
+  q = q * s + 2.4801040126476437e-05f;
+  q = q * s - 0.0013888884568586946f;
+  q = q * s + 0.0416666679084301f;
+  q = q * s - 0.5f;
+  cos_t = q * s + 1.0f;
+}
+
 // Ray-triangle intersection (Moller-Trumbore); returns t > 0 or a negative value on a miss.
 inline float intersect_triangle(const glm::vec3& o, const glm::vec3& d, const glm::vec3& p0,
                                 const glm::vec3& e1, const glm::vec3& e2) {

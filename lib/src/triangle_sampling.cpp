@@ -15,6 +15,7 @@
 #include <algorithm>
 #include <cmath>
 #include <numbers>
+#include <type_traits>
 
 namespace dl::detail {
 namespace {
@@ -57,6 +58,7 @@ View<T> view(const TriangleLuminaire& t, const glm::vec3& x) {
 
 template <typename T>
 T solid_angle(const View<T>& v) {
+  if constexpr (std::is_same_v<T, float>) return 2.0f * atan2_nonnegative(std::abs(v.triple), v.den);
   return T(2) * std::atan2(std::abs(v.triple), v.den);
 }
 
@@ -78,7 +80,8 @@ const SolidAngleRange kDirectional(kMinTriangleSolidAngle, kMaxTriangleSolidAngl
 // Where float carries enough digits: with Q's edges free of cancellation (view), the triple
 // product keeps float's relative precision down to tiny triangles. Beyond a hemisphere x is
 // close to a large triangle, where Arvo's sub-triangle loses digits as alpha - Omega / 2
-// shrinks. Elsewhere double: float's arithmetic and its atan2 and sincos cost about half.
+// shrinks (and half of it keeps the sub-triangle's angle theta within [0, pi / 2], where
+// sincos_quadrant holds). Elsewhere double.
 const SolidAngleRange kFloatView(1e-6, std::numbers::pi);
 
 // Calls f with the view in the precision the triangle needs at x (float where kFloatView holds,
@@ -171,8 +174,14 @@ LightSample sample_spherical(const TriangleLuminaire& t, const glm::vec3& x, con
   const T omega = solid_angle(v);
   // A x (B - A) rather than A x B: the same vector, without the cancellation of tiny triangles.
   const V nab = glm::cross(A, v.ab), nac = glm::cross(A, v.ac);
-  const T theta = T(0.5) * T(u.x) * omega;
-  const T sin_t = std::sin(theta), cos_t = std::cos(theta);
+  const T theta = T(0.5) * T(u.x) * omega;  // in [0, pi / 2] for float (kFloatView)
+  T sin_t, cos_t;
+  if constexpr (std::is_same_v<T, float>) {
+    sincos_quadrant(theta, sin_t, cos_t);
+  } else {
+    sin_t = std::sin(theta);
+    cos_t = std::cos(theta);
+  }
   const V apb = A + B;
   const T m = sin_t * T(0.5) * glm::dot(apb, apb);  // 1 + cos c as |A + B|^2 / 2
   // >= 0 but for rounding where alpha - Omega / 2 is tiny (x close to a huge triangle).
