@@ -357,10 +357,11 @@ def load_scene(path: Path) -> Scene:
 def find_libllvm() -> Optional[str]:
     """The newest system libLLVM that the installed Dr.Jit can use (None if there is none).
 
-    Checked on Debian 12 (libLLVM-14/15/16; x86-64 with AVX2, no AVX-512):
+    Checked on Debian 12 (libLLVM-14/15/16 and libllvm19; x86-64 with AVX2, no AVX-512):
     - drjit 1.5.0 (mitsuba 3.9.1) emits llvm.minimum/llvm.maximum for dr.minimum/dr.maximum,
       which X86 instruction selection cannot lower before LLVM 17: LLVM 15 and 16 abort with
-      "LLVM ERROR: Cannot select: ... fminimum" (not a CPU-feature problem), 14 is refused.
+      "LLVM ERROR: Cannot select: ... fminimum" (not a CPU-feature problem), 14 is refused;
+      Debian 12's libllvm19 (apt-get install libllvm19) works.
     - drjit 1.4.0 (mitsuba 3.9.0) still emits minnum/maxnum: works with LLVM 15 and 16
       (14 is refused: drjit-core 1.4 needs opaque pointers): pip install mitsuba==3.9.0.
     - drjit 1.3.1 (mitsuba 3.8.0) and 0.4.6 (mitsuba 3.5.2) work with LLVM 14, 15 and 16.
@@ -378,7 +379,7 @@ def find_libllvm() -> Optional[str]:
             best = (int(m.group(1)), p)
     if not best or best[0] < need:
         print(f"warning: drjit {'.'.join(map(str, drjit))} needs libLLVM >= {need}, found "
-              f"{best[1] if best else 'none'}; use mitsuba 3.9.0 (drjit 1.4.0) with LLVM 15/16",
+              f"{best[1] if best else 'none'}; install Debian's libllvm19, or use mitsuba 3.9.0 (drjit 1.4.0) with LLVM 15/16",
               file=sys.stderr)
         return None
     return best[1]
