@@ -171,7 +171,8 @@ glm::vec3 DirectLighting::generate(const ShadingPoint& sp, Sampler& sampler, std
   const LightSampleContext ctx = context(sp);
   const int k = options_.shadow_rays;
   const float kf = static_cast<float>(k), inv_k = 1.0f / kf;
-  const bool mis = options_.mis && glossy(ctx);
+  const bool glossy_point = glossy(ctx);
+  const bool mis = options_.mis && glossy_point;
   const float light_count = mis ? kf : 0.0f;  // the light strategies' sample counts; 0: no MIS
   ShadowRay q;
 
@@ -196,7 +197,7 @@ glm::vec3 DirectLighting::generate(const ShadingPoint& sp, Sampler& sampler, std
     // 2D stratification matters more to a highlight), nor for area luminaires elsewhere: they
     // lost 1.2-2.5x at 8 and 24 spp (Sobol's dimensions 2 and 3 are not a (0, m, 2)-net for
     // most m) for 0.44-0.96x at 64.
-    const glm::vec2 u = glossy(ctx) ? sampler.get2d() : sampler.get2d_with_first();
+    const glm::vec2 u = glossy_point ? sampler.get2d() : sampler.get2d_with_first();
     const auto sun = static_cast<std::size_t>(sun_);
     if (lights.can_contribute(sun, sp.point, sp.normal) && shadow_ray(sun, ctx, u, 1.0f, q, mis ? 1.0f : 0.0f))
       emit(q);
