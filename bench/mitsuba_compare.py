@@ -1086,29 +1086,17 @@ def markdown_summary(out: dict) -> str:
         keep += [r for r in default if r not in keep]
         keep += [r for r in rows if r["engine"] == "dlrender"]
         keep.sort(key=lambda r: r["efficiency"], reverse=True)
-        # The reference's own noise adds the same floor to every MSE, and hides more of the
-        # quieter renderer's error: the last column takes it out (MSE - floor estimates the MSE
-        # against the true image), against Mitsuba's best by that measure.
-        def clean_efficiency(r: dict) -> Optional[float]:
-            m = r.get("mse_minus_reference_noise")
-            return 1.0 / (m * r["seconds_median"]) if m is not None and m > 0 else None
-        clean_best = max((e for e in (clean_efficiency(r) for r in rows if r["engine"] == "mitsuba") if e),
-                         default=None)
         text.append("| configuration | spp | s (min / median / max) | first / process s | MSE | "
-                    "mean vs ref | 1/(MSE s) | vs best Mitsuba | MSE - ref. noise | vs best Mitsuba, ref. noise out |")
-        text.append("|---|---|---|---|---|---|---|---|---|---|")
+                    "mean vs ref | 1/(MSE s) | vs best Mitsuba |")
+        text.append("|---|---|---|---|---|---|---|---|")
         for r in keep:
             name = r["config"]
             if r in default:
                 name += " (Mitsuba's defaults)"
-            e = clean_efficiency(r)
-            m = r.get("mse_minus_reference_noise")
-            clean = (f"{fmt(m)} | {e / clean_best:.2f}" if e and clean_best else
-                     "at the reference's noise | " if m is not None else "| ")
             text.append(f"| {name} | {r['spp']} | {r['seconds_min']:.3f} / {r['seconds_median']:.3f} / "
                         f"{r['seconds_max']:.3f} | {r['first_or_process_seconds']:.2f} | {fmt(r['mse'])} | "
                         f"{100 * r['mean_rel_diff']:+.2f} % ± {200 * r['mean_rel_se']:.2f} | "
-                        f"{fmt(r['efficiency'])} | {r['ratio_to_best_mitsuba']:.2f} | {clean} |")
+                        f"{fmt(r['efficiency'])} | {r['ratio_to_best_mitsuba']:.2f} |")
         for msg in rec.get("dlrender_skipped", []):
             text.append(f"\n- {msg}")
         text.append("")
