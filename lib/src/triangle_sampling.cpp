@@ -42,14 +42,17 @@ View<T> view(const TriangleLuminaire& t, const glm::vec3& x) {
   const V e1(t.e1), e2(t.e2);
   const V p1 = v.p0 + e1, p2 = v.p0 + e2;
   const T l0 = glm::length(v.p0), l1 = glm::length(p1), l2 = glm::length(p2);
-  v.a = v.p0 / l0;
-  v.b = p1 / l1;
-  const V c = p2 / l2;
+  // Reciprocals once: a vector over a scalar is three divisions, and the divider is the
+  // bottleneck of this function.
+  const T r0 = T(1) / l0, r1 = T(1) / l1, r2 = T(1) / l2;
+  v.a = v.p0 * r0;
+  v.b = p1 * r1;
+  const V c = p2 * r2;
   // b - a = e1 / l1 + p0 (1 / l1 - 1 / l0), with 1 / l1 - 1 / l0 = (l0^2 - l1^2) / (l0 l1 (l0 + l1))
   // and l0^2 - l1^2 = -(2 p0 + e1) . e1: no cancellation however small the triangle looks, so
   // the edges of Q keep float's relative precision (b - a itself would keep only its absolute).
-  v.ab = e1 / l1 - v.p0 * (glm::dot(T(2) * v.p0 + e1, e1) / (l0 * l1 * (l0 + l1)));
-  v.ac = e2 / l2 - v.p0 * (glm::dot(T(2) * v.p0 + e2, e2) / (l0 * l2 * (l0 + l2)));
+  v.ab = e1 * r1 - v.p0 * (glm::dot(T(2) * v.p0 + e1, e1) * (r0 * r1 / (l0 + l1)));
+  v.ac = e2 * r2 - v.p0 * (glm::dot(T(2) * v.p0 + e2, e2) * (r0 * r2 / (l0 + l2)));
   v.n = glm::cross(v.ab, v.ac);
   v.triple = glm::dot(v.a, v.n);
   v.den = T(1) + glm::dot(v.a, v.b) + glm::dot(v.a, c) + glm::dot(v.b, c);
