@@ -3,7 +3,8 @@
 // sun). One iteration is one shading point, so Time and CPU are ns per shading point; divide by
 // the luminaire count for ns per luminaire. `fitted/estimate-only` has the start parameters
 // (only the estimate feature's exponent is nonzero); `fitted/all` has every exponent nonzero,
-// so every feature is computed.
+// so every feature is computed. BM_Sample is one sample() call per iteration: the choice a render
+// makes per sample (for `tree`, one descent; BM_Alphas asks it for every luminaire's pmf).
 //
 //   build/release/bench/alpha_bench [--benchmark_repetitions=5 ...]
 
@@ -63,6 +64,18 @@ void bench_alphas(benchmark::State& state, const Points& p, dl::EstimatorOptions
   }
 }
 
+// One luminaire choice per iteration, as the union does per sample: the cost a render pays.
+void bench_sample(benchmark::State& state, const Points& p, dl::EstimatorOptions options) {
+  const dl::DirectLighting direct(*p.scene, options);
+  const dl::LightSampler& sampler = direct.light_sampler();
+  dl::Rng rng(7, 3);
+  std::size_t k = 0;
+  for (auto _ : state) {
+    const auto chosen = sampler.sample(dl::DirectLighting::context(p.points[k++ & 4095]), rng.uniform());
+    benchmark::DoNotOptimize(chosen);
+  }
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
@@ -82,7 +95,8 @@ int main(int argc, char** argv) {
       {"power", dl::AlphaStrategy::Power, {}},
       {"estimate", dl::AlphaStrategy::Estimate, {}},
       {"fitted/estimate-only", dl::AlphaStrategy::Fitted, {}},
-      {"fitted/all", dl::AlphaStrategy::Fitted, all}};
+      {"fitted/all", dl::AlphaStrategy::Fitted, all},
+      {"tree", dl::AlphaStrategy::Tree, {}}};
   for (std::size_t s = 0; s < scenes.size(); ++s)
     for (const Variant& v : variants) {
       dl::EstimatorOptions o;
@@ -92,6 +106,8 @@ int main(int argc, char** argv) {
       const Points& p = scenes[s];
       benchmark::RegisterBenchmark(("BM_Alphas/" + files[s] + "/" + v.name).c_str(),
                                    [&p, o](benchmark::State& st) { bench_alphas(st, p, o); });
+      benchmark::RegisterBenchmark(("BM_Sample/" + files[s] + "/" + v.name).c_str(),
+                                   [&p, o](benchmark::State& st) { bench_sample(st, p, o); });
     }
   benchmark::Initialize(&argc, argv);
   benchmark::RunSpecifiedBenchmarks();
