@@ -5,7 +5,7 @@ include(GoogleTest)
 set(DL_TESTS alpha_model_test animation_test bsdf_test camera_test direct_lighting_test estimator_test
   import_test light_sampler_test mis_test sampler_test
   luminaire_sampling_test
-  render_test scene_loader_test scene_test)
+  render_test scene_loader_test scene_test visibility_grid_test)
 foreach(name IN LISTS DL_TESTS)
   if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/${name}.cpp)
     add_executable(${name} ${name}.cpp)

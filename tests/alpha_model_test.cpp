@@ -786,12 +786,16 @@ TEST(LoadAlphaModel, EveryErrorNamesTheFileAndTheParameter) {
 
 // --- 4. The .dlref file ------------------------------------------------------------------------
 
-// Offsets of docs/alpha_fitting.md.
-constexpr std::size_t kHeader = 40, kHeaderV1 = 32, kRecordHeader = 16, kEntry = 48;
+// Offsets of docs/alpha_fitting.md, version 3; hand_built() has 2 lanes and 3 luminaires, so
+// its lane tables are 20 bytes and its records' tree terms 12.
+constexpr std::size_t kHeaderV3 = 48, kHeaderV2 = 40, kHeaderV1 = 32, kRecordHeader = 16, kEntry = 48;
+constexpr std::size_t kTables = 4 * (2 + 3), kHeader = kHeaderV3 + kTables;
+constexpr std::size_t kRecordExtra = 12 + 4 * 3;  // position, the sun's and 2 lanes' terms
 constexpr std::size_t kOffVersion = 8, kOffFeatures = 12, kOffLights = 16, kOffSettings = 20,
-                      kOffSamples = 24, kOffSceneHash = 32;
-constexpr std::size_t kEntryFlags = 0, kEntryFeatures = 4, kEntryReserved = 28, kEntryM1 = 32,
+                      kOffSamples = 24, kOffSceneHash = 32, kOffLeafSize = 40, kOffLanes = 44;
+constexpr std::size_t kEntryFlags = 0, kEntryFeatures = 4, kEntryTreeBelow = 28, kEntryM1 = 32,
                       kEntryM2 = 40;
+constexpr std::size_t kRecord = kRecordHeader + kRecordExtra + 3 * kEntry;
 
 // Three luminaires (a triangle, a sphere, the sun) and three records, every kind of value.
 dl::ReferenceData hand_built() {
@@ -801,10 +805,18 @@ dl::ReferenceData hand_built() {
   d.scene_hash = "2f0e2e589f65ebb7";
   d.settings = dl::ReferenceSettings{EstimatorMode::SunPlusUnion, dl::TriangleSampling::UnitTriangle,
                                      dl::SphereSampling::Visible};
-  d.points = {{7, 3, 5}, {-2, 0, 0}, {7, 1919, 1079}};
+  d.points = {{7, 3, 5, {0.5f, -2.0f, 1e-30f}}, {-2, 0, 0, {0.0f, 0.0f, 0.0f}},
+              {7, 1919, 1079, {-1e6f, 3.25f, 7.0f}}};
+  // The tree's terms: two root lanes (the triangle's, the sphere's), the sun beside them.
+  d.has_positions = true;
+  d.tree_leaf_size = 1;
+  d.lane_parent = {-1, -1};
+  d.lane_of = {0, 1, -1};
+  d.tree_terms = {2.5f, 1.0f, 0.125f, -1.0f, 3.0f, -1.0f, 0.0f, 0.0f, 1e-30f};
   for (int r = 0; r < 3; ++r)
     for (int i = 0; i < 3; ++i) {
       dl::ReferenceEntry e;
+      e.tree_below = i == 2 ? 0.0f : i == 1 ? 0.5f : 1.0f;
       e.features.is_sun = i == 2;
       e.features.contributes = !(r == 1 && i == 1);  // one that does not contribute
       if (e.features.contributes) {
@@ -836,7 +848,35 @@ void poke(std::string& bytes, std::size_t offset, T value) {
 }
 
 std::size_t entry_offset(std::uint32_t lights, std::size_t record, std::size_t luminaire) {
-  return kHeader + record * (kRecordHeader + lights * kEntry) + kRecordHeader + luminaire * kEntry;
+  return kHeader + record * (kRecordHeader + kRecordExtra + lights * kEntry) + kRecordHeader + kRecordExtra +
+         luminaire * kEntry;
+}
+
+// The same data in the layout of version 1 or 2 (no positions, no tree terms, the entry's word at
+// 28 reserved), built by hand from docs/alpha_fitting.md as older dlrenders wrote it.
+std::string legacy_bytes(const dl::ReferenceData& d, std::uint32_t version, std::uint64_t hash) {
+  std::string out("DLREFDAT");
+  auto put = [&out](const auto& v) { out.append(reinterpret_cast<const char*>(&v), sizeof v); };
+  put(version);
+  put(std::uint32_t{6});
+  put(d.lights);
+  put(std::uint32_t{3u | 2u << 8 | 2u << 16});
+  put(d.samples);
+  if (version >= 2) put(hash);
+  for (std::size_t r = 0; r < d.size(); ++r) {
+    put(d.points[r].frame);
+    put(d.points[r].x);
+    put(d.points[r].y);
+    put(std::uint32_t{0});
+    for (const dl::ReferenceEntry& e : d.record(r)) {
+      put(std::uint32_t{(e.features.contributes ? 1u : 0u) | (e.features.is_sun ? 2u : 0u)});
+      for (float v : e.features.value) put(v);
+      put(std::uint32_t{0});
+      put(e.m1);
+      put(e.m2);
+    }
+  }
+  return out;
 }
 
 void expect_same(const dl::ReferenceData& a, const dl::ReferenceData& b) {
@@ -849,10 +889,20 @@ void expect_same(const dl::ReferenceData& a, const dl::ReferenceData& b) {
   }
   ASSERT_EQ(a.points.size(), b.points.size());
   ASSERT_EQ(a.entries.size(), b.entries.size());
+  EXPECT_EQ(a.has_positions, b.has_positions);
+  EXPECT_EQ(a.tree_leaf_size, b.tree_leaf_size);
+  EXPECT_EQ(a.lane_parent, b.lane_parent);
+  EXPECT_EQ(a.lane_of, b.lane_of);
+  ASSERT_EQ(a.tree_terms.size(), b.tree_terms.size());
+  for (std::size_t k = 0; k < a.tree_terms.size(); ++k)
+    EXPECT_EQ(std::bit_cast<std::uint32_t>(a.tree_terms[k]), std::bit_cast<std::uint32_t>(b.tree_terms[k])) << k;
   for (std::size_t r = 0; r < a.points.size(); ++r) {
     EXPECT_EQ(a.points[r].frame, b.points[r].frame);
     EXPECT_EQ(a.points[r].x, b.points[r].x);
     EXPECT_EQ(a.points[r].y, b.points[r].y);
+    for (int k = 0; k < 3; ++k)
+      EXPECT_EQ(std::bit_cast<std::uint32_t>(a.points[r].position[k]),
+                std::bit_cast<std::uint32_t>(b.points[r].position[k])) << "record " << r;
   }
   for (std::size_t e = 0; e < a.entries.size(); ++e) {
     const dl::ReferenceEntry &x = a.entries[e], &y = b.entries[e];
@@ -862,6 +912,7 @@ void expect_same(const dl::ReferenceData& a, const dl::ReferenceData& b) {
       EXPECT_EQ(std::bit_cast<std::uint32_t>(x.features.value[k]),
                 std::bit_cast<std::uint32_t>(y.features.value[k]))
           << "entry " << e << ", feature " << k;
+    EXPECT_EQ(x.tree_below, y.tree_below) << e;
     EXPECT_EQ(std::bit_cast<std::uint64_t>(x.m1), std::bit_cast<std::uint64_t>(y.m1)) << e;
     EXPECT_EQ(std::bit_cast<std::uint64_t>(x.m2), std::bit_cast<std::uint64_t>(y.m2)) << e;
   }
@@ -873,13 +924,13 @@ TEST(ReferenceFile, RoundTripsBitForBit) {
   const fs::path file = dir / "data.dlref";
   dl::write_reference_data(file.string(), data);
   const std::string bytes = bytes_of(file);
-  ASSERT_EQ(bytes.size(), kHeader + 3 * (kRecordHeader + 3 * kEntry));
+  ASSERT_EQ(bytes.size(), kHeader + 3 * kRecord);
   EXPECT_EQ(bytes.substr(0, 8), "DLREFDAT");
   std::uint32_t u[4];
   std::uint64_t samples;
   std::memcpy(u, bytes.data() + kOffVersion, sizeof u);
   std::memcpy(&samples, bytes.data() + kOffSamples, sizeof samples);
-  EXPECT_EQ(u[0], 2u);
+  EXPECT_EQ(u[0], 3u);
   EXPECT_EQ(u[1], 6u);
   EXPECT_EQ(u[2], 3u);
   EXPECT_EQ(u[3], 3u | 2u << 8 | 2u << 16);  // sun+union, unit-triangle, visible: each + 1
@@ -896,11 +947,33 @@ TEST(ReferenceFile, RoundTripsBitForBit) {
   std::memcpy(&flags, bytes.data() + e + kEntryFlags, 4);
   std::memcpy(features, bytes.data() + e + kEntryFeatures, sizeof features);
   std::memcpy(&m1, bytes.data() + e + kEntryM1, 8);
-  std::memcpy(&frame, bytes.data() + kHeader + kRecordHeader + 3 * kEntry, 4);
+  std::memcpy(&frame, bytes.data() + kHeader + kRecord, 4);
   EXPECT_EQ(flags, 3u);  // contributes, the sun
   EXPECT_EQ(features[dl::kFeatureDistance], -1.0f);
   EXPECT_EQ(m1, data.entries[5].m1);
   EXPECT_EQ(frame, -2);
+  // Version 3's fields: the tree's leaf size, lanes and tables; the third record's position and
+  // terms; the first record's sphere's tree_below.
+  std::uint32_t tree[2];
+  std::int32_t tables[5];
+  float position[3], terms[3], below;
+  std::memcpy(tree, bytes.data() + kOffLeafSize, sizeof tree);
+  std::memcpy(tables, bytes.data() + kHeaderV3, sizeof tables);
+  std::memcpy(position, bytes.data() + kHeader + 2 * kRecord + kRecordHeader, sizeof position);
+  std::memcpy(terms, bytes.data() + kHeader + 2 * kRecord + kRecordHeader + 12, sizeof terms);
+  std::memcpy(&below, bytes.data() + entry_offset(3, 0, 1) + kEntryTreeBelow, 4);
+  EXPECT_EQ(tree[0], 1u);
+  EXPECT_EQ(tree[1], 2u);
+  EXPECT_EQ(tables[0], -1);
+  EXPECT_EQ(tables[1], -1);
+  EXPECT_EQ(tables[2], 0);
+  EXPECT_EQ(tables[3], 1);
+  EXPECT_EQ(tables[4], -1);
+  EXPECT_EQ(position[0], -1e6f);
+  EXPECT_EQ(position[2], 7.0f);
+  EXPECT_EQ(terms[0], 0.0f);
+  EXPECT_EQ(terms[2], 1e-30f);
+  EXPECT_EQ(below, 0.5f);
 
   const dl::ReferenceData back = dl::read_reference_data(file.string());
   expect_same(back, data);
@@ -911,23 +984,28 @@ TEST(ReferenceFile, RoundTripsBitForBit) {
   fs::remove_all(dir);
 }
 
-// Version 1 (no scene hash: a 32-byte header) still reads, as data from no known scene.
+// Versions 1 (no scene hash: a 32-byte header) and 2 (no positions, no tree terms) still read:
+// version 1 as data from no known scene, both without positions.
 TEST(ReferenceFile, VersionOneStillReads) {
   const fs::path dir = temp_dir("version1");
-  const dl::ReferenceData data = hand_built();
-  dl::write_reference_data((dir / "v2.dlref").string(), data);
-  std::string bytes = bytes_of(dir / "v2.dlref");
-  bytes.erase(kHeaderV1, kHeader - kHeaderV1);
-  poke<std::uint32_t>(bytes, kOffVersion, 1);
-  {
-    std::ofstream out(dir / "v1.dlref", std::ios::binary);
-    out.write(bytes.data(), static_cast<std::streamsize>(bytes.size()));
-  }
+  dl::ReferenceData expected = hand_built();
+  expected.has_positions = false;
+  expected.tree_leaf_size = 0;
+  expected.lane_parent.clear();
+  expected.lane_of.clear();
+  expected.tree_terms.clear();
+  for (dl::ReferencePoint& p : expected.points) p.position = glm::vec3(0.0f);
+  for (dl::ReferenceEntry& e : expected.entries) e.tree_below = 0.0f;
+  const std::string v1 = legacy_bytes(expected, 1, 0);
+  ASSERT_EQ(v1.size(), kHeaderV1 + 3 * (kRecordHeader + 3 * kEntry));
+  write_bytes(dir / "v1.dlref", v1);
   const dl::ReferenceData back = dl::read_reference_data((dir / "v1.dlref").string());
   EXPECT_EQ(back.scene_hash, "");
-  dl::ReferenceData expected = data;
-  expected.scene_hash.clear();
-  expect_same(back, expected);
+  dl::ReferenceData without_hash = expected;
+  without_hash.scene_hash.clear();
+  expect_same(back, without_hash);
+  write_bytes(dir / "v2.dlref", legacy_bytes(expected, 2, 0x2f0e2e589f65ebb7u));
+  expect_same(dl::read_reference_data((dir / "v2.dlref").string()), expected);
   fs::remove_all(dir);
 }
 
@@ -937,7 +1015,7 @@ TEST(ReferenceFile, NoRecordsReadsAsEmpty) {
   d.lights = 17;
   d.samples = 5;
   dl::write_reference_data((dir / "empty.dlref").string(), d);
-  EXPECT_EQ(fs::file_size(dir / "empty.dlref"), kHeader);
+  EXPECT_EQ(fs::file_size(dir / "empty.dlref"), kHeaderV3);  // no tree terms: no lane tables
   const dl::ReferenceData back = dl::read_reference_data((dir / "empty.dlref").string());
   EXPECT_EQ(back.size(), 0u);
   EXPECT_EQ(back.lights, 17u);
@@ -987,8 +1065,30 @@ TEST(ReferenceFile, TheReaderRefusesEveryDefectNamingTheFileAndWhatIsWrong) {
       {"magic", [](std::string& b) { b[3] = 'X'; }, {"DLREFDAT"}},
       {"empty-file", [](std::string& b) { b.clear(); }, {"DLREFDAT"}},
       {"short-header", [](std::string& b) { b.resize(20); }, {"DLREFDAT"}},
-      {"short-v2-header", [](std::string& b) { b.resize(36); }, {"40 bytes"}},
-      {"version", [](std::string& b) { poke<std::uint32_t>(b, kOffVersion, 3); }, {"version 3"}},
+      {"short-v3-header", [](std::string& b) { b.resize(44); }, {"48 bytes"}},
+      {"short-v2-header",
+       [](std::string& b) {
+         poke<std::uint32_t>(b, kOffVersion, 2);
+         b.resize(36);
+       },
+       {"40 bytes"}},
+      {"version", [](std::string& b) { poke<std::uint32_t>(b, kOffVersion, 4); }, {"version 4"}},
+      {"leaf-size", [](std::string& b) { poke<std::uint32_t>(b, kOffLeafSize, 65); }, {"leaf size 65"}},
+      {"too-many-lanes", [](std::string& b) { poke<std::uint32_t>(b, kOffLanes, 21); }, {"21 weighted lanes"}},
+      {"lanes-without-tree", [](std::string& b) { poke<std::uint32_t>(b, kOffLeafSize, 0); }, {"lanes"}},
+      {"lane-parent-after", [](std::string& b) { poke<std::int32_t>(b, kHeaderV3 + 4, 1); }, {"lane 1", "parent"}},
+      {"lane-of-past-the-lanes",
+       [](std::string& b) { poke<std::int32_t>(b, kHeaderV3 + 8 + 8, 2); },
+       {"luminaire 2", "lane 2"}},
+      {"nan-position",
+       [nan](std::string& b) { poke<float>(b, kHeader + kRecord + kRecordHeader + 4, nan); },
+       {"record 1", "position"}},
+      {"negative-tree-term",
+       [](std::string& b) { poke<float>(b, kHeader + kRecordHeader + 12 + 4, -0.5f); },
+       {"record 0", "tree term 1"}},
+      {"tree-below-above-1",
+       [&](std::string& b) { poke<float>(b, e12 + kEntryTreeBelow, 2.0f); },
+       {"record 1, luminaire 2", "tree_below"}},
       {"version-0", [](std::string& b) { poke<std::uint32_t>(b, kOffVersion, 0); }, {"version 0"}},
       {"feature-count",
        [](std::string& b) { poke<std::uint32_t>(b, kOffFeatures, 7); },
@@ -1010,13 +1110,11 @@ TEST(ReferenceFile, TheReaderRefusesEveryDefectNamingTheFileAndWhatIsWrong) {
        {"settings"}},
       {"no-samples", [](std::string& b) { poke<std::uint64_t>(b, kOffSamples, 0); }, {"0 samples"}},
       {"truncated", [](std::string& b) { b.resize(b.size() - 7); }, {"truncated", "whole number"}},
-      {"truncated-record",
-       [](std::string& b) { b.resize(b.size() - kRecordHeader - 3 * kEntry + 1); },
-       {"whole number"}},
+      {"truncated-record", [](std::string& b) { b.resize(b.size() - kRecord + 1); }, {"whole number"}},
       {"padded", [](std::string& b) { b.push_back('\0'); }, {"whole number"}},
       {"record-reserved",
        [](std::string& b) {
-         poke<std::uint32_t>(b, kHeader + 2 * (kRecordHeader + 3 * kEntry) + 12, 9);
+         poke<std::uint32_t>(b, kHeader + 2 * kRecord + 12, 9);
        },
        {"record 2", "reserved"}},
       {"flag-bits",
@@ -1046,9 +1144,9 @@ TEST(ReferenceFile, TheReaderRefusesEveryDefectNamingTheFileAndWhatIsWrong) {
          poke<float>(b, e12 + kEntryFeatures + 4 * dl::kFeatureEstimate, -2.0f);
        },
        {"record 1, luminaire 2", "estimate"}},
-      {"entry-reserved",
-       [&](std::string& b) { poke<std::uint32_t>(b, e12 + kEntryReserved, 1); },
-       {"record 1, luminaire 2", "reserved"}},
+      {"tree-below-nan",
+       [&](std::string& b) { poke<float>(b, e01 + kEntryTreeBelow, nan); },
+       {"record 0, luminaire 1", "tree_below"}},
       {"nan-m1",
        [&](std::string& b) { poke<double>(b, e01 + kEntryM1, dnan); },
        {"record 0, luminaire 1", "finite"}},

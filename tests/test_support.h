@@ -74,6 +74,40 @@ inline std::vector<std::pair<glm::vec3, glm::vec3>> surface_points(const dl::Sce
   return points;
 }
 
+// A 4 x 2 x 2 room split by a wall at x = 0 (up to y = 1.5, the full depth): above each half, 3
+// small lamps facing down (6 triangles a side, the right side's brighter), so that from the floor
+// of one half the other half's lamps are fully hidden, which no unoccluded bound knows. The
+// camera looks along the wall from the open side (z = +1) and sees both floors. For the learned
+// visibility (visibility_grid_test, dlfit_test).
+inline dl::SceneDescription wall_room(glm::ivec2 resolution = {24, 16}) {
+  dl::SceneDescription d;
+  d.materials.push_back({"white", glm::vec3(0.7f), glm::vec3(0.0f), 0.0f});
+  d.materials.push_back({"lamp", glm::vec3(0.0f), glm::vec3(0.0f), 0.0f});
+  d.meshes.push_back(quad({-2, 0, -1}, {0, 0, 2}, {4, 0, 0}, 0));     // floor, facing up
+  d.meshes.push_back(quad({-2, 0, -1}, {4, 0, 0}, {0, 2, 0}, 0));     // back wall
+  d.meshes.push_back(quad({0, 0, -1}, {0, 0, 2}, {0, 1.5f, 0}, 0));   // the wall, facing -x
+  d.meshes.push_back(quad({0, 0, -1}, {0, 1.5f, 0}, {0, 0, 2}, 0));   // and +x
+  for (int side = 0; side < 2; ++side) {
+    dl::TriangleMesh lamps;
+    lamps.material = 1;
+    lamps.emission.radiance = side == 0 ? glm::vec3(3.0f) : glm::vec3(6.0f);
+    for (int k = 0; k < 3; ++k) {
+      const glm::vec3 c(side == 0 ? -1.6f + 0.5f * k : 0.6f + 0.5f * k, 1.9f, -0.2f);
+      const glm::vec3 a(0.3f, 0, 0), b(0, 0, 0.4f);  // a x b = -y: facing down
+      const auto base = static_cast<unsigned>(lamps.positions.size());
+      lamps.positions.insert(lamps.positions.end(), {c, c + a, c + a + b, c + b});
+      lamps.indices.push_back({base, base + 1, base + 2});
+      lamps.indices.push_back({base, base + 2, base + 3});
+    }
+    d.meshes.push_back(lamps);
+  }
+  d.camera.position = {0.0f, 1.2f, 4.0f};
+  d.camera.look_at = {0.0f, 0.4f, 0.0f};
+  d.camera.fov_y = 55.0f;
+  d.camera.resolution = resolution;
+  return d;
+}
+
 // The two-sided normal quantile z for the per-comparison significance 1 - (1 - family)^(1/n):
 // n comparisons of which any fails with probability `family` when everything is right.
 inline double sidak_z(int comparisons, double family) {

@@ -5,7 +5,7 @@ target_include_directories(dlrender PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})  # comm
 install(TARGETS dlrender RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
 
 # dlfit: the fit in a static library that the tool and tests/dlfit_test.cpp both link.
-add_library(dlfit_fit STATIC dlfit/fit.cpp)
+add_library(dlfit_fit STATIC dlfit/fit.cpp dlfit/visibility_fit.cpp)
 target_include_directories(dlfit_fit PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/dlfit)
 target_link_libraries(dlfit_fit PUBLIC directlight::core PRIVATE Ceres::ceres dl_warnings)
 add_executable(dlfit dlfit/main.cpp)

@@ -6,6 +6,10 @@
 
 #include <nlohmann/json.hpp>
 
+#include <algorithm>
+#include <cmath>
+#include <iterator>
+
 namespace dl {
 
 void log_features(std::span<const LuminaireFeatures> f, std::span<LogFeatures> g) {
@@ -32,12 +36,80 @@ void log_features(std::span<const LuminaireFeatures> f, std::span<LogFeatures> g
   }
 }
 
+namespace {
+
+// The "visibility" object of a params.json (visibility_grid.h), everything checked.
+std::shared_ptr<const VisibilityGrid> load_visibility(const nlohmann::json& v, const std::string& label) {
+  const std::string at = label + ": visibility: ";
+  if (!v.is_object()) throw Error(at + "not an object");
+  static constexpr std::string_view kKeys[] = {"cells", "min", "max", "lanes", "tree_leaf_size", "log_weights"};
+  for (const auto& [key, value] : v.items())
+    if (std::find(std::begin(kKeys), std::end(kKeys), key) == std::end(kKeys))
+      throw Error(at + "unknown key '" + excerpt(key) + "'");
+  for (std::string_view key : kKeys)
+    if (!v.contains(std::string(key))) throw Error(at + "'" + std::string(key) + "' is missing");
+  auto integer = [&](const nlohmann::json& j, const std::string& name, int lo, int hi) {
+    if (!j.is_number_integer() || j.get<long long>() < lo || j.get<long long>() > hi)
+      throw Error(at + "'" + name + "' is not an integer in [" + std::to_string(lo) + ", " +
+                  std::to_string(hi) + "]");
+    return static_cast<int>(j.get<long long>());
+  };
+  auto triple = [&](const char* name) {
+    const nlohmann::json& j = v[name];
+    if (!j.is_array() || j.size() != 3) throw Error(at + "'" + name + "' is not an array of 3 numbers");
+    glm::vec3 out;
+    for (int a = 0; a < 3; ++a) {
+      if (!j[a].is_number() || !std::isfinite(j[a].get<double>()) ||
+          std::abs(j[a].get<double>()) > 1e30)
+        throw Error(at + "'" + name + "' is not an array of 3 finite numbers");
+      out[a] = static_cast<float>(j[a].get<double>());
+    }
+    return out;
+  };
+  auto grid = std::make_shared<VisibilityGrid>();
+  const nlohmann::json& cells = v["cells"];
+  if (!cells.is_array() || cells.size() != 3)
+    throw Error(at + "'cells' is not an array of 3 integers in [1, " + std::to_string(kMaxGridCells) + "]");
+  for (int a = 0; a < 3; ++a) grid->cells[a] = integer(cells[a], "cells", 1, kMaxGridCells);
+  grid->lo = triple("min");
+  grid->hi = triple("max");
+  for (int a = 0; a < 3; ++a)
+    if (!(grid->lo[a] < grid->hi[a]) || !std::isfinite(grid->scale()[a]))
+      throw Error(at + "'min' is not below 'max' on every axis (the grid's box is empty)");
+  grid->lanes = integer(v["lanes"], "lanes", 0, kMaxVisibilityLanes);
+  grid->tree_leaf_size = integer(v["tree_leaf_size"], "tree_leaf_size", 1, 64);
+  const nlohmann::json& w = v["log_weights"];
+  const std::size_t expected = grid->cell_count() * static_cast<std::size_t>(grid->weights());
+  if (!w.is_array() || w.size() != expected)
+    throw Error(at + "'log_weights' is not an array of " + std::to_string(expected) +
+                " numbers (cells x (lanes + 1))");
+  grid->log_weight.reserve(expected);
+  for (std::size_t k = 0; k < expected; ++k) {
+    if (!w[k].is_number() || !std::isfinite(w[k].get<double>()))
+      throw Error(at + "'log_weights' entry " + std::to_string(k) + " is not a finite number");
+    // The floor: however low a fitted weight, exp(w) >= exp(-kMaxLogVisibility).
+    grid->log_weight.push_back(static_cast<float>(
+        std::clamp(w[k].get<double>(), -kMaxLogVisibility, kMaxLogVisibility)));
+  }
+  return grid;
+}
+
+}  // namespace
+
 AlphaModel load_alpha_model(const std::string& path) {
   // Only a regular file (never a FIFO or /dev/zero), parsed as every scene is: bounded nesting,
   // no duplicate keys, and a parser message that echoes a few hundred bytes of the input at most
   // (a 5,000-byte key made a 5,000-byte error line).
   const std::string label = detail::file_label(path);
   const nlohmann::json j = detail::parse_json(read_file(path), label);
+  if (j.is_object() && j.contains("visibility")) {
+    if (j.contains("parameters"))
+      throw Error(label + ": both \"parameters\" and \"visibility\" (a fit is of one family; "
+                  "which would render is a guess)");
+    AlphaModel model;
+    model.visibility = load_visibility(j["visibility"], label);
+    return model;
+  }
   if (!j.is_object() || !j.contains("parameters") || !j["parameters"].is_object())
     throw Error(label + ": no \"parameters\" object (a params.json written by dlfit has one)");
   const nlohmann::json& p = j["parameters"];

@@ -239,9 +239,15 @@ std::unique_ptr<LightSampler> create_light_sampler(const LightSet& lights,
     case AlphaStrategy::Uniform: return std::make_unique<UniformSampler>(lights, o.exclude_sun);
     case AlphaStrategy::Power: return std::make_unique<PowerSampler>(lights, o);
     case AlphaStrategy::Tree: return detail::create_tree_sampler(lights, o);
+    case AlphaStrategy::Fitted:
+      // Tree x visibility: the tree the grid was fitted for, whatever tree_leaf_size says.
+      if (o.model.visibility) {
+        o.tree_leaf_size = o.model.visibility->tree_leaf_size;
+        return detail::create_tree_sampler(lights, o);
+      }
+      break;
     case AlphaStrategy::Estimate:
-    case AlphaStrategy::Center:
-    case AlphaStrategy::Fitted: break;
+    case AlphaStrategy::Center: break;
   }
   return std::make_unique<TableSampler>(lights, o);
 }

@@ -18,8 +18,13 @@
 // the cone facing away from x); every other child keeps at least kDescentFloor / m of its
 // parent's probability (m: the node's children that can contribute), so every luminaire that can
 // contribute has pmf > 0.
+//
+// `fitted` with a visibility grid (visibility_grid.h) is this tree with one hook: the importances
+// of the two top levels' lanes (and the sun's) are multiplied by the shading point's cell's
+// exp(w), looked up once per call; the descent floor keeps the false-zero rule for any weights.
 
 #include <directlight/error.h>
+#include <directlight/visibility_grid.h>
 
 #include "light_estimates.h"
 #include "light_tree.h"
@@ -31,6 +36,7 @@
 #include <cmath>
 #include <limits>
 #include <numeric>
+#include <span>
 #include <string>
 #include <utility>
 #include <vector>
@@ -44,7 +50,7 @@ namespace {
 
 // The share of a parent's probability each possible child keeps however unimportant: small, as
 // it compounds over the ~log2(N) levels (0.99^17 of the mass follows the importances at 10^6).
-constexpr double kDescentFloor = 0.01;
+constexpr double kDescentFloor = kTreeDescentFloor;  // visibility_grid.h's, which the fit uses
 constexpr int kBins = 12;
 constexpr int kMaxSahDepth = 48;  // below it, median splits: the depth stays below 128
 constexpr float kInf = std::numeric_limits<float>::infinity();
@@ -101,6 +107,7 @@ struct alignas(64) WideNode {
   std::array<std::uint16_t, kWidth> count;  // leaf: number of luminaires; 0: interior
   std::uint8_t width = 0;              // lanes in use, 1 to 4, the first ones
   bool any_exponent = false;           // some lane's exponent is not 0 (cos^m emission)
+  std::int16_t weights = -1;           // the first of its lanes' visibility weights; -1: none
 };
 
 // cos(max(0, a - b)) from the cosines and sines of a and b, both in [0, pi].
@@ -244,13 +251,17 @@ class TreeSampler final : public LightSampler {
       up_.push_back(Slot{kNone, 0});
       collapse(0, 0);
       binary_ = {};
+      number_lanes();
     }
+    if (lane_of_.empty()) lane_of_.assign(lights.size(), -1);  // no triangle or sphere: the sun alone
+    if (options.strategy == AlphaStrategy::Fitted && options.model.visibility) set_grid(*options.model.visibility);
   }
 
   std::optional<SampledLight> sample(const LightSampleContext& ctx, float u_in) const override {
     const Shading sh(ctx);
     double u = u_in;
-    const Top top = this->top(ctx, sh);
+    const float* f = factors(ctx);
+    const Top top = this->top(ctx, sh, f);
     if (u < top.p_sun) return SampledLight{static_cast<std::uint32_t>(sun_), static_cast<float>(top.p_sun)};
     if (!top.tree_can_contribute || top.p_sun >= 1.0) return std::nullopt;
     u = std::min((u - top.p_sun) / (1.0 - top.p_sun), kOneBelow);
@@ -277,13 +288,14 @@ class TreeSampler final : public LightSampler {
       p *= share[k];
       if (node.count[k] > 0) return from_cluster(node.child[k], node.count[k], ctx, u, p);
       w = node.child[k];
-      importances = importance(wide_[w], ctx, sh);
+      importances = weigh(importance(wide_[w], ctx, sh), wide_[w], f);
     }
   }
 
   float pmf(const LightSampleContext& ctx, std::size_t i) const override {
     const Shading sh(ctx);
-    const Top top = this->top(ctx, sh);
+    const float* f = factors(ctx);
+    const Top top = this->top(ctx, sh, f);
     if (static_cast<std::ptrdiff_t>(i) == sun_) return static_cast<float>(top.p_sun);
     const Slot leaf = leaf_of_[i];
     if (leaf.node == kNone || !top.tree_can_contribute || top.p_sun >= 1.0) return 0.0f;
@@ -292,7 +304,8 @@ class TreeSampler final : public LightSampler {
     int depth = 0;
     for (Slot s = leaf; s.node != kNone; s = up_[s.node]) {
       std::array<double, kWidth> share;
-      choose(s.node == 0 ? top.root : importance(wide_[s.node], ctx, sh), wide_[s.node].width, share);
+      choose(s.node == 0 ? top.root : weigh(importance(wide_[s.node], ctx, sh), wide_[s.node], f),
+             wide_[s.node].width, share);
       path[depth++] = share[s.slot];
     }
     double p = 1.0 - top.p_sun;
@@ -304,6 +317,22 @@ class TreeSampler final : public LightSampler {
     for (std::uint32_t j = 0; j < count; ++j)
       if (order_[first + j] == i) return static_cast<float>(p * alpha[j]);
     return 0.0f;
+  }
+
+  // --- What a visibility fit needs (tree_visibility_terms, light_tree.h) ---
+  const std::vector<std::int32_t>& lane_parent() const { return lane_parent_; }
+  const std::vector<std::int32_t>& lane_of() const { return lane_of_; }
+  // The sun's unweighted value, then every weighted lane's unweighted importance, at ctx.
+  void terms(const LightSampleContext& ctx, std::span<float> out) const {
+    const Shading sh(ctx);
+    out[0] = sun_value(ctx, sh);
+    std::fill(out.begin() + 1, out.end(), -1.0f);
+    for (std::uint32_t w = 0; w < wide_.size(); ++w) {
+      const WideNode& node = wide_[w];
+      if (node.weights < 0) continue;
+      const f4 v = importance(node, ctx, sh);
+      for (int k = 0; k < node.width; ++k) out[1 + static_cast<std::size_t>(node.weights + k)] = v[k];
+    }
   }
 
  private:
@@ -420,35 +449,96 @@ class TreeSampler final : public LightSampler {
     bool tree_can_contribute = false;
     double p_sun = 0;
   };
-  Top top(const LightSampleContext& ctx, const Shading& sh) const {
+  Top top(const LightSampleContext& ctx, const Shading& sh, const float* f) const {
     Top t{splat(-1.0f)};
     float tree = -1.0f;  // the tree's importance for the sun's share: its children's sum
     if (!wide_.empty()) {
-      t.root = importance(wide_[0], ctx, sh);
+      t.root = weigh(importance(wide_[0], ctx, sh), wide_[0], f);
       for (int k = 0; k < wide_[0].width; ++k)
         if (t.root[k] >= 0) tree = std::max(tree, 0.0f) + t.root[k];
       t.tree_can_contribute = tree >= 0;
     }
-    t.p_sun = sun_share(ctx, sh, tree < 0 ? tree : bounded(tree));
+    float sun = sun_value(ctx, sh);
+    if (f && sun >= 0.0f) sun = std::min(sun * f[lane_parent_.size()], std::numeric_limits<float>::max());
+    if (sun >= 0.0f) {
+      std::array<double, kWidth> share;
+      choose(f4{sun, tree < 0 ? tree : bounded(tree), -1.0f, -1.0f}, 2, share);
+      t.p_sun = share[0];
+    }
     return t;
   }
 
-  // The sun's share of the union (0 without a sun in it): its irradiance at the receiver's best
-  // cosine against the tree's importance `tree` (-1: the tree cannot contribute).
-  double sun_share(const LightSampleContext& ctx, const Shading& sh, float tree) const {
-    if (sun_ < 0) return 0.0;
+  // The sun's value against the tree's importance at the root: its irradiance at the receiver's
+  // best cosine; -1 without a sun in the union, or where it cannot contribute.
+  float sun_value(const LightSampleContext& ctx, const Shading& sh) const {
+    if (sun_ < 0) return -1.0f;
     const auto i = static_cast<std::size_t>(sun_);
-    if (!lights_->can_contribute(i, ctx.p, ctx.n)) return 0.0;
+    if (!lights_->can_contribute(i, ctx.p, ctx.n)) return -1.0f;
     const auto& sun = std::get<SunLuminaire>((*lights_)[i]);
     const float cos_h = sun.cos_half_angle;
     const float sin_h = std::sqrt(std::max(0.0f, sun.one_minus_cos * (2.0f - sun.one_minus_cos)));
     const float c = glm::dot(ctx.n, sun.direction);
     const float s = std::sqrt(std::max(0.0f, 1.0f - c * c));
     const float receive = std::max(0.0f, cos_sub_clamped(c, s, cos_h, sin_h));
-    const float value = bounded(luminance(sun.irradiance) * receive * sh.bound(sun.direction, cos_h, sin_h));
-    std::array<double, kWidth> share;
-    choose(f4{value, tree, -1.0f, -1.0f}, 2, share);
-    return share[0];
+    return bounded(luminance(sun.irradiance) * receive * sh.bound(sun.direction, cos_h, sin_h));
+  }
+
+  // --- The visibility hook ---
+  // The grid's exp(w) row of ctx's cell, or null without a grid.
+  const float* factors(const LightSampleContext& ctx) const {
+    if (factor_.empty()) return nullptr;
+    return factor_.data() + VisibilityGrid::cell(ctx.p, grid_lo_, grid_scale_, grid_cells_) * factor_stride_;
+  }
+  // The importances of a node's lanes times their weights (impossible lanes stay -1).
+  static f4 weigh(f4 v, const WideNode& node, const float* f) {
+    if (!f || node.weights < 0) return v;
+    for (int k = 0; k < node.width; ++k)
+      if (v[k] >= 0.0f) v[k] = std::min(v[k] * f[node.weights + k], std::numeric_limits<float>::max());
+    return v;
+  }
+  // Numbers the root's lanes, then those of each of its interior children, and finds each
+  // luminaire's deepest weighted lane.
+  void number_lanes() {
+    const WideNode& root = wide_[0];
+    wide_[0].weights = 0;
+    for (int k = 0; k < root.width; ++k) lane_parent_.push_back(-1);
+    for (int k = 0; k < root.width; ++k) {
+      if (root.count[k] > 0) continue;
+      WideNode& child = wide_[root.child[k]];
+      child.weights = static_cast<std::int16_t>(lane_parent_.size());
+      for (int j = 0; j < child.width; ++j) lane_parent_.push_back(k);
+    }
+    lane_of_.assign(lights_->size(), -1);
+    for (int k = 0; k < root.width; ++k) {
+      if (root.count[k] > 0) {
+        mark(root.child[k], root.count[k], k);
+        continue;
+      }
+      const WideNode& child = wide_[root.child[k]];
+      for (int j = 0; j < child.width; ++j) mark_lane(child, j, child.weights + j);
+    }
+  }
+  void mark(std::uint32_t first, std::uint32_t count, int lane) {
+    for (std::uint32_t j = first; j < first + count; ++j) lane_of_[order_[j]] = lane;
+  }
+  void mark_lane(const WideNode& node, int k, int lane) {
+    if (node.count[k] > 0) return mark(node.child[k], node.count[k], lane);
+    const WideNode& child = wide_[node.child[k]];
+    for (int j = 0; j < child.width; ++j) mark_lane(child, j, lane);
+  }
+  void set_grid(const VisibilityGrid& grid) {
+    if (grid.lanes != static_cast<int>(lane_parent_.size()))
+      throw Error("the visibility grid has " + std::to_string(grid.lanes) + " lanes, this scene's light tree " +
+                  std::to_string(lane_parent_.size()) + " (fitted to another scene or tree)");
+    if (grid.log_weight.size() != grid.cell_count() * static_cast<std::size_t>(grid.weights()))
+      throw Error("the visibility grid has " + std::to_string(grid.log_weight.size()) + " weights, not cells x (lanes + 1)");
+    grid_lo_ = grid.lo;
+    grid_scale_ = grid.scale();
+    grid_cells_ = grid.cells;
+    factor_stride_ = static_cast<std::size_t>(grid.weights());
+    factor_.resize(grid.log_weight.size());
+    for (std::size_t k = 0; k < factor_.size(); ++k)
+      factor_[k] = static_cast<float>(std::exp(std::clamp(double(grid.log_weight[k]), -kMaxLogVisibility, kMaxLogVisibility)));
   }
 
   // The luminaire of the cluster order_[first, first + count) for u, its probability times p.
@@ -618,6 +708,13 @@ class TreeSampler final : public LightSampler {
   std::vector<std::uint32_t> order_;      // luminaire indices, cluster by cluster
   std::vector<Slot> leaf_of_;             // per luminaire: its cluster's lane; kNone: the sun
   std::ptrdiff_t sun_ = -1;               // the sun, if in the union
+  // The visibility hook: per weighted lane its parent lane (-1: the root's); per luminaire its
+  // deepest weighted lane (-1: the sun); with a grid, exp(w) per cell and weight.
+  std::vector<std::int32_t> lane_parent_, lane_of_;
+  std::vector<float> factor_;
+  std::size_t factor_stride_ = 0;
+  glm::vec3 grid_lo_{0.0f}, grid_scale_{0.0f};
+  glm::ivec3 grid_cells_{1};
 };
 
 }  // namespace
@@ -628,6 +725,15 @@ std::unique_ptr<LightSampler> create_tree_sampler(const LightSet& lights,
     throw Error("tree leaf size " + std::to_string(options.tree_leaf_size) +
                 " is outside [1, " + std::to_string(kMaxTreeLeafSize) + "]");
   return std::make_unique<TreeSampler>(lights, options);
+}
+
+TreeLanes tree_lanes(const LightSampler& tree) {
+  const auto& t = dynamic_cast<const TreeSampler&>(tree);
+  return {t.lane_parent(), t.lane_of()};
+}
+
+void tree_visibility_terms(const LightSampler& tree, const LightSampleContext& ctx, std::span<float> out) {
+  dynamic_cast<const TreeSampler&>(tree).terms(ctx, out);
 }
 
 }  // namespace dl::detail

@@ -1,4 +1,5 @@
-// The .dlref file (docs/alpha_fitting.md): a 32-byte header, then fixed-size records.
+// The .dlref file (docs/alpha_fitting.md): a header (version 3: 48 bytes and the tree's lane
+// tables), then fixed-size records.
 
 #include <directlight/error.h>
 #include <directlight/file_io.h>
@@ -14,10 +15,13 @@ namespace {
 static_assert(std::endian::native == std::endian::little, "the .dlref layout is little-endian");
 
 constexpr char kMagic[8] = {'D', 'L', 'R', 'E', 'F', 'D', 'A', 'T'};
-// Version 2 adds the scene hash to version 1's header (32 bytes): 8 bytes at offset 32.
-constexpr std::uint32_t kVersion = 2;
-constexpr std::size_t kHeaderBytesV1 = 32, kHeaderBytes = 40, kRecordHeaderBytes = 16,
-                      kEntryBytes = 48;
+// Version 2 adds the scene hash to version 1's header (32 bytes): 8 bytes at offset 32. Version 3
+// adds the tree's leaf size and lane count (8 bytes at 40) and its lane tables after the header,
+// each record's position and the tree's terms there, and each entry's tree_below (in the
+// reserved word at 28).
+constexpr std::uint32_t kVersion = 3;
+constexpr std::size_t kHeaderBytesV1 = 32, kHeaderBytesV2 = 40, kHeaderBytes = 48,
+                      kRecordHeaderBytes = 16, kPositionBytes = 12, kEntryBytes = 48;
 constexpr std::uint32_t kContributes = 1u, kIsSun = 2u;
 
 template <typename T>
@@ -33,7 +37,14 @@ T get(const char*& p) {
   return v;
 }
 
-std::size_t record_bytes(std::uint32_t lights) { return kRecordHeaderBytes + lights * kEntryBytes; }
+// Version 3 records add the position and, with tree terms, 1 + lanes floats.
+std::size_t record_bytes(std::uint32_t version, std::uint32_t lights, bool tree, std::size_t lanes) {
+  const std::size_t extra = version >= 3 ? kPositionBytes + (tree ? 4 * (1 + lanes) : 0) : 0;
+  return kRecordHeaderBytes + extra + lights * kEntryBytes;
+}
+
+// A tree term: an importance or value >= 0, or -1.
+bool valid_term(float v) { return std::isfinite(v) && (v >= 0.0f || v == -1.0f); }
 
 // The 16 hex digits of a scene hash as a number, 0 for none.
 std::uint64_t encode_hash(const std::string& hex, const std::string& path) {
@@ -89,8 +100,17 @@ void write_reference_data(const std::string& path, const ReferenceData& data) {
   if (data.entries.size() != data.points.size() * data.lights)
     throw Error(path + ": reference data has " + std::to_string(data.entries.size()) +
                 " entries for " + std::to_string(data.points.size()) + " records");
+  const bool tree = !data.lane_of.empty();
+  const std::size_t lanes = data.lanes();
+  if (tree && (data.lane_of.size() != data.lights || data.tree_leaf_size == 0 ||
+               lanes > static_cast<std::size_t>(kMaxVisibilityLanes) ||
+               data.tree_terms.size() != data.size() * (1 + lanes)))
+    throw Error(path + ": the tree terms' sizes do not match the lanes, luminaires and records");
+  if (!tree && (lanes > 0 || !data.tree_terms.empty()))
+    throw Error(path + ": tree terms without each luminaire's lane");
   std::string out;
-  out.reserve(kHeaderBytes + data.size() * record_bytes(data.lights));
+  out.reserve(kHeaderBytes + 4 * (lanes + data.lane_of.size()) +
+              data.size() * record_bytes(kVersion, data.lights, tree, lanes));
   out.append(kMagic, sizeof kMagic);
   put(out, kVersion);
   put(out, static_cast<std::uint32_t>(kFeatureCount));
@@ -98,16 +118,22 @@ void write_reference_data(const std::string& path, const ReferenceData& data) {
   put(out, encode(data.settings));
   put(out, data.samples);
   put(out, encode_hash(data.scene_hash, path));
+  put(out, tree ? data.tree_leaf_size : 0u);
+  put(out, static_cast<std::uint32_t>(lanes));
+  for (std::int32_t v : data.lane_parent) put(out, v);
+  for (std::int32_t v : data.lane_of) put(out, v);
   for (std::size_t r = 0; r < data.size(); ++r) {
     const ReferencePoint& pt = data.points[r];
     put(out, pt.frame);
     put(out, pt.x);
     put(out, pt.y);
     put(out, std::uint32_t{0});
+    for (int a = 0; a < 3; ++a) put(out, pt.position[a]);
+    for (float v : data.terms(r)) put(out, v);
     for (const ReferenceEntry& e : data.record(r)) {
       put(out, (e.features.contributes ? kContributes : 0u) | (e.features.is_sun ? kIsSun : 0u));
       for (float v : e.features.value) put(out, v);
-      put(out, std::uint32_t{0});
+      put(out, e.tree_below);
       put(out, e.m1);
       put(out, e.m2);
     }
@@ -129,18 +155,50 @@ ReferenceData read_reference_data(const std::string& path) {
   data.lights = get<std::uint32_t>(p);
   const auto settings = get<std::uint32_t>(p);
   data.samples = get<std::uint64_t>(p);
-  if (version != 1 && version != kVersion)
-    throw fail("version " + std::to_string(version) + ", this build reads versions 1 and 2");
-  const std::size_t header = version == 1 ? kHeaderBytesV1 : kHeaderBytes;
-  if (bytes.size() < header) throw fail("truncated: the version 2 header is 40 bytes");
+  if (version < 1 || version > kVersion)
+    throw fail("version " + std::to_string(version) + ", this build reads versions 1 to 3");
+  std::size_t header = version == 1 ? kHeaderBytesV1 : version == 2 ? kHeaderBytesV2 : kHeaderBytes;
+  if (bytes.size() < header)
+    throw fail("truncated: the version " + std::to_string(version) + " header is " + std::to_string(header) + " bytes");
   if (version >= 2) data.scene_hash = decode_hash(get<std::uint64_t>(p));
+  std::uint32_t lanes = 0;
+  if (version >= 3) {
+    data.has_positions = true;
+    data.tree_leaf_size = get<std::uint32_t>(p);
+    lanes = get<std::uint32_t>(p);
+    if (data.tree_leaf_size > 64) throw fail("tree leaf size " + std::to_string(data.tree_leaf_size) + " is above 64");
+    if (lanes > static_cast<std::uint32_t>(kMaxVisibilityLanes) || (data.tree_leaf_size == 0 && lanes != 0))
+      throw fail(std::to_string(lanes) + " weighted lanes (at most " + std::to_string(kMaxVisibilityLanes) +
+                 ", and none without a tree)");
+  }
+  const bool tree = data.tree_leaf_size > 0;
   if (features != kFeatureCount)
     throw fail(std::to_string(features) + " features per luminaire, this version has " +
                std::to_string(kFeatureCount));
   if (data.lights == 0) throw fail("0 luminaires per record");
   data.settings = decode(settings, path);
   if (data.samples == 0) throw fail("0 samples behind the moments");
-  const std::size_t body = bytes.size() - header, record = record_bytes(data.lights);
+  if (tree) {
+    // The lane tables: parents before their children, two levels; lanes of existing lanes.
+    const std::size_t tables = 4 * (std::size_t{lanes} + data.lights);
+    if (bytes.size() - header < tables) throw fail("truncated: the header's lane tables are " + std::to_string(tables) + " bytes");
+    header += tables;
+    for (std::uint32_t l = 0; l < lanes; ++l) {
+      const auto parent = get<std::int32_t>(p);
+      if (parent < -1 || parent >= static_cast<std::int32_t>(l) ||
+          (parent >= 0 && data.lane_parent[static_cast<std::size_t>(parent)] != -1))
+        throw fail("lane " + std::to_string(l) + ": parent " + std::to_string(parent) +
+                   " is not -1 or an earlier root lane");
+      data.lane_parent.push_back(parent);
+    }
+    for (std::uint32_t i = 0; i < data.lights; ++i) {
+      const auto lane = get<std::int32_t>(p);
+      if (lane < -1 || lane >= static_cast<std::int32_t>(lanes))
+        throw fail("luminaire " + std::to_string(i) + ": lane " + std::to_string(lane) + " is not -1 or a lane");
+      data.lane_of.push_back(lane);
+    }
+  }
+  const std::size_t body = bytes.size() - header, record = record_bytes(version, data.lights, tree, lanes);
   if (body % record != 0)
     throw fail("truncated or padded: " + std::to_string(body) + " bytes after the header is not a " +
                "whole number of " + std::to_string(record) + "-byte records");
@@ -148,6 +206,7 @@ ReferenceData read_reference_data(const std::string& path) {
   const std::size_t n = body / record;
   data.points.resize(n);
   data.entries.resize(n * data.lights);
+  if (tree) data.tree_terms.resize(n * (1 + std::size_t{lanes}));
   for (std::size_t r = 0; r < n; ++r) {
     const std::string where = "record " + std::to_string(r);
     ReferencePoint& pt = data.points[r];
@@ -155,6 +214,20 @@ ReferenceData read_reference_data(const std::string& path) {
     pt.x = get<std::int32_t>(p);
     pt.y = get<std::int32_t>(p);
     if (get<std::uint32_t>(p) != 0) throw fail(where + ": reserved field is not 0");
+    if (version >= 3) {
+      for (int a = 0; a < 3; ++a) pt.position[a] = get<float>(p);
+      if (!std::isfinite(pt.position.x) || !std::isfinite(pt.position.y) || !std::isfinite(pt.position.z))
+        throw fail(where + ": the position is not finite");
+    }
+    if (tree) {
+      float* terms = data.tree_terms.data() + r * (1 + std::size_t{lanes});
+      for (std::uint32_t k = 0; k <= lanes; ++k) {
+        terms[k] = get<float>(p);
+        if (!valid_term(terms[k]))
+          throw fail(where + ": tree term " + std::to_string(k) + " is " + std::to_string(terms[k]) +
+                     ", not a finite value >= 0 (or -1)");
+      }
+    }
     for (std::uint32_t i = 0; i < data.lights; ++i) {
       const std::string at = where + ", luminaire " + std::to_string(i);
       ReferenceEntry& e = data.entries[r * data.lights + i];
@@ -169,7 +242,14 @@ ReferenceData read_reference_data(const std::string& path) {
                      std::to_string(v) + ", not a finite value >= 0 (or -1, undefined)");
         e.features.value[k] = v;
       }
-      if (get<std::uint32_t>(p) != 0) throw fail(at + ": reserved field is not 0");
+      if (version >= 3) {
+        e.tree_below = get<float>(p);
+        if (!(e.tree_below >= 0.0f && e.tree_below <= 1.001f))
+          throw fail(at + ": tree_below " + std::to_string(e.tree_below) + " is not a probability");
+        if (!tree && e.tree_below != 0.0f) throw fail(at + ": tree_below without tree terms");
+      } else if (get<std::uint32_t>(p) != 0) {
+        throw fail(at + ": reserved field is not 0");
+      }
       e.m1 = get<double>(p);
       e.m2 = get<double>(p);
       if (!std::isfinite(e.m1) || !std::isfinite(e.m2))

@@ -3,6 +3,7 @@
 #include <directlight/camera.h>
 #include <directlight/reference_gathering.h>
 
+#include "light_tree.h"
 #include "render_loop.h"
 #include "sampling_math.h"
 
@@ -31,13 +32,27 @@ ReferenceData gather_reference(const Scene& scene, const ReferenceOptions& optio
   EstimatorOptions estimator = options.estimator;
   estimator.mode = resolve_mode(estimator.mode, scene.lights(), AlphaStrategy::Fitted);
   const DirectLighting direct(scene, estimator);
+  // The light tree a `fitted` visibility grid weighs (visibility_grid.h): its unweighted terms at
+  // each point, and each luminaire's probability below its weighted lane, for dlfit.
+  LightSamplerOptions tree_options;
+  tree_options.strategy = AlphaStrategy::Tree;
+  tree_options.exclude_sun = direct.options().mode == EstimatorMode::SunPlusUnion;
+  tree_options.false_zero_guard = estimator.false_zero_guard;
+  tree_options.floor = std::clamp(estimator.alpha_floor, 1e-6f, 1.0f);
+  tree_options.tree_leaf_size = estimator.tree_leaf_size;
+  const auto tree = create_light_sampler(direct.lights(), tree_options);
+  const detail::TreeLanes lanes = detail::tree_lanes(*tree);
+  const std::size_t terms_per_record = 1 + lanes.parent.size();
 
   // Every record in its slot, so that the file does not depend on the threads; misses dropped.
   std::vector<ReferencePoint> points(n);
   std::vector<ReferenceEntry> entries(std::size_t(n) * lights);
   std::vector<char> hit_any(n, 0);
+  std::vector<float> tree_terms(std::size_t(n) * terms_per_record);
   tbb::enumerable_thread_specific<std::uint64_t> shadow_rays(0);
   tbb::enumerable_thread_specific<std::vector<LuminaireFeatures>> features(lights);
+  tbb::enumerable_thread_specific<std::vector<float>> pmfs(lights);
+  tbb::enumerable_thread_specific<std::vector<double>> reach(terms_per_record);
   Progress progress(options.progress, n);
   // A stream no render reaches (its sample indices are below spp), so the reference data's
   // numbers are independent of any image's at the same seed; and one per frame, so that the
@@ -47,6 +62,8 @@ ReferenceData gather_reference(const Scene& scene, const ReferenceOptions& optio
   parallel_range(options.threads, n, 16, [&](int p0, int p1) {
     std::uint64_t& rays = shadow_rays.local();
     std::vector<LuminaireFeatures>& f = features.local();
+    std::vector<float>& pmf = pmfs.local();
+    std::vector<double>& to_lane = reach.local();
     for (int p = p0; p != p1; ++p) {
       Rng rng = Rng::for_sample(options.seed, static_cast<std::uint64_t>(p), stream);
       // 32 random bits, so that every pixel of a large image can be drawn (a float has 24).
@@ -63,9 +80,22 @@ ReferenceData gather_reference(const Scene& scene, const ReferenceOptions& optio
       const PhongBsdf bsdf(*hit->material);
       const ShadingPoint sp = shading_point(*hit, dir, bsdf);
       direct.features(sp, f);
+      // The tree's terms, and each luminaire's share below its lane: its pmf over the
+      // probability of reaching the lane, both unweighted (w = 0).
+      const LightSampleContext ctx = DirectLighting::context(sp);
+      const std::span<float> terms(tree_terms.data() + std::size_t(p) * terms_per_record, terms_per_record);
+      detail::tree_visibility_terms(*tree, ctx, terms);
+      tree->pmfs(ctx, pmf);
+      const std::vector<double> zero(terms_per_record, 0.0);
+      double p_sun = 0.0;
+      visibility_reach<double>(lanes.parent, terms.subspan(1), terms[0], zero.data(),
+                               std::span<double>(to_lane.data(), lanes.parent.size()), p_sun);
       for (std::size_t i = 0; i < lights; ++i) {
         ReferenceEntry& e = entries[std::size_t(p) * lights + i];
         e.features = f[i];
+        const std::int32_t lane = lanes.lane_of[i];
+        const double below = lane >= 0 && to_lane[std::size_t(lane)] > 0 ? double(pmf[i]) / to_lane[std::size_t(lane)] : 0.0;
+        e.tree_below = static_cast<float>(std::min(below, 1.0));
         if (!f[i].contributes) continue;
         double m1 = 0.0, m2 = 0.0;
         for (int k = 0; k < samples; ++k) {
@@ -76,7 +106,7 @@ ReferenceData gather_reference(const Scene& scene, const ReferenceOptions& optio
         e.m1 = m1 / samples;
         e.m2 = std::max(m2 / samples, e.m1 * e.m1);  // the same samples: only rounding can break it
       }
-      points[p] = ReferencePoint{options.frame, x, y};
+      points[p] = ReferencePoint{options.frame, x, y, sp.point};
       hit_any[p] = 1;
       progress.add(1);
     }
@@ -87,9 +117,15 @@ ReferenceData gather_reference(const Scene& scene, const ReferenceOptions& optio
   data.samples = static_cast<std::uint64_t>(samples);
   data.settings = ReferenceSettings{direct.options().mode, direct.options().densities.triangles,
                                     direct.options().densities.spheres};
+  data.has_positions = true;
+  data.tree_leaf_size = static_cast<std::uint32_t>(tree_options.tree_leaf_size);
+  data.lane_parent = lanes.parent;
+  data.lane_of = lanes.lane_of;
   for (int p = 0; p < n; ++p) {
     if (!hit_any[p]) continue;
     data.points.push_back(points[p]);
+    data.tree_terms.insert(data.tree_terms.end(), tree_terms.begin() + std::ptrdiff_t(p * terms_per_record),
+                           tree_terms.begin() + std::ptrdiff_t((p + 1) * terms_per_record));
     data.entries.insert(data.entries.end(), entries.begin() + std::ptrdiff_t(p) * lights,
                         entries.begin() + std::ptrdiff_t(p + 1) * lights);
   }

@@ -4,6 +4,7 @@
 //   dlfit held_out/*.dlref --evaluate params.json
 
 #include "fit.h"
+#include "visibility_fit.h"
 #include "command_line.h"
 
 #include <directlight/alpha_model.h>
@@ -68,6 +69,18 @@ void check_evaluation(const dlfit::Evaluation& e) {
     fail("the objective of these parameters is " + std::to_string(e.objective) + ", not a finite number");
 }
 
+// The grid as params.json holds it (load_alpha_model reads it back).
+nlohmann::json visibility_json(const dl::VisibilityGrid& g) {
+  nlohmann::json weights = nlohmann::json::array();
+  for (float v : g.log_weight) weights.push_back(static_cast<double>(v));
+  return {{"cells", {g.cells.x, g.cells.y, g.cells.z}},
+          {"min", {g.lo.x, g.lo.y, g.lo.z}},
+          {"max", {g.hi.x, g.hi.y, g.hi.z}},
+          {"lanes", g.lanes},
+          {"tree_leaf_size", g.tree_leaf_size},
+          {"log_weights", weights}};
+}
+
 int run(int argc, char** argv) {
   CLI::App app{"Fits the `fitted` alpha strategy's parameters to dlrender --reference-data files "
                "(Ceres, Levenberg-Marquardt), or evaluates parameters on them.",
@@ -80,7 +93,8 @@ int run(int argc, char** argv) {
       "  dlrender scene.json --alpha fitted:params.json -o out.exr");
   std::vector<std::string> files;
   std::string output, evaluate_file, max_iterations_text = "200", threads_text = "0", hold_text;
-  std::string weighting_text = "absolute";
+  std::string weighting_text = "absolute", family_text = "auto", grid_text = std::to_string(dlfit::kDefaultGridCells);
+  std::string smoothness_text = "0.01";
   bool quiet = false;
   app.add_option("data", files, "Reference data files (.dlref); their records are pooled")
       ->required()
@@ -106,6 +120,22 @@ int run(int argc, char** argv) {
                  "by (its mean^2 + 0.01) (relMSE: dim points count as much as bright ones)")
       ->capture_default_str()
       ->type_name("NAME");
+  app.add_option("--family", family_text,
+                 "visibility: the light tree times a learned visibility per grid cell (O(log N) to "
+                 "render; needs version 3 data); features: the six-feature softmax (O(N)); auto: "
+                 "visibility if every file has positions, else features")
+      ->capture_default_str()
+      ->type_name("NAME");
+  app.add_option("--grid", grid_text,
+                 "--family visibility: cells along the longest axis of the data's box, 1 to 16 (the "
+                 "other axes in proportion)")
+      ->capture_default_str()
+      ->type_name("INT");
+  app.add_option("--smoothness", smoothness_text,
+                 "--family visibility: weight of the penalty on differences between neighbouring "
+                 "cells' log-weights, 0 to 1e6")
+      ->capture_default_str()
+      ->type_name("FLOAT");
   app.add_flag("-q,--quiet", quiet, "Print nothing but errors");
   app.set_version_flag("--version", "dlfit 0.1.0");
 
@@ -135,7 +165,29 @@ int run(int argc, char** argv) {
   } else if (weighting_text != "absolute") {
     fail("--objective: '" + weighting_text + "' is not absolute or relative", 2);
   }
+  if (family_text != "auto" && family_text != "visibility" && family_text != "features")
+    fail("--family: '" + family_text + "' is not auto, visibility or features", 2);
+  dlfit::VisibilityFitOptions visibility_options;
+  visibility_options.grid = parse_number("--grid", grid_text, 1, dl::kMaxGridCells);
+  {
+    char* end = nullptr;
+    errno = 0;
+    const double v = std::strtod(smoothness_text.c_str(), &end);
+    if (smoothness_text.empty() || end != smoothness_text.c_str() + smoothness_text.size() || errno != 0 ||
+        !(v >= 0.0 && v <= 1e6))
+      fail("--smoothness: '" + dl::excerpt(smoothness_text) + "' is not a number from 0 to 1e6", 2);
+    visibility_options.smoothness = v;
+  }
+  visibility_options.max_iterations = options.max_iterations;
+  visibility_options.threads = options.threads;
+  visibility_options.weighting = options.weighting;
+  if (family_text == "visibility" && app.count("--hold"))
+    fail("--hold: only with --family features (the visibility family has no such parameters)", 2);
+  if (family_text == "features" && (app.count("--grid") || app.count("--smoothness")))
+    fail(std::string(app.count("--grid") ? "--grid" : "--smoothness") + ": only with --family visibility", 2);
   const bool evaluating = app.count("--evaluate") > 0;
+  if (evaluating && (app.count("--family") || app.count("--grid") || app.count("--smoothness")))
+    fail("--family, --grid, --smoothness: only for a fit (--evaluate reads the family from its file)", 2);
   if (evaluating && app.count("--hold")) fail("--hold: only for a fit, not with --evaluate", 2);
   if (evaluating && evaluate_file.empty()) fail("--evaluate: no parameters file given", 2);
   if (app.count("-o") && output.empty()) fail("-o: no output file given", 2);
@@ -196,8 +248,29 @@ int run(int argc, char** argv) {
     }
   }
 
+  // auto: visibility where every file can carry it (and --hold, which only features have, is not given).
+  bool visibility = family_text == "visibility";
+  if (family_text == "auto") {
+    visibility = !app.count("--hold");
+    for (const dl::ReferenceData& d : data) visibility &= dlfit::visibility_unusable(d).empty();
+  }
+  if (visibility || (evaluating && evaluated.visibility)) {
+    for (std::size_t k = 0; k < data.size(); ++k) {
+      const std::string why = dlfit::visibility_unusable(data[k]);
+      if (!why.empty()) fail(files[k] + ": " + why);
+      if (!dlfit::same_tree(data[k], data[0]))
+        fail(files[k] + ": another light tree than " + files[0] + "'s (another scene or tree leaf size)");
+    }
+  }
+
   if (evaluating) {
-    const dlfit::Evaluation e = dlfit::evaluate(data, evaluated, options.weighting);
+    dlfit::Evaluation e;
+    try {
+      e = evaluated.visibility ? dlfit::evaluate_visibility(data, *evaluated.visibility, options.weighting)
+                               : dlfit::evaluate(data, evaluated, options.weighting);
+    } catch (const dl::Error& error) {
+      fail("--evaluate: " + evaluate_file + ": " + error.what());
+    }
     check_evaluation(e);
     const nlohmann::json j = {{"objective", e.objective},
                               {"objective_weighting", weighting_text},
@@ -217,7 +290,66 @@ int run(int argc, char** argv) {
     return 0;
   }
 
-  // --- The fit ---
+  const nlohmann::json data_json = {{"files", files},
+                                    {"bytes", bytes},
+                                    {"lights", lights},
+                                    {"scenes", scenes},
+                                    {"gathered_with", settings_json(gathered_with)}};
+
+  // --- The fit: tree x visibility ---
+  if (visibility) {
+    dlfit::VisibilityFitResult v;
+    visibility_options.stop = [] { return dltools::interrupted != 0; };
+    try {
+      v = dlfit::fit_visibility(data, visibility_options);
+    } catch (const dl::Error& e) {
+      dltools::exit_if_interrupted("during the fit");
+      fail(e.what());
+    }
+    nlohmann::json d = data_json;
+    d["records"] = v.before.records;
+    d["fitted_records"] = v.before.fitted_records;
+    d["terms"] = v.before.terms;
+    d["dropped_terms"] = v.dropped_terms;
+    const nlohmann::json j = {
+        {"format", "directlight-alpha-model"},
+        {"version", 2},
+        {"family", dlfit::visibility_formula()},
+        {"visibility", visibility_json(v.grid)},
+        {"objective_weighting", weighting_text},
+        {"objective_before", v.before.objective},
+        {"objective_after", v.after.objective},
+        {"predicted_variance_before", v.before.predicted_variance},
+        {"predicted_variance_after", v.after.predicted_variance},
+        {"grid", visibility_options.grid},
+        {"smoothness", visibility_options.smoothness},
+        {"data", d},
+        {"solver",
+         {{"summary", v.summary},
+          {"termination", v.termination},
+          {"message", v.message},
+          {"iterations", v.iterations},
+          {"seconds", v.seconds},
+          {"initial_cost", v.initial_cost},
+          {"final_cost", v.final_cost},
+          {"cost_scale", v.cost_scale},
+          {"successful", v.successful}}}};
+    write_json(output, j);
+    if (!quiet) {
+      std::fprintf(stderr, "dlfit: %zu file(s), %zu records (%zu with light), %zu terms, up to %u luminaires\n",
+                   files.size(), v.before.records, v.before.fitted_records, v.before.terms, lights);
+      std::fprintf(stderr,
+                   "dlfit: tree x visibility, %dx%dx%d cells x %d weights: objective %.4g -> %.4g (%.3fx the "
+                   "tree's), %d iterations, %.2f s, %s\n",
+                   v.grid.cells.x, v.grid.cells.y, v.grid.cells.z, v.grid.weights(), v.before.objective,
+                   v.after.objective, v.after.objective / v.before.objective, v.iterations, v.seconds,
+                   v.termination.c_str());
+      std::fprintf(stderr, "dlfit: wrote %s\n", output.c_str());
+    }
+    return 0;
+  }
+
+  // --- The fit: the six-feature family ---
   dlfit::FitResult r;
   options.stop = [] { return dltools::interrupted != 0; };
   try {

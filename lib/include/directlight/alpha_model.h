@@ -17,10 +17,12 @@
 // `power`, and theta_solid_angle = 1 is the unoccluded solid angle's share.
 
 #include <directlight/export.h>
+#include <directlight/visibility_grid.h>
 #include <algorithm>
 #include <array>
 #include <cmath>
 #include <cstddef>
+#include <memory>
 #include <span>
 #include <string>
 #include <string_view>
@@ -64,12 +66,22 @@ inline constexpr double kMaxExponent = 10.0;  // each feature's exponent is in [
 inline constexpr double kMaxSunBias = 20.0;   // the sun's bias is in [-20, 20]
 
 struct DL_API AlphaModel {
+  AlphaModel() = default;
+  // The six-feature family with these parameters (AlphaModel{{...}} as before the grid existed).
+  AlphaModel(const std::array<double, kParameterCount>& parameters) : theta(parameters) {}  // NOLINT
+
   // The start of every fit: `estimate` with the default false-zero floor of 0.1.
   std::array<double, kParameterCount> theta = {1, 0, 0, 0, 0, 0, 0, 0.1};
+  // Set: `fitted` is the light tree times this learned visibility (visibility_grid.h), O(log N),
+  // and theta is unused. Null: the six-feature family above, O(N).
+  std::shared_ptr<const VisibilityGrid> visibility;
 };
 
-// Reads the "parameters" object of a params.json written by dlfit: every name of kParameterNames,
-// finite and within the bounds above. Throws dl::Error naming the file and what is wrong.
+// Reads a params.json written by dlfit: its "parameters" object (every name of kParameterNames,
+// finite and within the bounds above) or its "visibility" object (the grid of visibility_grid.h:
+// "cells" [nx, ny, nz], "min" and "max" [x, y, z], "lanes", "tree_leaf_size", "log_weights", a
+// flat array of nx ny nz (lanes + 1) finite numbers, clamped to +-kMaxLogVisibility), not both.
+// Throws dl::Error naming the file and what is wrong.
 DL_API AlphaModel load_alpha_model(const std::string& path);
 
 // g_ik = log(max(f_ik / mean_k, kFeatureClamp)) of the family above for one shading point's

@@ -33,7 +33,9 @@ namespace dl {
 //   estimate proportional to Eq. 3 with the visibility set to one, at one hashed point of each
 //            luminaire, with the false-zero guard; O(N) per shading point;
 //   center   the same at each luminaire's centre: Figure 10's flawed variant, kept to show it;
-//   fitted   the parametric family of alpha_model.h (fitted offline by dlfit), O(N);
+//   fitted   fitted offline by dlfit: with a visibility grid (AlphaModel::visibility), the tree
+//            below with its top nodes weighed by a learned visibility per cell, O(log N)
+//            (visibility_grid.h); without, the six-feature family of alpha_model.h, O(N);
 //   tree     a light tree over the triangles and spheres, O(log N): descend by a conservative
 //            bound of each node's unoccluded contribution, then choose within a small cluster by
 //            the paper's estimate. The sun, if in the union, is weighed against the tree's root.
@@ -87,7 +89,8 @@ class DL_API LightSampler {
 };
 
 // The strategy `options.strategy` over `lights`, which must outlive it (it is read, not copied).
-// Throws dl::Error for `tree` options out of range.
+// Throws dl::Error for `tree` options out of range, and for a visibility grid that is not of
+// this scene's light tree.
 DL_API std::unique_ptr<LightSampler> create_light_sampler(const LightSet& lights,
                                                    const LightSamplerOptions& options);
 
