@@ -288,7 +288,10 @@ def run_dlfit(settings: FitSettings, files: list[str]) -> tuple[dict[str, Any], 
     dlfit's output goes to dlfit.log in the run's log folder."""
     params = Path(settings.params)
     temporary = params.with_name(f".{params.stem}.tmp-{os.getpid()}{params.suffix}")
-    arguments = [*files, "-o", str(temporary), "--objective", settings.objective]
+    # The six-feature family, explicitly: dlfit's default with version 3 data is tree x
+    # visibility, whose start is the tree, not the estimate this report's baseline is.
+    arguments = [*files, "-o", str(temporary), "--objective", settings.objective,
+                 "--family", "features"]
     if settings.max_iterations is not None:
         arguments += ["--max-iterations", str(settings.max_iterations)]
     try:

@@ -454,7 +454,8 @@ def held_out(dlrender, dlfit, tmp_path_factory) -> dict[str, dict]:
                             for (scene, seed), file in data.items()]):
         ok(result)
     fitted = {scene: folder / f"{scene}.params.json" for scene in HELD_OUT_SCENES}
-    for result in run_many([[dlfit, data[scene, 1], "-o", fitted[scene], "--threads", 1, "-q"]
+    for result in run_many([[dlfit, data[scene, 1], "-o", fitted[scene], "--threads", 1, "-q",
+                             "--family", "features"]
                             for scene in HELD_OUT_SCENES]):
         ok(result)
     evaluations = run_many([[dlfit, data[scene, 2], "--evaluate", params]

@@ -52,14 +52,15 @@ def ok(result: subprocess.CompletedProcess) -> subprocess.CompletedProcess:
 # ------------------------------------------------------------------------------------------------
 # The .dlref file, read at the offsets of docs/alpha_fitting.md
 
-# magic, version, features, lights, settings, samples, scene hash (version 2)
-HEADER = struct.Struct("<8sIIIIQQ")
+# magic, version, features, lights, settings, samples, scene hash, tree leaf size, lanes
+# (version 3); then the lanes' parents and each luminaire's lane (int32 each)
+HEADER = struct.Struct("<8sIIIIQQII")
 # The settings word of dlrender's default densities (spherical, solid-angle), by mode: each byte
 # is the enumerator + 1 (docs/alpha_fitting.md).
 DEFAULT_SETTINGS = {"union": 0x030302, "sun+union": 0x030303}
-RECORD = struct.Struct("<iiiI")  # frame, x, y, reserved
-ENTRY = struct.Struct("<I6fIdd")  # flags, features, reserved, m1, m2
-assert (HEADER.size, RECORD.size, ENTRY.size) == (40, 16, 48)
+RECORD = struct.Struct("<iiiI3f")  # frame, x, y, reserved, position; then 1 + lanes tree terms
+ENTRY = struct.Struct("<I6ffdd")  # flags, features, tree_below, m1, m2
+assert (HEADER.size, RECORD.size, ENTRY.size) == (48, 28, 48)
 UNDEFINED = -1.0
 ESTIMATE, POWER, DISTANCE, COS_RECEIVER, COS_LUMINAIRE, SOLID_ANGLE = range(6)  # feature order
 
@@ -68,7 +69,7 @@ ESTIMATE, POWER, DISTANCE, COS_RECEIVER, COS_LUMINAIRE, SOLID_ANGLE = range(6)  
 class Entry:
     flags: int
     features: tuple[float, ...]
-    reserved: int
+    tree_below: float
     m1: float
     m2: float
 
@@ -87,6 +88,8 @@ class Record:
     x: int
     y: int
     reserved: int
+    position: tuple[float, float, float]
+    terms: tuple[float, ...]  # the sun's, then each lane's
     entries: list[Entry]
 
 
@@ -98,34 +101,48 @@ class Dlref:
     reserved: int
     samples: int
     scene_hash: str
+    tree_leaf_size: int
+    lane_parent: list[int]
+    lane_of: list[int]
     records: list[Record]
 
 
 def read_dlref(path: Path) -> Dlref:
-    """Parses a .dlref, asserting the layout: the magic and a size of exactly
-    40 + records * (16 + lights * 48) bytes."""
+    """Parses a .dlref of version 3, asserting the layout: the magic and a size of exactly
+    48 + 4 (lanes + lights) + records * (28 + 4 (1 + lanes) + lights * 48) bytes."""
     data = path.read_bytes()
     assert len(data) >= HEADER.size, f"{path}: {len(data)} bytes, shorter than the header"
-    magic, version, features, lights, reserved, samples, scene_hash = HEADER.unpack_from(data, 0)
+    (magic, version, features, lights, reserved, samples, scene_hash, leaf_size,
+     lanes) = HEADER.unpack_from(data, 0)
     assert magic == b"DLREFDAT", f"{path}: magic {magic!r}"
+    assert version == 3, f"{path}: version {version}"
     assert lights >= 1, f"{path}: {lights} luminaires per record"
-    record_size = RECORD.size + lights * ENTRY.size
-    body = len(data) - HEADER.size
+    at = HEADER.size
+    lane_parent = list(struct.unpack_from(f"<{lanes}i", data, at))
+    at += 4 * lanes
+    lane_of = list(struct.unpack_from(f"<{lights}i", data, at))
+    at += 4 * lights
+    terms = struct.Struct(f"<{1 + lanes}f")
+    record_size = RECORD.size + terms.size + lights * ENTRY.size
+    body = len(data) - at
     assert body % record_size == 0, (
         f"{path}: {body} bytes after the header, records of {record_size}")
     records = []
-    at = HEADER.size
     for _ in range(body // record_size):
-        frame, x, y, record_reserved = RECORD.unpack_from(data, at)
+        frame, x, y, record_reserved, *position = RECORD.unpack_from(data, at)
         at += RECORD.size
+        record_terms = terms.unpack_from(data, at)
+        at += terms.size
         entries = []
         for _ in range(lights):
-            flags, *values, entry_reserved, m1, m2 = ENTRY.unpack_from(data, at)
+            flags, *values, tree_below, m1, m2 = ENTRY.unpack_from(data, at)
             at += ENTRY.size
-            entries.append(Entry(flags, tuple(values), entry_reserved, m1, m2))
-        records.append(Record(frame, x, y, record_reserved, entries))
+            entries.append(Entry(flags, tuple(values), tree_below, m1, m2))
+        records.append(Record(frame, x, y, record_reserved, tuple(position), record_terms,
+                              entries))
     assert at == len(data)
-    return Dlref(version, features, lights, reserved, samples, f"{scene_hash:016x}", records)
+    return Dlref(version, features, lights, reserved, samples, f"{scene_hash:016x}", leaf_size,
+                 lane_parent, lane_of, records)
 
 
 def check_dlref(ref: Dlref, *, lights: int, samples: int, width: int, height: int,
@@ -134,7 +151,11 @@ def check_dlref(ref: Dlref, *, lights: int, samples: int, width: int, height: in
     """Everything docs/alpha_fitting.md promises of one frame's file."""
     settings = DEFAULT_SETTINGS["union" if sun_in_union else "sun+union"]
     assert (ref.version, ref.features, ref.lights, ref.reserved, ref.samples) == (
-        2, 6, lights, settings, samples)
+        3, 6, lights, settings, samples)
+    # The light tree's lanes: parents before children, every luminaire but the sun in one.
+    assert ref.tree_leaf_size == 1 and len(ref.lane_of) == lights
+    assert all(-1 <= p < i for i, p in enumerate(ref.lane_parent)), ref.lane_parent
+    assert all((lane == -1) == (i == sun) for i, lane in enumerate(ref.lane_of)), ref.lane_of
     assert re.fullmatch(r"[0-9a-f]{16}", ref.scene_hash) and ref.scene_hash != "0" * 16
     assert ref.records, "no records"
     for r in ref.records:
@@ -142,10 +163,12 @@ def check_dlref(ref: Dlref, *, lights: int, samples: int, width: int, height: in
             assert r.frame == frame
         assert 0 <= r.x < width and 0 <= r.y < height, (r.x, r.y)
         assert r.reserved == 0
+        assert all(math.isfinite(v) for v in r.position) and r.position != (0.0, 0.0, 0.0)
+        assert all(math.isfinite(v) and (v >= 0 or v == -1) for v in r.terms), r.terms
         assert len(r.entries) == lights
         for i, e in enumerate(r.entries):
             assert e.flags & ~3 == 0, f"unknown flag bits {e.flags:#x}"
-            assert e.reserved == 0
+            assert 0 <= e.tree_below <= 1 and (not e.is_sun or e.tree_below == 0)
             assert e.is_sun == (i == sun), f"luminaire {i}: sun flag {e.is_sun}"
             if e.is_sun and not sun_in_union:
                 assert not e.contributes, "the sun contributes in sun+union"

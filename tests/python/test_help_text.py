@@ -23,7 +23,8 @@ DLRENDER_VALUES = {
 }
 DLFIT_VALUES = {
     "data": "FILE", "--output": "FILE", "--max-iterations": "INT", "--threads": "INT",
-    "--evaluate": "FILE", "--hold": "NAMES", "--objective": "NAME",
+    "--evaluate": "FILE", "--hold": "NAMES", "--objective": "NAME", "--family": "NAME",
+    "--grid": "INT", "--smoothness": "FLOAT",
 }
 
 

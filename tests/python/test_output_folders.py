@@ -82,4 +82,5 @@ def test_dlfit_makes_the_parameters_folder(dlrender, dlfit, tmp_path):
     params = tmp_path / "fit" / "v1" / "params.json"
     result = run(dlfit, dlref, "-o", params, "--max-iterations", "5", "-q")
     assert result.returncode == 0, result.stderr
-    assert "parameters" in json.loads(params.read_text())
+    fitted = json.loads(params.read_text())
+    assert "visibility" in fitted or "parameters" in fitted  # dlfit's default family: visibility
