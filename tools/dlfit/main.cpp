@@ -94,7 +94,7 @@ int run(int argc, char** argv) {
   std::vector<std::string> files;
   std::string output, evaluate_file, max_iterations_text = "200", threads_text = "0", hold_text;
   std::string weighting_text = "absolute", family_text = "auto", grid_text = std::to_string(dlfit::kDefaultGridCells);
-  std::string smoothness_text = "0.01";
+  std::string smoothness_text = "0.001";
   bool quiet = false;
   app.add_option("data", files, "Reference data files (.dlref); their records are pooled")
       ->required()

@@ -298,6 +298,10 @@ VisibilityFitResult fit_visibility(std::span<const dl::ReferenceData> data, cons
   solver.num_threads = options.threads > 0 ? options.threads
                                            : std::max(1, static_cast<int>(std::thread::hardware_concurrency()));
   solver.function_tolerance = 1e-7;
+  // The projected line search that Ceres adds for bounds, by bisection: it then needs the cost
+  // alone at its trial points, not the Jacobian (cubic interpolation evaluated it 3 times per
+  // step; the fits end at the same objective).
+  solver.line_search_interpolation_type = ceres::BISECTION;
   solver.logging_type = ceres::SILENT;
   solver.minimizer_progress_to_stdout = false;
   struct StopCallback : ceres::IterationCallback {

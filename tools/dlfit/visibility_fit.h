@@ -25,8 +25,8 @@
 
 namespace dlfit {
 
-inline constexpr int kDefaultGridCells = 8;        // dlfit --grid: cells along the longest axis
-inline constexpr double kDefaultSmoothness = 0.01;  // dlfit --smoothness
+inline constexpr int kDefaultGridCells = 6;        // dlfit --grid: cells along the longest axis
+inline constexpr double kDefaultSmoothness = 0.001;  // dlfit --smoothness
 
 struct VisibilityFitOptions {
   int grid = kDefaultGridCells;  // cells along the box's longest axis, in [1, dl::kMaxGridCells];
