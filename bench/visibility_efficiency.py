@@ -18,6 +18,8 @@ reflected light only (--no-emitted):
   relMSE      the same of (image - reference)^2 / (reference^2 + 0.01), over pixels and channels (as dlbatch)
   efficiency  1 / (error x median render seconds); the table's ratios are each method's over
               the tree's (above 1: more efficient than the default)
+  median      the median over pixels of the luminance's squared error (dlbatch fit's third
+              measure: what the typical pixel does; the means are dominated by a few pixels)
   cost        median render seconds x threads / camera rays: ns per sample, all of it
 
   --fit-records N also times dlfit on N records of cornell32 (reference data at 8 samples per
@@ -66,13 +68,15 @@ def render(a: argparse.Namespace, scene: Path, flags: list[str], spp: int, seed:
     return float(json.loads(stats.read_text())[0]["render_seconds"])
 
 
-def errors(image: Any, ref: Any, ref_var: Any) -> tuple[float, float]:
+def errors(image: Any, ref: Any, ref_var: Any) -> tuple[float, float, float]:
     import numpy as np
 
     d2 = (image - ref) ** 2
     mse = float(np.mean(d2) - np.mean(ref_var))
     rel = float(np.mean((d2 - ref_var) / (ref ** 2 + 0.01)))  # dlbatch.image_compare's offset
-    return mse, rel
+    lum = np.array([0.2126, 0.7152, 0.0722])
+    median = float(np.median(((image - ref) @ lum) ** 2))
+    return mse, rel, median
 
 
 def scene_run(a: argparse.Namespace, name: str, objective: str, work: Path) -> dict[str, Any]:
@@ -96,12 +100,14 @@ def scene_run(a: argparse.Namespace, name: str, objective: str, work: Path) -> d
     methods = {"tree": ["--mode", "union", "--alpha", "tree"],
                "fitted (visibility)": ["--mode", "union", "--alpha", f"fitted:{fits['visibility']['params']}"],
                "fitted (features)": ["--mode", "union", "--alpha", f"fitted:{fits['features']['params']}"]}
-    measured: dict[str, dict[str, list[float]]] = {m: {"seconds": [], "mse": [], "rel": []} for m in methods}
+    measured: dict[str, dict[str, list[float]]] = {m: {"seconds": [], "mse": [], "rel": [], "median": []}
+                                                   for m in methods}
     for r in range(a.repeats):
         for method, flags in methods.items():
             out = work / f"{name}.{method.split()[0]}{len(method)}.{r}.exr"
             seconds = render(a, scene, flags, a.spp, 11 + r, out)
-            mse, rel = errors(ls.read_exr(out), reference, reference_var)
+            mse, rel, median = errors(ls.read_exr(out), reference, reference_var)
+            measured[method]["median"].append(median)
             measured[method]["seconds"].append(seconds)
             measured[method]["mse"].append(mse)
             measured[method]["rel"].append(rel)
@@ -112,12 +118,14 @@ def scene_run(a: argparse.Namespace, name: str, objective: str, work: Path) -> d
         t = statistics.median(m["seconds"])
         rows[method] = {"seconds": t, "ns_per_sample": t * int(a.threads) / samples * 1e9,
                         "mse": statistics.mean(m["mse"]), "rel_mse": statistics.mean(m["rel"]),
+                        "median_error": statistics.mean(m["median"]),
                         "mse_sd": statistics.stdev(m["mse"]) if len(m["mse"]) > 1 else 0.0,
                         "rel_mse_sd": statistics.stdev(m["rel"]) if len(m["rel"]) > 1 else 0.0}
     tree = rows["tree"]
     for row in rows.values():
         row["efficiency_vs_tree_mse"] = (tree["mse"] * tree["seconds"]) / (row["mse"] * row["seconds"])
         row["efficiency_vs_tree_rel_mse"] = (tree["rel_mse"] * tree["seconds"]) / (row["rel_mse"] * row["seconds"])
+        row["efficiency_vs_tree_median"] = (tree["median_error"] * tree["seconds"]) / (row["median_error"] * row["seconds"])
         row["cost_vs_tree"] = row["seconds"] / tree["seconds"]
     return {"scene": name, "objective": objective, "judged_by": "MSE" if objective == "absolute" else "relMSE",
             "reference": {"spp": a.ref_spp, "seconds": ref_seconds},
@@ -169,8 +177,9 @@ def main() -> int:
                 print(f"  {method:20s} {row['seconds']:.3f} s ({row['ns_per_sample']:.0f} ns/sample, "
                       f"{row['cost_vs_tree']:.2f}x tree), MSE {row['mse']:.4g} +- {row['mse_sd']:.2g}, "
                       f"relMSE {row['rel_mse']:.4g} +- {row['rel_mse_sd']:.2g}, efficiency vs tree "
-                      f"{row[key]:.2f}x ({r['judged_by']}; by the other: "
-                      f"{row['efficiency_vs_tree_rel_mse' if key.endswith('mse') and 'rel' not in key else 'efficiency_vs_tree_mse']:.2f}x)")
+                      f"{row[key]:.2f}x ({r['judged_by']}); by MSE {row['efficiency_vs_tree_mse']:.2f}x, "
+                      f"relMSE {row['efficiency_vs_tree_rel_mse']:.2f}x, median pixel error "
+                      f"{row['efficiency_vs_tree_median']:.2f}x")
         if a.fit_records:
             results["fit_timing"] = fit_timing(a, a.fit_records, work)
             for family, t in results["fit_timing"].items():

@@ -67,6 +67,7 @@ std::shared_ptr<const VisibilityGrid> load_visibility(const nlohmann::json& v, c
     return out;
   };
   auto grid = std::make_shared<VisibilityGrid>();
+  grid->source = label;
   const nlohmann::json& cells = v["cells"];
   if (!cells.is_array() || cells.size() != 3)
     throw Error(at + "'cells' is not an array of 3 integers in [1, " + std::to_string(kMaxGridCells) + "]");

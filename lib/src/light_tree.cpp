@@ -527,11 +527,12 @@ class TreeSampler final : public LightSampler {
     for (int j = 0; j < child.width; ++j) mark_lane(child, j, lane);
   }
   void set_grid(const VisibilityGrid& grid) {
+    const std::string at = (grid.source.empty() ? std::string() : grid.source + ": ") + "visibility: ";
     if (grid.lanes != static_cast<int>(lane_parent_.size()))
-      throw Error("the visibility grid has " + std::to_string(grid.lanes) + " lanes, this scene's light tree " +
+      throw Error(at + "the grid has " + std::to_string(grid.lanes) + " lanes, this scene's light tree " +
                   std::to_string(lane_parent_.size()) + " (fitted to another scene or tree)");
     if (grid.log_weight.size() != grid.cell_count() * static_cast<std::size_t>(grid.weights()))
-      throw Error("the visibility grid has " + std::to_string(grid.log_weight.size()) + " weights, not cells x (lanes + 1)");
+      throw Error(at + "the grid has " + std::to_string(grid.log_weight.size()) + " weights, not cells x (lanes + 1)");
     grid_lo_ = grid.lo;
     grid_scale_ = grid.scale();
     grid_cells_ = grid.cells;

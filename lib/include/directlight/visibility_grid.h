@@ -25,6 +25,7 @@
 #include <cstddef>
 #include <cstdint>
 #include <span>
+#include <string>
 #include <vector>
 
 namespace dl {
@@ -46,6 +47,7 @@ struct DL_API VisibilityGrid {
   // Per cell (x fastest, then y, then z), lanes + 1 log-weights, the sun's last; each in
   // [-kMaxLogVisibility, kMaxLogVisibility].
   std::vector<float> log_weight;
+  std::string source;  // the file it was read from, for messages ("" if made in code)
 
   int weights() const { return lanes + 1; }
   std::size_t cell_count() const {
