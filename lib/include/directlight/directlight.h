@@ -13,6 +13,7 @@
 #include <directlight/animation.h>
 #include <directlight/bsdf.h>
 #include <directlight/alpha_model.h>
+#include <directlight/visibility_grid.h>
 #include <directlight/luminaire.h>
 #include <directlight/light_sampler.h>
 #include <directlight/scene.h>
