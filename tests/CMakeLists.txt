@@ -5,7 +5,7 @@ include(GoogleTest)
 set(DL_TESTS alpha_model_test animation_test bsdf_test camera_test direct_lighting_test estimator_test
   import_test light_sampler_test mis_test sampler_test
   luminaire_sampling_test
-  render_test scene_loader_test scene_test)
+  render_test scene_loader_test scene_test visibility_grid_test)
 foreach(name IN LISTS DL_TESTS)
   if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/${name}.cpp)
     add_executable(${name} ${name}.cpp)
@@ -144,6 +144,11 @@ if(TARGET dlfit_fit)
   add_executable(dlfit_test dlfit_test.cpp)
   target_link_libraries(dlfit_test PRIVATE dlfit_fit GTest::gtest_main dl_warnings)
   gtest_discover_tests(dlfit_test TEST_PREFIX "dlfit." DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 300)
+  # The visibility fit on gathered data of a small scene: the library's renderer too.
+  add_executable(visibility_fit_test visibility_fit_test.cpp)
+  target_link_libraries(visibility_fit_test PRIVATE dlfit_fit directlight::directlight GTest::gtest_main dl_warnings)
+  target_compile_definitions(visibility_fit_test PRIVATE DL_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+  gtest_discover_tests(visibility_fit_test TEST_PREFIX "dlfit." DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 300)
 endif()
 if(TEST python.pytest)
   set_property(TEST python.pytest APPEND PROPERTY ENVIRONMENT "DLFIT=$<TARGET_FILE:dlfit>")
