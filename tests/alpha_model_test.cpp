@@ -66,27 +66,7 @@ double luminance(const vec3& c) {
   return 0.2126 * double(c.x) + 0.7152 * double(c.y) + 0.0722 * double(c.z);
 }
 
-// A fresh, empty folder for one test's files.
-fs::path temp_dir(const std::string& name) {
-  const fs::path p = fs::temp_directory_path() / ("dl_alpha_model_test_" + name);
-  fs::remove_all(p);
-  fs::create_directories(p);
-  return p;
-}
-
-// What `f` throws, as a dl::Error's message ("" and a failure if it does not throw one).
-std::string error_of(const std::function<void()>& f) {
-  try {
-    f();
-  } catch (const dl::Error& e) {
-    return e.what();
-  } catch (const std::exception& e) {
-    ADD_FAILURE() << "threw something other than dl::Error: " << e.what();
-    return "";
-  }
-  ADD_FAILURE() << "did not throw";
-  return "";
-}
+fs::path temp_dir(const std::string& name) { return dltest::temp_dir("alpha_model_test", name); }
 
 // --- The significance of this file's statistical comparisons --------------------------------
 
@@ -758,7 +738,7 @@ TEST(LoadAlphaModel, EveryErrorNamesTheFileAndTheParameter) {
   }
   for (const Case& c : cases) {
     const fs::path file = write_file(dir, c.name + ".json", c.text);
-    const std::string message = error_of([&] { dl::load_alpha_model(file.string()); });
+    const std::string message = dltest::error_of([&] { dl::load_alpha_model(file.string()); });
     EXPECT_NE(message.find(file.string()), std::string::npos) << c.name << ": " << message;
     for (const std::string& name : c.names)
       EXPECT_NE(message.find(name), std::string::npos)
@@ -768,18 +748,18 @@ TEST(LoadAlphaModel, EveryErrorNamesTheFileAndTheParameter) {
   // is refused without blocking.
   const std::string long_key(5000, 'k');
   const fs::path long_file = write_file(dir, "long-key.json", params_json("{\"" + long_key + "\": 1}"));
-  const std::string long_message = error_of([&] { dl::load_alpha_model(long_file.string()); });
+  const std::string long_message = dltest::error_of([&] { dl::load_alpha_model(long_file.string()); });
   EXPECT_LT(long_message.size(), 600u) << long_message.substr(0, 600);
   EXPECT_NE(long_message.find("kkk..."), std::string::npos) << long_message.substr(0, 600);
   const fs::path twice = write_file(dir, "twice.json", R"({"parameters": {}, "parameters": {}})");
-  EXPECT_NE(error_of([&] { dl::load_alpha_model(twice.string()); }).find("parameters"), std::string::npos);
+  EXPECT_NE(dltest::error_of([&] { dl::load_alpha_model(twice.string()); }).find("parameters"), std::string::npos);
   const fs::path fifo = dir / "fifo.json";
   ASSERT_EQ(::mkfifo(fifo.c_str(), 0600), 0);
-  EXPECT_NE(error_of([&] { dl::load_alpha_model(fifo.string()); }).find("FIFO"), std::string::npos);
+  EXPECT_NE(dltest::error_of([&] { dl::load_alpha_model(fifo.string()); }).find("FIFO"), std::string::npos);
   const fs::path missing = dir / "nowhere.json";
-  const std::string message = error_of([&] { dl::load_alpha_model(missing.string()); });
+  const std::string message = dltest::error_of([&] { dl::load_alpha_model(missing.string()); });
   EXPECT_NE(message.find(missing.string()), std::string::npos) << message;
-  const std::string folder = error_of([&] { dl::load_alpha_model(dir.string()); });
+  const std::string folder = dltest::error_of([&] { dl::load_alpha_model(dir.string()); });
   EXPECT_NE(folder.find(dir.string()), std::string::npos) << folder;
   fs::remove_all(dir);
 }
@@ -1029,18 +1009,18 @@ TEST(ReferenceFile, TheWriterRefusesWhatItCannotWrite) {
   dl::ReferenceData none;
   none.samples = 1;
   const std::string a = (dir / "none.dlref").string();
-  EXPECT_NE(error_of([&] { dl::write_reference_data(a, none); }).find(a), std::string::npos);
+  EXPECT_NE(dltest::error_of([&] { dl::write_reference_data(a, none); }).find(a), std::string::npos);
   dl::ReferenceData short_entries = hand_built();
   short_entries.entries.pop_back();
   const std::string b = (dir / "short.dlref").string();
-  EXPECT_NE(error_of([&] { dl::write_reference_data(b, short_entries); }).find(b),
+  EXPECT_NE(dltest::error_of([&] { dl::write_reference_data(b, short_entries); }).find(b),
             std::string::npos);
   dl::ReferenceData bad_hash = hand_built();
   bad_hash.scene_hash = "2F0E";  // not 16 lowercase hex digits
   const std::string h = (dir / "hash.dlref").string();
-  EXPECT_NE(error_of([&] { dl::write_reference_data(h, bad_hash); }).find("scene hash"), std::string::npos);
+  EXPECT_NE(dltest::error_of([&] { dl::write_reference_data(h, bad_hash); }).find("scene hash"), std::string::npos);
   const std::string c = (dir / "no" / "such" / "folder.dlref").string();
-  EXPECT_NE(error_of([&] { dl::write_reference_data(c, hand_built()); }).find(c),
+  EXPECT_NE(dltest::error_of([&] { dl::write_reference_data(c, hand_built()); }).find(c),
             std::string::npos);
   EXPECT_EQ(std::distance(fs::directory_iterator(dir), fs::directory_iterator()), 0)
       << "a file or a temporary file was left";
@@ -1185,7 +1165,7 @@ TEST(ReferenceFile, TheReaderRefusesEveryDefectNamingTheFileAndWhatIsWrong) {
     ASSERT_NE(edited, bytes) << c.name;
     const fs::path file = dir / (c.name + ".dlref");
     write_bytes(file, edited);
-    const std::string message = error_of([&] { dl::read_reference_data(file.string()); });
+    const std::string message = dltest::error_of([&] { dl::read_reference_data(file.string()); });
     EXPECT_NE(message.find(file.string()), std::string::npos) << c.name << ": " << message;
     for (const std::string& name : c.names)
       EXPECT_NE(message.find(name), std::string::npos)
@@ -1202,11 +1182,11 @@ TEST(ReferenceFile, TheReaderRefusesEveryDefectNamingTheFileAndWhatIsWrong) {
     EXPECT_EQ(d.entries[1].features.value[dl::kFeatureEstimate], -1.0f);
   }
   const fs::path missing = dir / "nowhere.dlref";
-  EXPECT_NE(error_of([&] { dl::read_reference_data(missing.string()); }).find(missing.string()),
+  EXPECT_NE(dltest::error_of([&] { dl::read_reference_data(missing.string()); }).find(missing.string()),
             std::string::npos);
   const fs::path folder = dir / "folder.dlref";
   fs::create_directory(folder);
-  EXPECT_NE(error_of([&] { dl::read_reference_data(folder.string()); }).find(folder.string()),
+  EXPECT_NE(dltest::error_of([&] { dl::read_reference_data(folder.string()); }).find(folder.string()),
             std::string::npos);
   fs::remove_all(dir);
 }

@@ -139,7 +139,6 @@ void check_distribution(const dl::Scene& scene, const std::vector<std::pair<vec3
   const dl::LightSet& lights = scene.lights();
   const dl::Material glossy{"glossy", vec3(0.5f), vec3(0.3f), 20.0f};
   const dl::PhongBsdf glossy_bsdf(glossy);
-  std::vector<float> pmf(lights.size());
   for (bool exclude_sun : {false, true})
     for (AlphaStrategy s : kStrategies) {
       const auto sampler = dl::create_light_sampler(lights, sampler_options(s, exclude_sun));
@@ -148,29 +147,7 @@ void check_distribution(const dl::Scene& scene, const std::vector<std::pair<vec3
       for (std::size_t k = 0; k < points.size(); ++k) {
         const auto& [x, n] = points[k];
         const dl::LightSampleContext ctx = context(x, n, k % 2 ? &glossy_bsdf : nullptr);
-        sampler->pmfs(ctx, pmf);
-        double sum = 0;
-        for (float p : pmf) {
-          ASSERT_TRUE(std::isfinite(p) && p >= 0.0f && p <= 1.0f) << what;
-          sum += double(p);
-        }
-        dl::Rng rng(17, k);
-        bool any = false;
-        for (int j = 0; j < 32; ++j) {
-          const auto chosen = sampler->sample(ctx, rng.uniform());
-          if (!chosen) continue;
-          any = true;
-          ASSERT_LT(chosen->index, lights.size()) << what;
-          ASSERT_GT(chosen->p, 0.0f) << what;
-          const float again = sampler->pmf(ctx, chosen->index);
-          ASSERT_NEAR(chosen->p, again, 2e-6f * again) << what << ", luminaire " << chosen->index;
-          ASSERT_EQ(again, pmf[chosen->index]) << what;
-        }
-        if (any) {
-          ASSERT_NEAR(sum, 1.0, 2e-5) << what << ", point " << k;
-        } else {
-          ASSERT_EQ(sum, 0.0) << what << ", point " << k << ": nothing sampled, pmfs sum to " << sum;
-        }
+        dltest::expect_choice_is_the_pmf(*sampler, ctx, lights.size(), k, 32, what + ", point " + std::to_string(k));
       }
     }
 }

@@ -4,6 +4,8 @@
 // Pearson's chi-square test.
 
 #include <directlight/bsdf.h>
+#include <directlight/error.h>
+#include <directlight/light_sampler.h>
 #include <directlight/camera.h>
 #include <directlight/direct_lighting.h>
 #include <directlight/rng.h>
@@ -15,14 +17,42 @@
 
 #include <glm/glm.hpp>
 
+#include <gtest/gtest.h>
+
 #include <algorithm>
 #include <cmath>
+#include <exception>
 #include <filesystem>
+#include <functional>
 #include <string>
 #include <utility>
 #include <vector>
 
 namespace dltest {
+
+// A fresh, empty folder for one test's files: dl_SUITE_NAME in the temporary folder (the suite in
+// the name, since ctest runs the suites' programs side by side).
+inline std::filesystem::path temp_dir(const std::string& suite, const std::string& name) {
+  const std::filesystem::path p = std::filesystem::temp_directory_path() / ("dl_" + suite + "_" + name);
+  std::filesystem::remove_all(p);
+  std::filesystem::create_directories(p);
+  return p;
+}
+
+// What `f` throws, as a dl::Error's message ("" and a failure if it throws nothing or something
+// else).
+inline std::string error_of(const std::function<void()>& f) {
+  try {
+    f();
+  } catch (const dl::Error& e) {
+    return e.what();
+  } catch (const std::exception& e) {
+    ADD_FAILURE() << "threw something other than dl::Error: " << e.what();
+    return "";
+  }
+  ADD_FAILURE() << "did not throw";
+  return "";
+}
 
 // A shading point that reflects by the library's PhongBsdf of a material (which must outlive it),
 // holding the Bsdf itself: not copyable, since the point refers to its own member.
@@ -148,6 +178,39 @@ inline double chi_square_p_value(const std::vector<double>& observed, const std:
   if (dof) *dof = k;
   if (k < 1) return 1.0;
   return boost::math::gamma_q(0.5 * k, 0.5 * chi2);
+}
+
+
+// At one shading point: the sampler's pmfs are probabilities summing to 1 (0 if nothing can be
+// chosen), and each of `draws` choices (numbers from Rng(17, stream)) is a valid luminaire whose
+// probability is its pmf, asked again and from pmfs().
+inline void expect_choice_is_the_pmf(const dl::LightSampler& sampler, const dl::LightSampleContext& ctx,
+                                     std::size_t lights, std::uint64_t stream, int draws,
+                                     const std::string& what) {
+  std::vector<float> pmf(lights);
+  sampler.pmfs(ctx, pmf);
+  double sum = 0;
+  for (float p : pmf) {
+    ASSERT_TRUE(std::isfinite(p) && p >= 0.0f && p <= 1.0f) << what;
+    sum += double(p);
+  }
+  dl::Rng rng(17, stream);
+  bool any = false;
+  for (int j = 0; j < draws; ++j) {
+    const auto chosen = sampler.sample(ctx, rng.uniform());
+    if (!chosen) continue;
+    any = true;
+    ASSERT_LT(chosen->index, lights) << what;
+    ASSERT_GT(chosen->p, 0.0f) << what;
+    const float again = sampler.pmf(ctx, chosen->index);
+    ASSERT_NEAR(chosen->p, again, 2e-6f * again) << what << ", luminaire " << chosen->index;
+    ASSERT_EQ(again, pmf[chosen->index]) << what;
+  }
+  if (any) {
+    ASSERT_NEAR(sum, 1.0, 2e-5) << what;
+  } else {
+    ASSERT_EQ(sum, 0.0) << what << ": nothing sampled, pmfs sum to " << sum;
+  }
 }
 
 }  // namespace dltest

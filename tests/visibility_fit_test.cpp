@@ -60,16 +60,6 @@ const Fitted& wall_fit() {
   return f;
 }
 
-std::string error_of(const std::function<void()>& f) {
-  try {
-    f();
-  } catch (const dl::Error& e) {
-    return e.what();
-  }
-  ADD_FAILURE() << "did not throw dl::Error";
-  return "";
-}
-
 // --- 1. The fit learns the wall ------------------------------------------------------------------
 
 TEST(VisibilityFit, LearnsTheWall) {
@@ -188,19 +178,19 @@ TEST(VisibilityFit, RefusesDataWithoutPositionsOrOfAnotherTree) {
   dl::ReferenceData old = f.data[0];
   old.has_positions = false;
   const std::vector<dl::ReferenceData> v2{old};
-  EXPECT_NE(error_of([&] { dlfit::fit_visibility(v2); }).find("positions"), std::string::npos);
+  EXPECT_NE(dltest::error_of([&] { dlfit::fit_visibility(v2); }).find("positions"), std::string::npos);
   dl::ReferenceData no_tree = f.data[0];
   no_tree.lane_of.clear();
-  EXPECT_NE(error_of([&] { dlfit::fit_visibility(std::vector<dl::ReferenceData>{no_tree}); }).find("tree"),
+  EXPECT_NE(dltest::error_of([&] { dlfit::fit_visibility(std::vector<dl::ReferenceData>{no_tree}); }).find("tree"),
             std::string::npos);
   const std::vector<dl::ReferenceData> mixed{f.data[0], gather(*f.scene, 3, 64, 4)};
-  EXPECT_NE(error_of([&] { dlfit::fit_visibility(mixed); }).find("another light tree"), std::string::npos);
+  EXPECT_NE(dltest::error_of([&] { dlfit::fit_visibility(mixed); }).find("another light tree"), std::string::npos);
   dl::VisibilityGrid other = f.result.grid;
   other.tree_leaf_size = 4;
-  EXPECT_NE(error_of([&] { dlfit::evaluate_visibility(f.data, other); }).find("not the data's"), std::string::npos);
+  EXPECT_NE(dltest::error_of([&] { dlfit::evaluate_visibility(f.data, other); }).find("not the data's"), std::string::npos);
   dl::ReferenceData dark = f.data[0];
   for (dl::ReferenceEntry& e : dark.entries) e.m1 = e.m2 = 0.0;
-  EXPECT_NE(error_of([&] { dlfit::fit_visibility(std::vector<dl::ReferenceData>{dark}); }).find("nothing to fit"),
+  EXPECT_NE(dltest::error_of([&] { dlfit::fit_visibility(std::vector<dl::ReferenceData>{dark}); }).find("nothing to fit"),
             std::string::npos);
 }
 
@@ -209,7 +199,7 @@ TEST(VisibilityFit, StopRequestEndsTheFit) {
   dlfit::VisibilityFitOptions o;
   o.threads = 2;
   o.stop = [] { return true; };
-  EXPECT_EQ(error_of([&] { dlfit::fit_visibility(f.data, o); }), "the fit was stopped");
+  EXPECT_EQ(dltest::error_of([&] { dlfit::fit_visibility(f.data, o); }), "the fit was stopped");
 }
 
 }  // namespace

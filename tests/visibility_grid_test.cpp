@@ -38,22 +38,7 @@ namespace fs = std::filesystem;
 using dl::AlphaStrategy;
 using glm::vec3;
 
-fs::path temp_dir(const std::string& name) {
-  const fs::path p = fs::temp_directory_path() / ("dl_visibility_grid_test_" + name);
-  fs::remove_all(p);
-  fs::create_directories(p);
-  return p;
-}
-
-std::string error_of(const std::function<void()>& f) {
-  try {
-    f();
-  } catch (const dl::Error& e) {
-    return e.what();
-  }
-  ADD_FAILURE() << "did not throw dl::Error";
-  return "";
-}
+fs::path temp_dir(const std::string& name) { return dltest::temp_dir("visibility_grid_test", name); }
 
 // The tree's weighted lanes in this light set (as the sampler numbers them).
 int lanes_of(const dl::LightSet& lights, bool exclude_sun) {
@@ -124,30 +109,11 @@ TEST(TreeTimesVisibility, PmfsAreADistributionAndSampleReturnsThePmf) {
     for (bool exclude_sun : {false, true}) {
       const auto sampler = dl::create_light_sampler(
           lights, fitted(random_grid(lights, exclude_sun, lo, hi, 6.0, 11), exclude_sun));
-      std::vector<float> pmf(lights.size());
-      for (std::size_t k = 0; k < points.size(); ++k) {
+          for (std::size_t k = 0; k < points.size(); ++k) {
         const auto& [x, n] = points[k];
         const std::string what = named.name + (exclude_sun ? ", sun+union" : ", union") + ", point " + std::to_string(k);
         const dl::LightSampleContext ctx = context(x, n, k % 2 ? &glossy_bsdf : nullptr);
-        sampler->pmfs(ctx, pmf);
-        double sum = 0;
-        for (float p : pmf) {
-          ASSERT_TRUE(std::isfinite(p) && p >= 0.0f && p <= 1.0f) << what;
-          sum += double(p);
-        }
-        dl::Rng rng(17, k);
-        bool any = false;
-        for (int j = 0; j < 16; ++j) {
-          const auto chosen = sampler->sample(ctx, rng.uniform());
-          if (!chosen) continue;
-          any = true;
-          ASSERT_NEAR(chosen->p, pmf[chosen->index], 2e-6f * pmf[chosen->index]) << what;
-        }
-        if (any) {
-          ASSERT_NEAR(sum, 1.0, 2e-5) << what;
-        } else {
-          ASSERT_EQ(sum, 0.0) << what;
-        }
+        dltest::expect_choice_is_the_pmf(*sampler, ctx, lights.size(), k, 16, what);
       }
     }
   }
@@ -440,7 +406,7 @@ TEST(LoadAlphaModel, EveryMalformedGridIsRefusedNamingTheFile) {
   for (const Case& c : cases) {
     const fs::path file = dir / (c.name + ".json");
     std::ofstream(file) << c.text;
-    const std::string message = error_of([&] { dl::load_alpha_model(file.string()); });
+    const std::string message = dltest::error_of([&] { dl::load_alpha_model(file.string()); });
     EXPECT_NE(message.find(file.string()), std::string::npos) << c.name << ": " << message;
     EXPECT_NE(message.find("visibility"), std::string::npos) << c.name << ": " << message;
     EXPECT_NE(message.find(c.expected), std::string::npos) << c.name << ": " << message;
@@ -454,7 +420,7 @@ TEST(TreeTimesVisibility, AGridOfAnotherTreeIsRefused) {
   auto grid = random_grid(scene.lights(), false, vec3(-1.0f), vec3(1.0f), 1.0, 2);
   grid->lanes -= 1;
   grid->log_weight.resize(grid->cell_count() * std::size_t(grid->weights()));
-  const std::string message = error_of([&] { dl::create_light_sampler(scene.lights(), fitted(grid, false)); });
+  const std::string message = dltest::error_of([&] { dl::create_light_sampler(scene.lights(), fitted(grid, false)); });
   EXPECT_NE(message.find("lanes"), std::string::npos) << message;
 }
 

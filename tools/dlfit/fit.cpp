@@ -1,4 +1,5 @@
 #include "fit.h"
+#include "solve.h"
 
 #include <directlight/error.h>
 
@@ -7,7 +8,6 @@
 #include <algorithm>
 #include <cmath>
 #include <memory>
-#include <thread>
 #include <vector>
 
 namespace dlfit {
@@ -231,42 +231,14 @@ FitResult fit(std::span<const dl::ReferenceData> data, const FitOptions& options
   solver.trust_region_strategy_type = ceres::LEVENBERG_MARQUARDT;
   solver.linear_solver_type = ceres::DENSE_QR;
   solver.max_num_iterations = std::max(1, options.max_iterations);
-  solver.num_threads = options.threads > 0
-                           ? options.threads
-                           : std::max(1, static_cast<int>(std::thread::hardware_concurrency()));
+  solver.num_threads = dlfit::solver_threads(options.threads);
   // Stop when a step lowers the cost by less than 1e-9 of it. Ceres' 1e-6 stops some real fits
   // early (sunroom: after 5 steps, 0.3% above the minimum); below 1e-9, Levenberg-Marquardt
   // mostly crawls along a nearly flat valley (power, distance and solid angle are almost
   // collinear), 2-4x the steps for < 1e-7 of the objective. Bounds: Ceres' projected line
   // search (its default) follows each step.
   solver.function_tolerance = 1e-9;
-  solver.logging_type = ceres::SILENT;
-  solver.minimizer_progress_to_stdout = false;
-  // A stop request ends the solve between iterations (an exception must not unwind through Ceres).
-  struct StopCallback : ceres::IterationCallback {
-    const std::function<bool()>& stop;
-    explicit StopCallback(const std::function<bool()>& s) : stop(s) {}
-    ceres::CallbackReturnType operator()(const ceres::IterationSummary&) override {
-      return stop && stop() ? ceres::SOLVER_ABORT : ceres::SOLVER_CONTINUE;
-    }
-  } stop_callback(options.stop);
-  solver.callbacks.push_back(&stop_callback);
-  ceres::Solver::Summary summary;
-  ceres::Solve(solver, &problem, &summary);
-  if (options.stop && options.stop()) throw dl::Error("the fit was stopped");
-
-  result.summary = summary.BriefReport();
-  result.termination = ceres::TerminationTypeToString(summary.termination_type);
-  result.message = summary.message;
-  // Steps taken, successful or not: Ceres' list of iterations starts with the start point.
-  result.iterations = std::max(0, static_cast<int>(summary.iterations.size()) - 1);
-  result.seconds = summary.total_time_in_seconds;
-  result.initial_cost = summary.initial_cost;
-  result.final_cost = summary.final_cost;
-  result.cost_scale = scale;
-  result.successful = summary.IsSolutionUsable();
-  if (!result.successful)
-    throw dl::Error("the solver found no usable solution (" + result.termination + "): " + summary.message);
+  dlfit::solve(solver, problem, options.stop, scale, result);
 
   result.after = evaluate(p, theta);
   if (!std::isfinite(result.after.objective))

@@ -1,5 +1,7 @@
 #include "visibility_fit.h"
 
+#include "solve.h"
+
 #include <directlight/error.h>
 
 #include <ceres/ceres.h>
@@ -8,7 +10,6 @@
 #include <cmath>
 #include <limits>
 #include <memory>
-#include <thread>
 #include <vector>
 
 namespace dlfit {
@@ -295,38 +296,13 @@ VisibilityFitResult fit_visibility(std::span<const dl::ReferenceData> data, cons
   // neighbours' only.
   solver.linear_solver_type = ceres::SPARSE_NORMAL_CHOLESKY;
   solver.max_num_iterations = std::max(1, options.max_iterations);
-  solver.num_threads = options.threads > 0 ? options.threads
-                                           : std::max(1, static_cast<int>(std::thread::hardware_concurrency()));
+  solver.num_threads = dlfit::solver_threads(options.threads);
   solver.function_tolerance = 1e-7;
   // The projected line search that Ceres adds for bounds, by bisection: it then needs the cost
   // alone at its trial points, not the Jacobian (cubic interpolation evaluated it 3 times per
   // step; the fits end at the same objective).
   solver.line_search_interpolation_type = ceres::BISECTION;
-  solver.logging_type = ceres::SILENT;
-  solver.minimizer_progress_to_stdout = false;
-  struct StopCallback : ceres::IterationCallback {
-    const std::function<bool()>& stop;
-    explicit StopCallback(const std::function<bool()>& s) : stop(s) {}
-    ceres::CallbackReturnType operator()(const ceres::IterationSummary&) override {
-      return stop && stop() ? ceres::SOLVER_ABORT : ceres::SOLVER_CONTINUE;
-    }
-  } stop_callback(options.stop);
-  solver.callbacks.push_back(&stop_callback);
-  ceres::Solver::Summary summary;
-  ceres::Solve(solver, &problem, &summary);
-  if (options.stop && options.stop()) throw dl::Error("the fit was stopped");
-
-  result.summary = summary.BriefReport();
-  result.termination = ceres::TerminationTypeToString(summary.termination_type);
-  result.message = summary.message;
-  result.iterations = std::max(0, static_cast<int>(summary.iterations.size()) - 1);
-  result.seconds = summary.total_time_in_seconds;
-  result.initial_cost = summary.initial_cost;
-  result.final_cost = summary.final_cost;
-  result.cost_scale = scale_cost;
-  result.successful = summary.IsSolutionUsable();
-  if (!result.successful)
-    throw dl::Error("the solver found no usable solution (" + result.termination + "): " + summary.message);
+  dlfit::solve(solver, problem, options.stop, scale_cost, result);
 
   // The weights as dlrender reads them (floats), evaluated as such.
   for (std::size_t j = 0; j < w.size(); ++j) {
