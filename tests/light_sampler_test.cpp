@@ -30,6 +30,7 @@ using dl::AlphaStrategy;
 using dl::EstimatorMode;
 using dltest::paper_scene;
 using dltest::surface_points;
+using dltest::context;
 using glm::vec3;
 
 constexpr AlphaStrategy kStrategies[] = {AlphaStrategy::Uniform, AlphaStrategy::Power,
@@ -44,15 +45,6 @@ dl::LightSamplerOptions sampler_options(AlphaStrategy s, bool exclude_sun,
   o.model = dl::AlphaModel{{0.6, 0.4, -1.5, 0.8, 1.2, 0.5, 2.0, 0.02}};
   o.tree_leaf_size = leaf;
   return o;
-}
-
-dl::LightSampleContext context(const vec3& p, const vec3& n, const dl::Bsdf* f) {
-  dl::LightSampleContext ctx;
-  ctx.p = p;
-  ctx.n = n;
-  ctx.wo = n;
-  ctx.bsdf = f;
-  return ctx;
 }
 
 // A 4 x 2 x 4 room (floor y = 0, open at z = +2) whose ceiling holds a grid of nx x nz small

@@ -181,6 +181,16 @@ inline double chi_square_p_value(const std::vector<double>& observed, const std:
 }
 
 
+// A light sampler's context at x with normal n, seen along n, reflecting by f (null: Lambertian).
+inline dl::LightSampleContext context(const glm::vec3& x, const glm::vec3& n, const dl::Bsdf* f) {
+  dl::LightSampleContext ctx;
+  ctx.p = x;
+  ctx.n = n;
+  ctx.wo = n;
+  ctx.bsdf = f;
+  return ctx;
+}
+
 // At one shading point: the sampler's pmfs are probabilities summing to 1 (0 if nothing can be
 // chosen), and each of `draws` choices (numbers from Rng(17, stream)) is a valid luminaire whose
 // probability is its pmf, asked again and from pmfs().

@@ -36,6 +36,7 @@ namespace {
 
 namespace fs = std::filesystem;
 using dl::AlphaStrategy;
+using dltest::context;
 using glm::vec3;
 
 fs::path temp_dir(const std::string& name) { return dltest::temp_dir("visibility_grid_test", name); }
@@ -71,15 +72,6 @@ dl::LightSamplerOptions fitted(std::shared_ptr<const dl::VisibilityGrid> grid, b
   o.exclude_sun = exclude_sun;
   o.model.visibility = std::move(grid);
   return o;
-}
-
-dl::LightSampleContext context(const vec3& p, const vec3& n, const dl::Bsdf* f) {
-  dl::LightSampleContext ctx;
-  ctx.p = p;
-  ctx.n = n;
-  ctx.wo = n;
-  ctx.bsdf = f;
-  return ctx;
 }
 
 struct Named {
