@@ -48,10 +48,11 @@ dl::LuminaireFeatures random_features(std::mt19937_64& rng, const Synthetic& s, 
   return f;
 }
 
-// Records whose second moments are c_r alpha_i(theta*)^2: the minimizer of sum m2 / alpha over
-// the simplex is alpha proportional to sqrt(m2), so theta* is the objective's global minimum.
+// Records whose counted second moments (dlfit::counted_moment at `spp`) are c_r alpha_i(theta*)^2:
+// the minimizer of sum m / alpha over the simplex is alpha proportional to sqrt(m), so theta* is
+// the objective's global minimum.
 std::vector<ReferenceData> synthetic(const AlphaModel& truth, const Synthetic& s, std::uint64_t seed,
-                                     int lights_per_file = 12) {
+                                     int lights_per_file = 12, int spp = 1) {
   std::mt19937_64 rng(seed);
   std::uniform_real_distribution<double> unit(0.0, 1.0);
   ReferenceData d;
@@ -74,8 +75,9 @@ std::vector<ReferenceData> synthetic(const AlphaModel& truth, const Synthetic& s
       ReferenceEntry e;
       e.features = f[i];
       if (f[i].contributes) {
-        e.m2 = c * alpha[i] * alpha[i];
-        e.m1 = std::sqrt(e.m2) * unit(rng);
+        const double counted = c * alpha[i] * alpha[i];
+        e.m1 = std::sqrt(counted) * unit(rng);
+        e.m2 = counted + (1.0 - dlfit::choice_variance_share(spp)) * e.m1 * e.m1;
       }
       d.entries.push_back(e);
     }
@@ -89,10 +91,16 @@ AlphaModel truth_model() {
   return m;
 }
 
-dlfit::FitOptions with_threads(int threads) {
+// Independent samples (the plain second moment) unless a test says otherwise.
+dlfit::FitOptions with_threads(int threads, int spp = 1) {
   dlfit::FitOptions o;
   o.threads = threads;
+  o.spp = spp;
   return o;
+}
+
+double independent_objective(const std::vector<ReferenceData>& data, const AlphaModel& model) {
+  return dlfit::objective(data, model, dlfit::Weighting::Absolute, 1);
 }
 
 std::string parameter_table(const AlphaModel& want, const AlphaModel& got) {
@@ -113,8 +121,27 @@ TEST(FitTest, RecoversKnownParameters) {
         << dl::kParameterNames[k] << "\n" << parameter_table(truth, r.model) << r.summary;
   EXPECT_LE(r.after.objective, r.before.objective);
   // At theta* the objective is its lower bound sum_r (sum_i sqrt(m2_i))^2 = sum_r c_r.
-  EXPECT_NEAR(r.after.objective, dlfit::objective(data, truth), 1e-9 * r.after.objective);
+  EXPECT_NEAR(r.after.objective, independent_objective(data, truth), 1e-9 * r.after.objective);
   for (bool h : r.held) EXPECT_FALSE(h);
+}
+
+// With strata (--spp 64) the objective counts m2 - (1 - 3/64) m1^2: records built so that this is
+// c alpha(theta*)^2 give back theta*, and the same records fitted as independent samples do not.
+TEST(FitTest, RecoversKnownParametersOfTheStratifiedObjective) {
+  const AlphaModel truth = truth_model();
+  const auto data = synthetic(truth, Synthetic{}, 7, 12, 64);
+  const dlfit::FitResult r = dlfit::fit(data, with_threads(2, 64));
+  EXPECT_TRUE(r.successful) << r.summary;
+  for (std::size_t k = 0; k < dl::kParameterCount; ++k)
+    EXPECT_NEAR(r.model.theta[k], truth.theta[k], 1e-4)
+        << dl::kParameterNames[k] << "\n" << parameter_table(truth, r.model) << r.summary;
+  EXPECT_NEAR(r.after.objective, dlfit::objective(data, truth, dlfit::Weighting::Absolute, 64),
+              1e-9 * r.after.objective);
+  const dlfit::FitResult independent = dlfit::fit(data, with_threads(2, 1));
+  double off = 0.0;
+  for (std::size_t k = 0; k < dl::kParameterCount; ++k)
+    off = std::max(off, std::abs(independent.model.theta[k] - truth.theta[k]));
+  EXPECT_GT(off, 1e-2) << parameter_table(truth, independent.model);
 }
 
 // The objective and the predicted variance by hand, for theta = estimate-like: exp(log(f/mean))
@@ -140,35 +167,43 @@ TEST(FitTest, ObjectiveAtTheStartIsTheDirectSum) {
     }
   }
   const AlphaModel start;  // estimate 1, floor 0.1
-  double want = 0.0, variance = 0.0;
-  for (int r = 0; r < 2; ++r) {
-    double total = 0.0, mean = 0.0;
-    int n = 0;
-    for (int i = 0; i < 3; ++i)
-      if (contributes[r][i]) total += estimate[r][i], ++n;
-    double second = 0.0;
-    for (int i = 0; i < 3; ++i) {
-      if (!contributes[r][i] || m2[r][i] == 0.0) continue;
-      second += m2[r][i] / (0.9 * estimate[r][i] / total + 0.1 / n);
-      mean += m1[r][i];
+  for (int spp : {1, 2, 3, 4, 16, 1 << 24}) {
+    SCOPED_TRACE("spp " + std::to_string(spp));
+    // The choice's share of the variance: all of it up to 3 samples, then 3 / spp.
+    const double s = spp <= 3 ? 1.0 : 3.0 / spp;
+    EXPECT_DOUBLE_EQ(dlfit::choice_variance_share(spp), s);
+    double want = 0.0, variance = 0.0;
+    for (int r = 0; r < 2; ++r) {
+      double total = 0.0, mean = 0.0;
+      int n = 0;
+      for (int i = 0; i < 3; ++i)
+        if (contributes[r][i]) total += estimate[r][i], ++n;
+      double second = 0.0;
+      for (int i = 0; i < 3; ++i) {
+        if (!contributes[r][i] || m2[r][i] == 0.0) continue;
+        second += (m2[r][i] - (1.0 - s) * m1[r][i] * m1[r][i]) / (0.9 * estimate[r][i] / total + 0.1 / n);
+        mean += m1[r][i];
+      }
+      want += second;
+      variance += second - s * mean * mean;
     }
-    want += second;
-    variance += second - mean * mean;
-  }
-  const std::vector<ReferenceData> data = {d};
-  // The library keeps g_ik in float: agreement to its rounding.
-  const dlfit::Evaluation e = dlfit::evaluate(data, start);
-  EXPECT_NEAR(e.objective, want, 1e-6 * want);
-  EXPECT_NEAR(e.predicted_variance, variance / 2.0, 1e-6 * want);
-  EXPECT_EQ(e.records, 2u);
-  EXPECT_EQ(e.fitted_records, 2u);
-  EXPECT_EQ(e.terms, 4u);
+    const std::vector<ReferenceData> data = {d};
+    // The library keeps g_ik in float: agreement to its rounding.
+    const dlfit::Evaluation e = dlfit::evaluate(data, start, dlfit::Weighting::Absolute, spp);
+    EXPECT_NEAR(e.objective, want, 1e-6 * want);
+    EXPECT_NEAR(e.predicted_variance, variance / 2.0, 1e-6 * want);
+    EXPECT_EQ(e.records, 2u);
+    EXPECT_EQ(e.fitted_records, 2u);
+    EXPECT_EQ(e.terms, 4u);
 
-  const dlfit::FitResult r = dlfit::fit(data);
-  EXPECT_DOUBLE_EQ(r.before.objective, e.objective);
-  EXPECT_LE(r.after.objective, r.before.objective);
-  // Uniform: alpha = 1/N.
-  EXPECT_NEAR(r.objective_uniform, (1.0 + 2.0) * 3 + (0.5 + 3.0) * 2, 1e-12);
+    const dlfit::FitResult r = dlfit::fit(data, with_threads(0, spp));
+    EXPECT_DOUBLE_EQ(r.before.objective, e.objective);
+    EXPECT_LE(r.after.objective, r.before.objective);
+    // Uniform: alpha = 1/N.
+    const double c = 1.0 - s;
+    EXPECT_NEAR(r.objective_uniform,
+                (1.0 - c * 0.25 + 2.0 - c * 1.0) * 3 + (0.5 - c * 0.0625 + 3.0 - c * 0.5625) * 2, 1e-12);
+  }
 }
 
 TEST(FitTest, RecordsWithoutSecondMomentAreIgnored) {
@@ -215,7 +250,7 @@ TEST(FitTest, ParametersWithoutDataStayPut) {
   s.sun_share = 0.0;
   s.missing_feature = dl::kFeatureSolidAngle;  // and no luminaire has a solid angle
   auto data = synthetic(truth, s, 5);
-  dlfit::FitOptions options;
+  dlfit::FitOptions options = with_threads(0);
   options.start.theta[dl::kParameterSun] = 3.0;
   options.start.theta[dl::kFeatureSolidAngle] = 0.25;
   const dlfit::FitResult r = dlfit::fit(data, options);
@@ -244,7 +279,7 @@ TEST(FitTest, OneLuminairePerRecordMovesNothing) {
     d.entries.push_back(ReferenceEntry{});  // cannot contribute
   }
   const std::vector<ReferenceData> data = {d};
-  const dlfit::FitResult r = dlfit::fit(data);
+  const dlfit::FitResult r = dlfit::fit(data, with_threads(0));
   for (std::size_t k = 0; k < dl::kParameterCount; ++k) {
     EXPECT_TRUE(r.held[k]) << dl::kParameterNames[k];
     EXPECT_EQ(r.model.theta[k], AlphaModel{}.theta[k]) << dl::kParameterNames[k];
@@ -310,9 +345,9 @@ TEST(FitTest, PoolsFilesOfDifferentLightCounts) {
   const auto small = synthetic(truth, a, 21, 4);
   const auto large = synthetic(truth, b, 22, 12);
   const std::vector<ReferenceData> data = {small[0], large[0]};
-  const dlfit::FitResult r = dlfit::fit(data);
+  const dlfit::FitResult r = dlfit::fit(data, with_threads(0));
   EXPECT_EQ(r.before.records, 800u);
-  EXPECT_NEAR(r.before.objective, dlfit::objective(small, AlphaModel{}) + dlfit::objective(large, AlphaModel{}),
+  EXPECT_NEAR(r.before.objective, independent_objective(small, AlphaModel{}) + independent_objective(large, AlphaModel{}),
               1e-9 * r.before.objective);
   for (std::size_t k = 0; k < dl::kParameterCount; ++k)
     EXPECT_NEAR(r.model.theta[k], truth.theta[k], 1e-4) << parameter_table(truth, r.model);

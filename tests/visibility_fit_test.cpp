@@ -173,6 +173,24 @@ TEST(VisibilityFit, ZeroWeightsEvaluateAsTheStart) {
   EXPECT_NE(rel.objective, e.objective);
 }
 
+// --spp weighs the choice's part of the second moment by s = min(1, 3 / spp): the objective and
+// the predicted variance are affine in s, the same at 1, 2 and 3 samples (s = 1), and lower with
+// strata (the choice's part, sum m1^2 / alpha - (sum m1)^2, is not negative).
+TEST(VisibilityFit, StrataWeighTheChoiceLess) {
+  const Fitted& f = wall_fit();
+  auto at = [&](int spp) { return dlfit::evaluate_visibility(f.data, f.result.grid, dlfit::Weighting::Absolute, spp); };
+  const dlfit::Evaluation e1 = at(1), e16 = at(16), e64 = at(64);
+  EXPECT_EQ(at(3).objective, e1.objective);
+  EXPECT_EQ(at(2).predicted_variance, e1.predicted_variance);
+  EXPECT_LT(e64.objective, e16.objective);
+  EXPECT_LT(e16.objective, e1.objective);
+  EXPECT_LT(e16.predicted_variance, e1.predicted_variance);
+  const double t = (1.0 - 3.0 / 16) / (1.0 - 3.0 / 64);
+  EXPECT_NEAR(e16.objective - e1.objective, t * (e64.objective - e1.objective), 1e-9 * e1.objective);
+  EXPECT_NEAR(e16.predicted_variance - e1.predicted_variance, t * (e64.predicted_variance - e1.predicted_variance),
+              1e-9 * e1.predicted_variance);
+}
+
 TEST(VisibilityFit, RefusesDataWithoutPositionsOrOfAnotherTree) {
   const Fitted& f = wall_fit();
   dl::ReferenceData old = f.data[0];

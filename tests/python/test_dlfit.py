@@ -113,15 +113,19 @@ def family_alphas(record: list[Entry], theta: dict[str, float]) -> list[float]:
     return [0.0 if v is None else (1 - floor) * math.exp(v - top) / total + floor / n for v in s]
 
 
-def objective(records: list[list[Entry]], theta: dict[str, float], relative: bool = False) -> float:
-    """The documented objective; relative: each record's terms over (sum of m1)^2 + 0.01."""
+def objective(records: list[list[Entry]], theta: dict[str, float], relative: bool = False,
+              spp: int = 16) -> float:
+    """The documented objective at --spp ``spp`` (dlfit's default 16): the sum of
+    (m2 - (1 - s) m1^2) / alpha, s = min(1, 3 / spp); relative: each record's terms over
+    (sum of m1)^2 + 0.01."""
+    s = min(1.0, 3.0 / spp)
     total = 0.0
     for record in records:
         alpha = family_alphas(record, theta)
         weight = 1.0
         if relative:
             weight = 1.0 / (sum(e[2] for e in record if e[0] & CONTRIBUTES) ** 2 + 0.01)
-        total += weight * sum(e[3] / a for e, a in zip(record, alpha)
+        total += weight * sum((e[3] - (1.0 - s) * e[2] ** 2) / a for e, a in zip(record, alpha)
                               if e[0] & CONTRIBUTES and e[3] > 0)
     return total
 
@@ -187,6 +191,8 @@ BAD_COMMAND_LINES = {
     "hold-empty-name": (["{data}", "-o", "{out}", "--hold", "power,"], ["--hold", "''"]),
     "output-is-a-folder": (["{data}", "-o", "{folder}"], ["-o", "folder"]),
     "objective-unknown": (["{data}", "-o", "{out}", "--objective", "rms"], ["--objective", "rms"]),
+    "spp-zero": (["{data}", "-o", "{out}", "--spp", "0"], ["--spp", "0"]),
+    "spp-word": (["{data}", "-o", "{out}", "--spp", "many"], ["--spp", "many"]),
     "hold-with-evaluate": (["{data}", "--evaluate", "{out}", "--hold", "power"],
                            ["--hold", "--evaluate"]),
 }
@@ -393,6 +399,27 @@ def test_relative_objective(dlfit, valid, tmp_path):
     assert evaluation["objective"] == pytest.approx(params["objective_after"], rel=1e-12)
     absolute = json.loads(ok(run(dlfit, data, "--evaluate", out)).stdout)
     assert absolute["objective"] == pytest.approx(objective(records, params["parameters"]), rel=1e-5)
+
+
+def test_spp_weighs_the_choice(dlfit, valid, tmp_path):
+    """--spp N: the objective counts m2 - (1 - min(1, 3/N)) m1^2, in the fit and in --evaluate,
+    and says so; --spp 1 (and 2, 3) is the plain second moment."""
+    data, records = valid
+    objectives = {}
+    for spp in (1, 3, 64):
+        out = tmp_path / f"params{spp}.json"
+        ok(run(dlfit, data, "-o", out, "--spp", spp, "-q"))
+        params = json.loads(out.read_text())
+        assert params["objective_spp"] == spp
+        assert params["objective_before"] == pytest.approx(objective(records, START, spp=spp), rel=1e-6)
+        assert params["objective_after"] == pytest.approx(
+            objective(records, params["parameters"], spp=spp), rel=1e-5)
+        evaluation = json.loads(ok(run(dlfit, data, "--evaluate", out, "--spp", spp)).stdout)
+        assert evaluation["objective_spp"] == spp
+        assert evaluation["objective"] == pytest.approx(params["objective_after"], rel=1e-12)
+        objectives[spp] = params["objective_before"]
+    assert objectives[3] == objectives[1]
+    assert objectives[64] < objectives[1]
 
 
 def test_data_of_different_settings_is_refused(dlfit, valid, tmp_path):

@@ -17,7 +17,7 @@ namespace {
 
 struct Term {
   std::size_t index;  // the luminaire among its record's contributing ones
-  double m2;          // > 0
+  double m2;          // > 0: counted_moment(m1, m2, spp)
 };
 
 struct Record {
@@ -32,13 +32,15 @@ struct Pool {
   std::vector<dl::LogFeatures> logs;  // parallel to features
   std::vector<Term> terms;
   std::vector<Record> records;  // those with at least one term
+  double choice_share = 1.0;    // choice_variance_share(spp)
   std::size_t total_records = 0;
 };
 
 // Luminaires that cannot contribute have alpha = 0 and no moments: they are dropped. Those that
 // contribute with m2 = 0 stay, since they still take their share of alpha.
-Pool pool(std::span<const dl::ReferenceData> data, Weighting weighting) {
+Pool pool(std::span<const dl::ReferenceData> data, Weighting weighting, int spp) {
   Pool p;
+  p.choice_share = choice_variance_share(spp);
   struct Offsets {
     std::size_t f0, nf, t0, nt;
     double m1;
@@ -50,7 +52,7 @@ Pool pool(std::span<const dl::ReferenceData> data, Weighting weighting) {
       Offsets o{p.features.size(), 0, p.terms.size(), 0, 0.0};
       for (const dl::ReferenceEntry& e : d.record(r)) {
         if (!e.features.contributes) continue;
-        if (e.m2 > 0.0) p.terms.push_back({o.nf, e.m2});
+        if (e.m2 > 0.0) p.terms.push_back({o.nf, counted_moment(e.m1, e.m2, spp)});
         o.m1 += e.m1;
         p.features.push_back(e.features);
         ++o.nf;
@@ -94,7 +96,7 @@ Evaluation evaluate(const Pool& p, const double* theta) {
     double second = 0.0;
     for (const Term& t : r.terms) second += t.m2 / alpha[t.index];
     e.objective += second;
-    variance += second - r.m1 * r.m1;
+    variance += second - p.choice_share * r.m1 * r.m1;
   }
   if (!p.records.empty()) e.predicted_variance = variance / static_cast<double>(p.records.size());
   return e;
@@ -168,17 +170,17 @@ std::string family_formula() {
 }
 
 Evaluation evaluate(std::span<const dl::ReferenceData> data, const dl::AlphaModel& model,
-                    Weighting weighting) {
-  return evaluate(pool(data, weighting), model.theta.data());
+                    Weighting weighting, int spp) {
+  return evaluate(pool(data, weighting, spp), model.theta.data());
 }
 
 double objective(std::span<const dl::ReferenceData> data, const dl::AlphaModel& model,
-                 Weighting weighting) {
-  return evaluate(data, model, weighting).objective;
+                 Weighting weighting, int spp) {
+  return evaluate(data, model, weighting, spp).objective;
 }
 
 FitResult fit(std::span<const dl::ReferenceData> data, const FitOptions& options) {
-  const Pool p = pool(data, options.weighting);
+  const Pool p = pool(data, options.weighting, options.spp);
   if (p.total_records == 0) throw dl::Error("no records");
   if (p.terms.empty()) throw dl::Error("nothing to fit: every luminaire's second moment is 0");
 

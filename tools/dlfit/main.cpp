@@ -94,7 +94,7 @@ int run(int argc, char** argv) {
   std::vector<std::string> files;
   std::string output, evaluate_file, max_iterations_text = "200", threads_text = "0", hold_text;
   std::string weighting_text = "absolute", family_text = "auto", grid_text = std::to_string(dlfit::kDefaultGridCells);
-  std::string smoothness_text = "0.001";
+  std::string smoothness_text = "0.001", spp_text = std::to_string(dlfit::kDefaultSpp);
   bool quiet = false;
   app.add_option("data", files, "Reference data files (.dlref); their records are pooled")
       ->required()
@@ -120,6 +120,12 @@ int run(int argc, char** argv) {
                  "by (its mean^2 + 0.01) (relMSE: dim points count as much as bright ones)")
       ->capture_default_str()
       ->type_name("NAME");
+  app.add_option("--spp", spp_text,
+                 "Samples per pixel of the renders the fit is for, 1 to 16777216: dlrender's Sobol "
+                 "sampler stratifies the luminaire choice over them, so the fit weighs the choice's "
+                 "variance by min(1, 3 / spp); 1 for --sampler independent")
+      ->capture_default_str()
+      ->type_name("INT");
   app.add_option("--family", family_text,
                  "visibility: the light tree times a learned visibility per grid cell (O(log N) to "
                  "render; needs version 3 data); features: the six-feature softmax (O(N)); auto: "
@@ -145,6 +151,7 @@ int run(int argc, char** argv) {
   dlfit::FitOptions options;
   options.max_iterations = parse_number("--max-iterations", max_iterations_text, 1, 100000);
   options.threads = parse_number("--threads", threads_text, 0, 1024);
+  options.spp = parse_number("--spp", spp_text, 1, 1 << 24);
   if (app.count("--hold")) {
     std::size_t begin = 0;
     while (begin <= hold_text.size()) {
@@ -181,6 +188,7 @@ int run(int argc, char** argv) {
   visibility_options.max_iterations = options.max_iterations;
   visibility_options.threads = options.threads;
   visibility_options.weighting = options.weighting;
+  visibility_options.spp = options.spp;
   if (family_text == "visibility" && app.count("--hold"))
     fail("--hold: only with --family features (the visibility family has no such parameters)", 2);
   if (family_text == "features" && (app.count("--grid") || app.count("--smoothness")))
@@ -266,14 +274,15 @@ int run(int argc, char** argv) {
   if (evaluating) {
     dlfit::Evaluation e;
     try {
-      e = evaluated.visibility ? dlfit::evaluate_visibility(data, *evaluated.visibility, options.weighting)
-                               : dlfit::evaluate(data, evaluated, options.weighting);
+      e = evaluated.visibility ? dlfit::evaluate_visibility(data, *evaluated.visibility, options.weighting, options.spp)
+                               : dlfit::evaluate(data, evaluated, options.weighting, options.spp);
     } catch (const dl::Error& error) {
       fail("--evaluate: " + evaluate_file + ": " + error.what());
     }
     check_evaluation(e);
     const nlohmann::json j = {{"objective", e.objective},
                               {"objective_weighting", weighting_text},
+                              {"objective_spp", options.spp},
                               {"predicted_variance", e.predicted_variance},
                               {"records", e.records},
                               {"fitted_records", e.fitted_records},
@@ -317,6 +326,7 @@ int run(int argc, char** argv) {
         {"family", dlfit::visibility_formula()},
         {"visibility", visibility_json(v.grid)},
         {"objective_weighting", weighting_text},
+        {"objective_spp", options.spp},
         {"objective_before", v.before.objective},
         {"objective_after", v.after.objective},
         {"predicted_variance_before", v.before.predicted_variance},
@@ -378,6 +388,7 @@ int run(int argc, char** argv) {
       {"family", dlfit::family_formula()},
       {"parameters", parameters_json(r.model)},
       {"objective_weighting", weighting_text},
+      {"objective_spp", options.spp},
       {"objective_before", r.before.objective},
       {"objective_after", r.after.objective},
       {"predicted_variance_before", r.before.predicted_variance},

@@ -19,7 +19,8 @@ namespace {
 
 struct Term {
   int lane;   // -1: the sun
-  double m2;  // > 0: sum of m2_i / tree_below_i over the lane's luminaires (the sun: its m2)
+  double m2;  // > 0: sum of counted_moment(m1_i, m2_i, spp) / tree_below_i over the lane's
+              // luminaires (the sun: its counted moment)
 };
 
 struct Record {
@@ -34,6 +35,7 @@ struct Pool {
   std::vector<std::int32_t> parent;  // the lanes' parents
   std::vector<Term> terms;
   std::vector<Record> records;  // those with at least one term
+  double choice_share = 1.0;    // choice_variance_share(spp)
   std::size_t total_records = 0, entry_terms = 0, dropped = 0;
 };
 
@@ -50,8 +52,9 @@ void check_usable(std::span<const dl::ReferenceData> data) {
 
 // The records' terms, grouped by lane; `cell_of` gives each record's cell.
 template <typename CellOf>
-Pool pool(std::span<const dl::ReferenceData> data, Weighting weighting, CellOf&& cell_of) {
+Pool pool(std::span<const dl::ReferenceData> data, Weighting weighting, int spp, CellOf&& cell_of) {
   Pool p;
+  p.choice_share = choice_variance_share(spp);
   p.parent = data[0].lane_parent;
   const std::size_t lanes = p.parent.size();
   struct Offsets {
@@ -81,7 +84,8 @@ Pool pool(std::span<const dl::ReferenceData> data, Weighting weighting, CellOf&&
           ++p.dropped;
           continue;
         }
-        sums[e.features.is_sun ? lanes : std::size_t(lane)] += e.features.is_sun ? e.m2 : e.m2 / double(e.tree_below);
+        const double m2 = counted_moment(e.m1, e.m2, spp);
+        sums[e.features.is_sun ? lanes : std::size_t(lane)] += e.features.is_sun ? m2 : m2 / double(e.tree_below);
         ++terms;
       }
       if (terms == 0) continue;
@@ -124,7 +128,7 @@ Evaluation evaluate(const Pool& p, const std::vector<double>& weights, std::size
     double second = 0.0;
     for (std::size_t j = 0; j < r.terms.size(); ++j) second += r.terms[j].m2 / alpha[j];
     e.objective += second;
-    variance += second - r.m1 * r.m1;
+    variance += second - p.choice_share * r.m1 * r.m1;
   }
   if (!p.records.empty()) e.predicted_variance = variance / static_cast<double>(p.records.size());
   return e;
@@ -218,7 +222,7 @@ std::string visibility_formula() {
 }
 
 Evaluation evaluate_visibility(std::span<const dl::ReferenceData> data, const dl::VisibilityGrid& grid,
-                               Weighting weighting) {
+                               Weighting weighting, int spp) {
   check_usable(data);
   if (grid.lanes != static_cast<int>(data[0].lanes()) ||
       grid.tree_leaf_size != static_cast<int>(data[0].tree_leaf_size))
@@ -227,7 +231,7 @@ Evaluation evaluate_visibility(std::span<const dl::ReferenceData> data, const dl
                     std::to_string(data[0].lanes()) + " lanes, leaf size " +
                     std::to_string(data[0].tree_leaf_size) + ")");
   const glm::vec3 scale = grid.scale();
-  const Pool p = pool(data, weighting, [&](const glm::vec3& x) { return dl::VisibilityGrid::cell(x, grid.lo, scale, grid.cells); });
+  const Pool p = pool(data, weighting, spp, [&](const glm::vec3& x) { return dl::VisibilityGrid::cell(x, grid.lo, scale, grid.cells); });
   const std::vector<double> w(grid.log_weight.begin(), grid.log_weight.end());
   return evaluate(p, w, static_cast<std::size_t>(grid.weights()));
 }
@@ -238,7 +242,7 @@ VisibilityFitResult fit_visibility(std::span<const dl::ReferenceData> data, cons
   result.grid = make_grid(data, std::clamp(options.grid, 1, dl::kMaxGridCells));
   dl::VisibilityGrid& grid = result.grid;
   const glm::vec3 scale = grid.scale();
-  const Pool p = pool(data, options.weighting,
+  const Pool p = pool(data, options.weighting, options.spp,
                       [&](const glm::vec3& x) { return dl::VisibilityGrid::cell(x, grid.lo, scale, grid.cells); });
   if (p.total_records == 0) throw dl::Error("no records");
   if (p.records.empty()) throw dl::Error("nothing to fit: every luminaire's second moment is 0");

@@ -3,13 +3,14 @@
 // log-weights w[cell][lane] (dl::VisibilityGrid) that minimizes, over reference records of
 // version 3 (each with its shading point's position and the light tree's terms there),
 //
-//   objective(w) = sum_r sum_i m2_ri / alpha_ri(w)
+//   objective(w) = sum_r sum_i (m2_ri - (1 - s) m1_ri^2) / alpha_ri(w)
 //                  + smoothness * mean over neighbouring cells (a, b) of sum_l (w_al - w_bl)^2
 //
 // with alpha_ri(w) = reach_lane(i)(w) * tree_below_i (dl::visibility_reach), the data term
-// scaled to 1 at w = 0 (the tree's own choice, the start). Ceres solves it as least squares:
+// scaled to 1 at w = 0 (the tree's own choice, the start), s = choice_variance_share(spp) as in
+// fit.h (the strata of dlrender's Sobol sampler). Ceres solves it as least squares:
 // per record one residual block on its cell's weights with r = sqrt(M_l / reach_l), M_l the
-// record's sum of m2_i / tree_below_i over the luminaires below lane l (and the sun's m2 over its
+// record's sum of (m2_i - (1 - s) m1_i^2) / tree_below_i over the luminaires below lane l (and the sun's m2 over its
 // share), plus one linear block per neighbouring pair of cells and a faint pull of every weight
 // towards 0 (so that weights no record moves stay at 0).
 
@@ -32,6 +33,7 @@ struct VisibilityFitOptions {
   int grid = kDefaultGridCells;  // cells along the box's longest axis, in [1, dl::kMaxGridCells];
                                  // the other axes in proportion (at least 1)
   double smoothness = kDefaultSmoothness;  // >= 0
+  int spp = kDefaultSpp;  // as FitOptions::spp
   int max_iterations = 200;
   int threads = 0;  // 0: all cores
   Weighting weighting = Weighting::Absolute;
@@ -67,7 +69,7 @@ VisibilityFitResult fit_visibility(std::span<const dl::ReferenceData> data,
 // The grid on the data (the data term only). Throws dl::Error when the data is unusable or the
 // grid's lanes are not the data's.
 Evaluation evaluate_visibility(std::span<const dl::ReferenceData> data, const dl::VisibilityGrid& grid,
-                               Weighting weighting = Weighting::Absolute);
+                               Weighting weighting = Weighting::Absolute, int spp = kDefaultSpp);
 
 // The family as one line, for params.json.
 std::string visibility_formula();
