@@ -1,26 +1,33 @@
 #!/usr/bin/env python3
-"""`--alpha fitted:` (tree x visibility, dlfit's defaults) against dlrender's default `--alpha
-tree`, at equal render time, on held-out seeds (issue 14 item 3; docs/alpha_fitting.md).
+"""`--alpha fitted:` (tree x visibility, dlfit's defaults) against dlrender's default alpha (`tree`,
+in the same mode) and against dlrender's defaults (no flags: `--mode auto --alpha tree`, which is
+per-light on cornell32 and sun+union on sunroom), at equal render time, on held-out seeds (issue
+14 item 3; docs/alpha_fitting.md).
 
 For each scene (cornell32 judged by MSE with dlfit's default --objective absolute; sunroom by
-relative MSE with --objective relative), in `--mode union`, --resolution 128x128, 2 threads,
-reflected light only (--no-emitted):
+relative MSE with --objective relative), --resolution 128x128, 2 threads, reflected light only
+(--no-emitted, as dlbatch fit validates):
 
-  1. reference data: dlrender --reference-data at seed 0 (4096 pixels, 64 samples each);
-  2. the fit: dlfit with its defaults (tree x visibility) and, for comparison, --family features
-     (the six-feature softmax); dlfit's wall time;
-  3. a per-light reference at --ref-spp (seed 1000003) with its --variance-out;
-  4. --repeats renders of each method at --spp on held-out seeds 11, 12, ... (never the data's),
-     interleaved so that load changes fall on every method alike; dlrender's render_seconds.
+  1. reference data: dlrender --reference-data at seed 0 (4096 pixels, 64 samples each), in each
+     --fit-modes mode (union; sunroom also sun+union, dlrender's auto there);
+  2. the fit: dlfit with its defaults (tree x visibility, --spp 16) on it; dlfit's wall time;
+  3. a per-light reference at --ref-spp with independent samples (seed 1000003) and its
+     --variance-out (exact for independent samples);
+  4. at each --spp, --repeats renders of the defaults, of `--alpha tree` and of the fit in each
+     fit mode, on held-out seeds 11, 12, ... (never the data's), interleaved so that load changes
+     fall on every method alike; dlrender's render_seconds.
 
   MSE         mean over pixels and channels of (image - reference)^2, minus the reference's own
               mean variance (an unbiased estimate of the MSE against the exact image)
-  relMSE      the same of (image - reference)^2 / (reference^2 + 0.01), over pixels and channels (as dlbatch)
-  efficiency  1 / (error x median render seconds); the table's ratios are each method's over
-              the tree's (above 1: more efficient than the default)
-  median      the median over pixels of the luminance's squared error (dlbatch fit's third
-              measure: what the typical pixel does; the means are dominated by a few pixels)
-  cost        median render seconds x threads / camera rays: ns per sample, all of it
+  relMSE      the same of (image - reference)^2 / (reference^2 + 0.01) (as dlbatch)
+  efficiency  1 / (error x median render seconds), each method's over `--alpha tree`'s in the
+              same mode ("vs tree") and over the defaults' ("vs default"); above 1: more
+              efficient. Its range: each seed's error over the baseline's mean error
+  cost        median render seconds over the same mode's tree
+
+  sunroom's relMSE is split in two: the pixels the sun reaches (a 256 spp render of the scene
+  with its lamps off, any sun light, dilated by one pixel: the stripe and its penumbra) and the
+  rest of the room.
 
   --fit-records N also times dlfit on N records of cornell32 (reference data at 8 samples per
   luminaire: the fit's time does not depend on them).
@@ -45,7 +52,7 @@ sys.dont_write_bytecode = True
 sys.path.insert(0, str(ROOT / "bench"))
 import light_scaling as ls  # noqa: E402  (its EXR reader)
 
-SCENES = {"cornell32": "absolute", "sunroom": "relative"}
+SCENES = {"cornell32": ("absolute", ["union"]), "sunroom": ("relative", ["union", "sun+union"])}
 REF_SEED = 1000003
 
 
@@ -56,7 +63,7 @@ def run(command: list[Any]) -> subprocess.CompletedProcess:
     return result
 
 
-def render(a: argparse.Namespace, scene: Path, flags: list[str], spp: int, seed: int, out: Path,
+def render(a: argparse.Namespace, scene: Path, flags: list[Any], spp: int, seed: int, out: Path,
            variance: Path | None = None) -> float:
     stats = out.with_suffix(".stats.json")
     command = [a.dlrender, scene, "--resolution", a.resolution, "--threads", a.threads,
@@ -68,69 +75,85 @@ def render(a: argparse.Namespace, scene: Path, flags: list[str], spp: int, seed:
     return float(json.loads(stats.read_text())[0]["render_seconds"])
 
 
-def errors(image: Any, ref: Any, ref_var: Any) -> tuple[float, float, float]:
+def sun_mask(a: argparse.Namespace, scene: Path, work: Path) -> Any:
+    """The pixels the sun reaches, dilated by one: the scene with its lamps off, 256 spp."""
+    import numpy as np
+
+    text = json.loads(scene.read_text())
+    for shape in text.get("shapes", []):
+        if "emission" in shape:
+            shape["emission"] = [0, 0, 0]
+    dark = work / f"{scene.stem}.sun_only.json"
+    dark.write_text(json.dumps(text))
+    out = work / f"{scene.stem}.sun_only.exr"
+    render(a, dark, [], 256, 7, out)
+    lit = ls.read_exr(out).mean(axis=2) > 1e-6
+    mask = lit.copy()
+    for dy in (-1, 0, 1):
+        for dx in (-1, 0, 1):
+            mask |= np.roll(np.roll(lit, dy, 0), dx, 1)
+    return mask
+
+
+def errors(image: Any, ref: Any, ref_var: Any, mask: Any) -> dict[str, float]:
     import numpy as np
 
     d2 = (image - ref) ** 2
-    mse = float(np.mean(d2) - np.mean(ref_var))
-    rel = float(np.mean((d2 - ref_var) / (ref ** 2 + 0.01)))  # dlbatch.image_compare's offset
-    lum = np.array([0.2126, 0.7152, 0.0722])
-    median = float(np.median(((image - ref) @ lum) ** 2))
-    return mse, rel, median
+    rel = ((d2 - ref_var) / (ref ** 2 + 0.01)).mean(axis=2)  # dlbatch.image_compare's offset
+    out = {"mse": float(np.mean(d2) - np.mean(ref_var)), "rel_mse": float(rel.mean())}
+    if mask is not None:  # each part's share of the whole image's relMSE
+        out["rel_mse_sunlit"] = float(rel[mask].sum() / rel.size)
+        out["rel_mse_rest"] = float(rel[~mask].sum() / rel.size)
+    return out
 
 
-def scene_run(a: argparse.Namespace, name: str, objective: str, work: Path) -> dict[str, Any]:
+def scene_run(a: argparse.Namespace, name: str, work: Path) -> dict[str, Any]:
+    objective, fit_modes = SCENES[name]
     scene = ROOT / "scenes" / f"{name}.json"
-    data = work / f"{name}.dlref"
-    run([a.dlrender, scene, "--mode", "union", "--resolution", a.resolution, "--threads", a.threads,
-         "--reference-data", data, "--seed", 0, "-q"])
+    methods: dict[str, list[Any]] = {"default": []}
+    tree_of: dict[str, str] = {"default": "default"}
     fits: dict[str, dict[str, Any]] = {}
-    for family in ("visibility", "features"):
-        params = work / f"{name}.{family}.json"
+    for mode in fit_modes:
+        data, params = work / f"{name}.{mode}.dlref", work / f"{name}.{mode}.json"
+        run([a.dlrender, scene, "--mode", mode, "--resolution", a.resolution, "--threads", a.threads,
+             "--reference-data", data, "--seed", 0, "-q"])
         started = time.monotonic()
-        flags = ["--objective", objective] + ([] if family == "visibility" else ["--family", "features"])
-        run([a.dlfit, data, "-o", params, "--threads", a.threads, "-q", *flags])
+        run([a.dlfit, data, "-o", params, "--threads", a.threads, "-q", "--objective", objective])
         fitted = json.loads(params.read_text())
-        fits[family] = {"params": params, "seconds": time.monotonic() - started,
-                        "predicted_variance_before": fitted["predicted_variance_before"],
-                        "predicted_variance_after": fitted["predicted_variance_after"]}
+        fits[mode] = {"seconds": time.monotonic() - started,
+                      "predicted_variance_before": fitted["predicted_variance_before"],
+                      "predicted_variance_after": fitted["predicted_variance_after"]}
+        methods[f"tree ({mode})"] = ["--mode", mode, "--alpha", "tree"]
+        methods[f"fitted ({mode})"] = ["--mode", mode, "--alpha", f"fitted:{params}"]
+        tree_of[f"tree ({mode})"] = tree_of[f"fitted ({mode})"] = f"tree ({mode})"
     ref, ref_var = work / f"{name}.ref.exr", work / f"{name}.ref.var.exr"
-    ref_seconds = render(a, scene, ["--mode", "per-light"], a.ref_spp, REF_SEED, ref, ref_var)
+    ref_seconds = render(a, scene, ["--mode", "per-light", "--sampler", "independent"], a.ref_spp,
+                         REF_SEED, ref, ref_var)
     reference, reference_var = ls.read_exr(ref), ls.read_exr(ref_var)
-    methods = {"tree": ["--mode", "union", "--alpha", "tree"],
-               "fitted (visibility)": ["--mode", "union", "--alpha", f"fitted:{fits['visibility']['params']}"],
-               "fitted (features)": ["--mode", "union", "--alpha", f"fitted:{fits['features']['params']}"]}
-    measured: dict[str, dict[str, list[float]]] = {m: {"seconds": [], "mse": [], "rel": [], "median": []}
-                                                   for m in methods}
-    for r in range(a.repeats):
-        for method, flags in methods.items():
-            out = work / f"{name}.{method.split()[0]}{len(method)}.{r}.exr"
-            seconds = render(a, scene, flags, a.spp, 11 + r, out)
-            mse, rel, median = errors(ls.read_exr(out), reference, reference_var)
-            measured[method]["median"].append(median)
-            measured[method]["seconds"].append(seconds)
-            measured[method]["mse"].append(mse)
-            measured[method]["rel"].append(rel)
-    w, h = (int(v) for v in a.resolution.split("x"))
-    samples = w * h * a.spp
-    rows: dict[str, dict[str, float]] = {}
-    for method, m in measured.items():
-        t = statistics.median(m["seconds"])
-        rows[method] = {"seconds": t, "ns_per_sample": t * int(a.threads) / samples * 1e9,
-                        "mse": statistics.mean(m["mse"]), "rel_mse": statistics.mean(m["rel"]),
-                        "median_error": statistics.mean(m["median"]),
-                        "mse_sd": statistics.stdev(m["mse"]) if len(m["mse"]) > 1 else 0.0,
-                        "rel_mse_sd": statistics.stdev(m["rel"]) if len(m["rel"]) > 1 else 0.0}
-    tree = rows["tree"]
-    for row in rows.values():
-        row["efficiency_vs_tree_mse"] = (tree["mse"] * tree["seconds"]) / (row["mse"] * row["seconds"])
-        row["efficiency_vs_tree_rel_mse"] = (tree["rel_mse"] * tree["seconds"]) / (row["rel_mse"] * row["seconds"])
-        row["efficiency_vs_tree_median"] = (tree["median_error"] * tree["seconds"]) / (row["median_error"] * row["seconds"])
-        row["cost_vs_tree"] = row["seconds"] / tree["seconds"]
+    mask = sun_mask(a, scene, work) if name == "sunroom" else None
+    rows: dict[int, dict[str, dict[str, Any]]] = {}
+    for spp in a.spp:
+        measured: dict[str, list[tuple[float, dict[str, float]]]] = {m: [] for m in methods}
+        for r in range(a.repeats):
+            for method, flags in methods.items():
+                out = work / f"{name}.{len(method)}.{spp}.{r}.exr"
+                seconds = render(a, scene, flags, spp, 11 + r, out)
+                measured[method].append((seconds, errors(ls.read_exr(out), reference, reference_var, mask)))
+        row: dict[str, dict[str, Any]] = {}
+        for method, m in measured.items():
+            t = statistics.median(s for s, _ in m)
+            row[method] = {"seconds": t, **{k: statistics.mean(e[k] for _, e in m) for k in m[0][1]},
+                           "per_seed": [e for _, e in m]}
+        key = "mse" if objective == "absolute" else "rel_mse"
+        for method, r_ in row.items():
+            for name, base in (("tree", row[tree_of[method]]), ("default", row["default"])):
+                r_[f"cost_vs_{name}"] = r_["seconds"] / base["seconds"]
+                r_[f"efficiency_vs_{name}"] = (base[key] * base["seconds"]) / (r_[key] * r_["seconds"])
+                per = [(base[key] * base["seconds"]) / (e[key] * r_["seconds"]) for e in r_["per_seed"]]
+                r_[f"efficiency_vs_{name}_range"] = [min(per), max(per)]
+        rows[spp] = row
     return {"scene": name, "objective": objective, "judged_by": "MSE" if objective == "absolute" else "relMSE",
-            "reference": {"spp": a.ref_spp, "seconds": ref_seconds},
-            "fits": {k: {kk: (str(vv) if isinstance(vv, Path) else vv) for kk, vv in v.items()} for k, v in fits.items()},
-            "methods": rows}
+            "reference": {"spp": a.ref_spp, "seconds": ref_seconds}, "fits": fits, "spp": rows}
 
 
 def fit_timing(a: argparse.Namespace, records: int, work: Path) -> dict[str, Any]:
@@ -138,15 +161,12 @@ def fit_timing(a: argparse.Namespace, records: int, work: Path) -> dict[str, Any
     data = work / "many.dlref"
     run([a.dlrender, scene, "--mode", "union", "--resolution", a.resolution, "--threads", a.threads,
          "--reference-data", data, "--reference-pixels", records, "--reference-samples", 8, "-q"])
-    out = {}
-    for family in ("visibility", "features"):
-        started = time.monotonic()
-        run([a.dlfit, data, "-o", work / f"many.{family}.json", "--threads", a.threads, "-q", "--family", family])
-        fitted = json.loads((work / f"many.{family}.json").read_text())
-        out[family] = {"seconds": time.monotonic() - started, "records": fitted["data"]["records"],
-                       "fitted_records": fitted["data"]["fitted_records"], "terms": fitted["data"]["terms"],
-                       "solver_seconds": fitted["solver"]["seconds"], "iterations": fitted["solver"]["iterations"]}
-    return out
+    started = time.monotonic()
+    run([a.dlfit, data, "-o", work / "many.json", "--threads", a.threads, "-q"])
+    fitted = json.loads((work / "many.json").read_text())
+    return {"seconds": time.monotonic() - started, "records": fitted["data"]["records"],
+            "fitted_records": fitted["data"]["fitted_records"], "terms": fitted["data"]["terms"],
+            "solver_seconds": fitted["solver"]["seconds"], "iterations": fitted["solver"]["iterations"]}
 
 
 def main() -> int:
@@ -155,9 +175,9 @@ def main() -> int:
     p.add_argument("--dlfit", default=str(ROOT / "build/release/tools/dlfit"))
     p.add_argument("--resolution", default="128x128")
     p.add_argument("--threads", default="2")
-    p.add_argument("--spp", type=int, default=32)
-    p.add_argument("--ref-spp", type=int, default=512)
-    p.add_argument("--repeats", type=int, default=3)
+    p.add_argument("--spp", type=lambda s: [int(x) for x in s.split(",")], default=[4, 16, 64])
+    p.add_argument("--ref-spp", type=int, default=2048)
+    p.add_argument("--repeats", type=int, default=5)
     p.add_argument("--scenes", default=",".join(SCENES))
     p.add_argument("--fit-records", type=int, default=0)
     p.add_argument("--json")
@@ -166,25 +186,26 @@ def main() -> int:
     with tempfile.TemporaryDirectory(prefix="visibility_efficiency_") as tmp:
         work = Path(tmp)
         for name in a.scenes.split(","):
-            r = scene_run(a, name, SCENES[name], work)
+            r = scene_run(a, name, work)
             results["scenes"].append(r)
-            key = "efficiency_vs_tree_mse" if r["judged_by"] == "MSE" else "efficiency_vs_tree_rel_mse"
             print(f"{name} (judged by {r['judged_by']}, --objective {r['objective']}):")
-            for family, f in r["fits"].items():
-                print(f"  fit {family}: {f['seconds']:.2f} s, predicted variance {f['predicted_variance_before']:.4g}"
-                      f" -> {f['predicted_variance_after']:.4g}")
-            for method, row in r["methods"].items():
-                print(f"  {method:20s} {row['seconds']:.3f} s ({row['ns_per_sample']:.0f} ns/sample, "
-                      f"{row['cost_vs_tree']:.2f}x tree), MSE {row['mse']:.4g} +- {row['mse_sd']:.2g}, "
-                      f"relMSE {row['rel_mse']:.4g} +- {row['rel_mse_sd']:.2g}, efficiency vs tree "
-                      f"{row[key]:.2f}x ({r['judged_by']}); by MSE {row['efficiency_vs_tree_mse']:.2f}x, "
-                      f"relMSE {row['efficiency_vs_tree_rel_mse']:.2f}x, median pixel error "
-                      f"{row['efficiency_vs_tree_median']:.2f}x")
+            for mode, f in r["fits"].items():
+                print(f"  fit in {mode}: {f['seconds']:.2f} s, predicted variance "
+                      f"{f['predicted_variance_before']:.4g} -> {f['predicted_variance_after']:.4g}")
+            for spp, row in r["spp"].items():
+                for method, m in row.items():
+                    parts = (f", relMSE sunlit {m['rel_mse_sunlit']:.3g} + rest {m['rel_mse_rest']:.3g}"
+                             if "rel_mse_sunlit" in m else "")
+                    versus = "; ".join(
+                        f"vs {name} {m[f'efficiency_vs_{name}']:.2f}x "
+                        f"({m[f'efficiency_vs_{name}_range'][0]:.2f}-{m[f'efficiency_vs_{name}_range'][1]:.2f})"
+                        for name in ("tree", "default"))
+                    print(f"  {spp:4d} spp {method:18s} {m['seconds']:.3f} s ({m['cost_vs_tree']:.2f}x tree), "
+                          f"MSE {m['mse']:.4g}, relMSE {m['rel_mse']:.4g}{parts}; efficiency {versus}")
         if a.fit_records:
-            results["fit_timing"] = fit_timing(a, a.fit_records, work)
-            for family, t in results["fit_timing"].items():
-                print(f"fit of {t['records']} records ({t['fitted_records']} with light, {t['terms']} "
-                      f"point-luminaire terms), {family}: {t['seconds']:.2f} s wall, {t['iterations']} iterations")
+            t = results["fit_timing"] = fit_timing(a, a.fit_records, work)
+            print(f"fit of {t['records']} records ({t['fitted_records']} with light, {t['terms']} "
+                  f"point-luminaire terms): {t['seconds']:.2f} s wall, {t['iterations']} iterations")
     if a.json:
         Path(a.json).write_text(json.dumps(results, indent=2) + "\n")
     return 0
