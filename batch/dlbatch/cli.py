@@ -37,12 +37,16 @@ _MANAGED_FLAGS = {
 _FIT_MANAGED_FLAGS = {
     **_MANAGED_FLAGS,
     "--spp": "--spp-list and --ground-truth-spp", "--seed": "--seed",
-    "--mode": "--mode", "--alpha": "(none: dlbatch fit compares estimate with fitted)",
+    "--mode": "--mode and --baseline",
+    "--alpha": "--baseline (dlbatch fit compares a baseline with --alpha fitted:PARAMS)",
     "--resolution": "--resolution", "--reference-data": "--workdir",
     "--reference-pixels": "--reference-pixels", "--reference-samples": "--reference-samples",
     "--variance-out": "(none: the ground truth's is in the work folder)",
     "--skip-existing": "(none: dlbatch fit renders everything afresh)",
 }
+# dlbatch fit --baseline: "default" is dlrender with neither --mode nor --alpha; the others are
+# dlrender's alpha strategies but fitted, at dlbatch fit's --mode.
+_BASELINES = ("default", "tree", "estimate", "power", "uniform", "center")
 _IMAGE_EXTENSIONS = {".exr", ".png", ".jpg", ".jpeg", ".tif", ".tiff"}
 _MAX_SPP = 1 << 24  # dlrender's --spp limit
 _CONNECT_TIMEOUT = 10.0  # seconds to reach a --scheduler
@@ -84,16 +88,19 @@ Everything after '--' goes to every dlrender run, e.g. -- --shadow-rays 2 --tria
 The phases (1 and 3 on the cluster, with the same options as dlbatch render):
   1. reference data: dlrender --reference-data WORKDIR/reference/ref.####.dlref of --frames,
      at --seed
-  2. the fit: dlfit on those files, writing -o (on this machine)
+  2. the fit: dlfit --family FAMILY --spp S on those files, writing -o (on this machine); S is
+     the largest of --spp-list, or 1 with -- --sampler independent
   3. validation: per frame of --validation-frames, a per-light ground truth at
      --ground-truth-spp (seed + 1), held-out reference data (seed + 2) and, for each spp of
-     --spp-list, the union with --alpha estimate and with --alpha fitted:PARAMS at each of
-     --validation-seeds seeds (seed + 2, seed + 3, ...: held out from the fit's data)
-  4. the report: dlfit --evaluate of the fitted and the start parameters on the held-out
+     --spp-list, the baseline (by default dlrender's default, --mode auto --alpha tree; with
+     --baseline NAME, --mode MODE --alpha NAME) and --mode MODE --alpha fitted:PARAMS at each
+     of --validation-seeds seeds (seed + 2, seed + 3, ...: held out from the fit's data)
+  4. the report: dlfit --evaluate --spp S of the fitted and the start parameters (the light
+     tree for the visibility family, the estimate strategy for the features) on the held-out
      data; MSE, relMSE and the median pixel error against the ground truth per spp and
-     method, time per frame, the ratios fitted over estimate at equal spp and at equal time
-     (below 1: fitted has less error) with standard errors from the seeds, a conclusion whose
-     first line is the verdict (--report), and a plot (--plot)
+     method, time per frame, the ratios fitted over the baseline at equal spp and at equal
+     time (below 1: fitted has less error) with standard errors from the seeds, a conclusion
+     whose first line is the verdict (--report), and a plot (--plot)
 
 Exit status: 0 when every phase did all its frames, 1 when frames failed (the report lists the
 validation's), dlfit failed or its held-out evaluation did, 2 for a command-line error, 130
@@ -101,6 +108,8 @@ when interrupted.
 
 Examples:
   dlbatch fit scenes/cornell32.json --frames 1-4 -o fits/cornell32.json
+  dlbatch fit scenes/cornell32.json --frames 1 -o fits/features.json --family features \
+      --baseline estimate
   dlbatch fit shot.json --frames 1-240x10 -o /farm/fits/shot.json --resolution 960x540 \\
       --spp-list 1,4,16 --ground-truth-spp 4096 --scheduler tcp://farm-head:8786
 """
@@ -269,8 +278,8 @@ def build_parser() -> argparse.ArgumentParser:
         "fit", help="fit alpha to a scene's reference data with dlfit, and validate the fit",
         description="Renders the reference data of the frames on Dask workers, fits the "
                     "'fitted' alpha strategy's parameters to it with dlfit, and measures the "
-                    "fit against --alpha estimate on held-out renders, at equal spp and at "
-                    "equal time.",
+                    "fit against a baseline (by default dlrender's default, --mode auto --alpha "
+                    "tree) on held-out renders, at equal spp and at equal time.",
         epilog=FIT_EPILOG, formatter_class=argparse.RawDescriptionHelpFormatter)
     fit.add_argument("scene", help="scene file, as dlrender reads it")
     fit.add_argument("--frames", required=True,
@@ -290,7 +299,8 @@ def build_parser() -> argparse.ArgumentParser:
                       help="seed of the reference data; the ground truth uses S+1, the "
                            "validation renders S+2 onwards (default 0)")
     data.add_argument("--mode", choices=["union", "sun+union"], default="union",
-                      help="the estimator alpha is fitted for and validated with "
+                      help="the estimator alpha is fitted for, of the reference data and "
+                           "the fitted renders (and of a --baseline other than default) "
                            "(default union)")
     data.add_argument("--resolution", type=_resolution, metavar="WxH",
                       help="image size of every render (default: the scene's)")
@@ -298,6 +308,11 @@ def build_parser() -> argparse.ArgumentParser:
                       help="the dlfit binary (default: dlfit on PATH, else beside dlrender)")
     data.add_argument("--max-iterations", type=_positive_int, metavar="N",
                       help="dlfit --max-iterations (default: dlfit's)")
+    data.add_argument("--family", choices=("auto", "visibility", "features"), default="auto",
+                      help="dlfit --family: visibility, the light tree times a visibility "
+                           "learned per grid cell (O(log N)); features, the six-feature "
+                           "softmax (O(N)); auto, visibility where the data allows (default "
+                           "auto)")
     data.add_argument("--objective", choices=("absolute", "relative"), default="absolute",
                       help="dlfit --objective: absolute variance (image MSE) or relative to each "
                            "point's brightness (relMSE); the held-out evaluation uses the same "
@@ -307,6 +322,11 @@ def build_parser() -> argparse.ArgumentParser:
                        help="compare images with the luminaires seen directly (default: the "
                             "reflected direct light alone, dlrender --no-emitted, since a lamp's "
                             "edge is camera-jitter noise that no alpha changes)")
+    check.add_argument("--baseline", choices=_BASELINES, default="default",
+                       help="what fitted is compared with: default, dlrender with neither --mode "
+                            "nor --alpha (its --mode auto --alpha tree, what a user gets "
+                            "without the fit); or an alpha strategy, rendered with --mode MODE "
+                            "--alpha NAME (default default)")
     check.add_argument("--validation-frames", metavar="RANGE",
                        help="frames to validate on (default: --frames)")
     check.add_argument("--spp-list", default="1,2,4,8,16", metavar="N,N,...",
@@ -615,7 +635,8 @@ def fit(args: argparse.Namespace, extra: list[str]) -> int:
         seed=args.seed, mode=args.mode, resolution=args.resolution, spp_list=spp_list,
         validation_seeds=args.validation_seeds,
         ground_truth_spp=args.ground_truth_spp, max_iterations=args.max_iterations,
-        objective=args.objective, emitted=args.with_emitted,
+        objective=args.objective, family=args.family, baseline=args.baseline,
+        emitted=args.with_emitted,
         chunk_size=args.chunk, retries=args.retries, timeout=args.timeout, extra=extra,
         quiet=args.quiet)
     _make_folders([("-o", output.parent), ("--workdir", workdir),

@@ -2,15 +2,17 @@
 
 1. Reference data: ``dlrender --reference-data WORKDIR/reference/ref.####.dlref`` of every
    frame, on the cluster (docs/alpha_fitting.md describes the file).
-2. The fit: ``dlfit`` on those files, here, writing the parameters to -o.
+2. The fit: ``dlfit --family FAMILY --spp S`` on those files, here, writing the parameters to
+   -o (S: ``objective_spp``, the spp the fit is for).
 3. Validation, on the cluster, with seeds the reference data did not use: a per-light ground
    truth of each frame with its variance image, held-out reference data of each frame at the
-   validation seed, and for every spp and each of ``validation_seeds`` seeds the union with
-   ``--alpha estimate`` and with ``--alpha fitted:PARAMS``, each with its render time.
+   validation seed, and for every spp and each of ``validation_seeds`` seeds the baseline
+   (dlrender's default, or ``--mode MODE --alpha NAME``) and ``--mode MODE --alpha
+   fitted:PARAMS``, each with its render time.
 4. The report (fit_report.py): ``dlfit --evaluate`` of the fitted and of the start parameters
    on the held-out data (the fit's own prediction, on data it was not fitted to); MSE, relMSE
    and the median pixel error against the ground truth, time per frame, their equal-spp and
-   equal-time ratios (fitted over estimate, with standard errors from the seeds) and a
+   equal-time ratios (fitted over the baseline, with standard errors from the seeds) and a
    conclusion whose first line is the verdict, as JSON and as a plot.
 """
 
@@ -35,7 +37,7 @@ from dlbatch.frames import format_frames
 from dlbatch.image_compare import ImageCompareError, compare_frame
 from dlbatch.job import Job, Progress, Report, run_jobs, summary_lines
 
-METHODS = ("estimate", "fitted")
+METHODS = ("baseline", "fitted")
 _SEED_RANGE = 1 << 64
 
 
@@ -69,6 +71,10 @@ class FitSettings:
     ground_truth_spp: int = 1024
     max_iterations: int | None = None
     objective: str = "absolute"  # dlfit --objective, for the fit and the held-out evaluation
+    family: str = "auto"  # dlfit --family
+    # What the fitted renders are compared with: "default", dlrender with neither --mode nor
+    # --alpha (what a user gets without the fit), or an alpha strategy at --mode ``mode``.
+    baseline: str = "default"
     # Validation images with luminaires seen directly (dlrender without --no-emitted). Off by
     # default: a lamp's edge in a pixel is camera-jitter noise, the same for every alpha, that
     # would swamp what alpha changes in the image MSE.
@@ -86,6 +92,28 @@ class FitSettings:
     @property
     def validation_seed(self) -> int:
         return (self.seed + 2) % _SEED_RANGE
+
+    @property
+    def objective_spp(self) -> int:
+        """dlfit --spp, for the fit and the held-out evaluation: dlrender's Sobol sampler
+        stratifies the luminaire choice over a pixel's samples, which dlfit weighs for this
+        many; the largest spp compared, since the fit is for the renders that take longest.
+        1 when the dlrender flags after '--' ask for --sampler independent (no strata)."""
+        sampler = None
+        for i, arg in enumerate(self.extra):
+            if arg == "--sampler" and i + 1 < len(self.extra):
+                sampler = self.extra[i + 1]
+            elif arg.startswith("--sampler="):
+                sampler = arg.split("=", 1)[1]
+        return 1 if sampler == "independent" else max(self.spp_list)
+
+    def method_flags(self, method: str) -> list[str]:
+        """The dlrender flags that make a validation render ``method``'s: none for the default
+        baseline, --mode and --alpha for the others."""
+        if method == "fitted":
+            return ["--mode", self.mode, "--alpha", f"fitted:{self.params}"]
+        return [] if self.baseline == "default" else ["--mode", self.mode, "--alpha",
+                                                      self.baseline]
 
     def render_seed(self, index: int) -> int:
         """The seed of the compared renders' repeat ``index``; the first is the held-out
@@ -175,11 +203,10 @@ def validation_jobs(settings: FitSettings,
     for spp in sorted(settings.spp_list, reverse=True):
         for index in range(settings.validation_seeds):
             for method in METHODS:
-                alpha = "estimate" if method == "estimate" else f"fitted:{settings.params}"
                 renders[method, spp, index] = _job(
                     settings, cluster, f"{method}-{spp}spp-seed{index}", frames,
                     settings.render_pattern(method, spp, index),
-                    [*emitted, "--mode", settings.mode, "--alpha", alpha, "--spp", str(spp),
+                    [*emitted, *settings.method_flags(method), "--spp", str(spp),
                      "--seed", str(settings.render_seed(index))], log_dir)
     return truth, heldout, renders
 
@@ -243,20 +270,49 @@ def _last_error(text: str) -> str:
     return (errors or lines or ["no output"])[-1]
 
 
+# The keys of a visibility object (docs/alpha_fitting.md, "params.json"); dlrender checks their
+# values, dlbatch the log weights it rewrites for the start (write_start_params).
+VISIBILITY_KEYS = ("cells", "min", "max", "lanes", "tree_leaf_size", "log_weights")
+
+
 def load_params(path: str) -> dict[str, Any]:
-    """dlfit's params.json, checked for what the report and dlrender need: an object whose
-    ``parameters`` are all finite numbers."""
+    """dlfit's params.json, checked for what the report and dlrender need: an object with
+    either ``parameters`` (the features family), all finite numbers, or ``visibility`` (tree x
+    visibility) with every key and finite ``log_weights``; never both, which dlrender
+    refuses."""
     try:
         params = json.loads(Path(path).read_text())
     except (OSError, ValueError) as e:
         raise FitError(f"dlfit wrote no readable parameters to {path}: {e}") from None
-    parameters = params.get("parameters") if isinstance(params, dict) else None
+    if not isinstance(params, dict):
+        raise FitError(f"{path}: not a JSON object")
+    if "parameters" in params and "visibility" in params:
+        raise FitError(f"{path}: both a 'parameters' and a 'visibility' object")
+    if "visibility" in params:
+        _check_visibility(path, params["visibility"])
+        return params
+    parameters = params.get("parameters")
     if not isinstance(parameters, dict) or not parameters:
-        raise FitError(f"{path}: no 'parameters' object")
+        raise FitError(f"{path}: no 'parameters' or 'visibility' object")
     for name, value in parameters.items():
         if not _finite(value):
             raise FitError(f"{path}: parameters.{name} is {value!r}, not a finite number")
     return params
+
+
+def _check_visibility(path: str, visibility: Any) -> None:
+    if not isinstance(visibility, dict):
+        raise FitError(f"{path}: 'visibility' is {visibility!r}, not an object")
+    for key in VISIBILITY_KEYS:
+        if key not in visibility:
+            raise FitError(f"{path}: visibility.{key} is missing")
+    weights = visibility["log_weights"]
+    if not isinstance(weights, list) or not weights:
+        raise FitError(f"{path}: visibility.log_weights is {weights!r}, not a non-empty list")
+    for i, value in enumerate(weights):
+        if not _finite(value):
+            raise FitError(f"{path}: visibility.log_weights[{i}] is {value!r}, not a finite "
+                           f"number")
 
 
 def _run_dlfit(settings: FitSettings, arguments: list[str], log_name: str,
@@ -288,10 +344,8 @@ def run_dlfit(settings: FitSettings, files: list[str]) -> tuple[dict[str, Any], 
     dlfit's output goes to dlfit.log in the run's log folder."""
     params = Path(settings.params)
     temporary = params.with_name(f".{params.stem}.tmp-{os.getpid()}{params.suffix}")
-    # The six-feature family, explicitly: dlfit's default with version 3 data is tree x
-    # visibility, whose start is the tree, not the estimate this report's baseline is.
     arguments = [*files, "-o", str(temporary), "--objective", settings.objective,
-                 "--family", "features"]
+                 "--spp", str(settings.objective_spp), "--family", settings.family]
     if settings.max_iterations is not None:
         arguments += ["--max-iterations", str(settings.max_iterations)]
     try:
@@ -303,16 +357,27 @@ def run_dlfit(settings: FitSettings, files: list[str]) -> tuple[dict[str, Any], 
     return fitted, seconds
 
 
-# The fit's starting point (docs/alpha_fitting.md): the estimate strategy up to the features'
-# clamp. Every other parameter of the family is 0 there.
+# The features family's starting point (docs/alpha_fitting.md): the estimate strategy up to
+# the features' clamp. Every other parameter of the family is 0 there.
 START = {"estimate": 1.0, "floor": 0.1}
 
 
+def start_params(fitted: dict[str, Any]) -> dict[str, Any]:
+    """The fit's starting point in fitted's format and family: for tree x visibility its grid
+    with every log weight 0 (exactly the light tree: dlrender renders it as --alpha tree); for
+    the features, fitted's parameter names, every parameter 0 but START's."""
+    start = {"format": fitted.get("format"), "version": fitted.get("version")}
+    if fit_report.family_of(fitted) == "visibility":
+        grid = fitted["visibility"]
+        start["visibility"] = {**grid, "log_weights": [0.0] * len(grid["log_weights"])}
+    else:
+        start["parameters"] = {name: START.get(name, 0.0) for name in fitted["parameters"]}
+    return start
+
+
 def write_start_params(settings: FitSettings, fitted: dict[str, Any]) -> str:
-    """Writes the fit's starting point as a parameters file beside the work: fitted's format
-    and parameter names, every parameter 0 but START's."""
-    start = {"format": fitted.get("format"), "version": fitted.get("version"),
-             "parameters": {name: START.get(name, 0.0) for name in fitted["parameters"]}}
+    """Writes the fit's starting point (start_params) as a parameters file beside the work."""
+    start = start_params(fitted)
     path = Path(settings.start_params)
     path.write_text(json.dumps(start, indent=2) + "\n")
     return str(path)
@@ -325,7 +390,8 @@ def evaluate(settings: FitSettings, params: str, files: list[str],
     dlfit's output to dlfit-evaluate-LABEL.log in the run's log folder."""
     out = Path(settings.heldout_pattern()).parent / f"evaluate.{label}.json"
     seconds = _run_dlfit(settings, [*files, "--evaluate", params, "-o", str(out),
-                                    "--objective", settings.objective],
+                                    "--objective", settings.objective,
+                                    "--spp", str(settings.objective_spp)],
                          f"dlfit-evaluate-{label}.log", f"dlfit --evaluate {label}")
     try:
         evaluation = json.loads(out.read_text())
@@ -447,20 +513,23 @@ def run_fit(cluster: Cluster, settings: FitSettings) -> int:
                    f"{report.wall_seconds:.1f} s")
 
     # 2. The fit.
-    _say(settings, f"[2/4] dlfit on {len(files)} files ({_megabytes(data_bytes)})")
+    _say(settings, f"[2/4] dlfit --family {settings.family} --spp {settings.objective_spp} on "
+                   f"{len(files)} files ({_megabytes(data_bytes)})")
     params, fit_seconds = run_dlfit(settings, files)
     before, after = params.get("objective_before"), params.get("objective_after")
     change = ""
     if isinstance(before, (int, float)) and isinstance(after, (int, float)) and before > 0:
         change = f": objective {before:.4g} -> {after:.4g} ({after / before - 1:+.1%})"
-    _say(settings, f"fitted in {fit_seconds:.1f} s{change}; wrote {settings.params}")
+    _say(settings, f"fitted {fit_report.family_of(params)} in {fit_seconds:.1f} s{change}; wrote "
+                   f"{settings.params}")
 
     # 3. Validation renders and held-out reference data.
     truth, heldout, renders = validation_jobs(settings, cluster)
+    baseline = fit_report.baseline_phrase(settings.baseline, settings.method_flags("baseline"))
     jobs = [truth, heldout, *renders.values()]
     _say(settings, f"[3/4] validation: {_frames(settings.validation_frames)} x (a per-light "
                    f"ground truth at {settings.ground_truth_spp} spp + held-out reference data "
-                   f"+ estimate and fitted at spp {','.join(map(str, settings.spp_list))} "
+                   f"+ {baseline} and fitted at spp {','.join(map(str, settings.spp_list))} "
                    f"x {settings.validation_seeds} seeds), seeds {settings.validation_seed} "
                    f"onwards")
     reports = _run_phase(settings, cluster, jobs)

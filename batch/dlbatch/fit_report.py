@@ -1,10 +1,13 @@
-"""The report of ``dlbatch fit``: three views of what the fitted alpha does against the estimate
-strategy, and a conclusion that states each, whichever way it comes out; as JSON and as a plot.
+"""The report of ``dlbatch fit``: three views of what the fitted alpha does against a baseline
+(by default dlrender's own default, ``--mode auto --alpha tree``: what a user gets without the
+fit; with --baseline NAME, ``--mode MODE --alpha NAME``), and a conclusion that states each,
+whichever way it comes out; as JSON and as a plot.
 
 1. **The held-out prediction**: dlfit's predicted variance of the fitted parameters and of the
-   fit's starting point (the estimate strategy up to the features' clamp) on reference data
-   rendered at the validation seed, which the fit never saw. It is the variance of the union's
-   one-sample estimate at shading points, the part of the noise alpha can change.
+   fit's starting point (tree x visibility: the light tree; the six features: the estimate
+   strategy up to their clamp) on reference data rendered at the validation seed, which the fit
+   never saw. It is the variance of the union's one-sample estimate at shading points, the part
+   of the noise alpha can change.
 2. **Image errors** against the per-light ground truth, per spp and method: MSE (the mean over
    pixels and channels of the squared error; over frames and seeds, their mean), relMSE (each squared
    error over ref^2 + 0.01) and the median pixel error (the median over pixels of the
@@ -15,14 +18,14 @@ strategy, and a conclusion that states each, whichever way it comes out; as JSON
    (dlrender --no-emitted) unless --with-emitted is given.
 3. **Time**: dlrender's render time per frame, t_m.
 
-With E_m one of the image errors of method m (the baseline is estimate), at each spp, every
+With E_m one of the image errors of method m (``baseline`` or ``fitted``), at each spp, every
 ratio is **fitted over the baseline: below 1, fitted has less error**:
 
-* ``METRIC_ratio_fitted_over_baseline_equal_spp`` = E_fitted / E_estimate;
-* ``METRIC_ratio_fitted_over_baseline_equal_time`` = (E_fitted t_fitted) / (E_estimate
-  t_estimate): the error fitted would have in the baseline's time, over the baseline's (the
+* ``METRIC_ratio_fitted_over_baseline_equal_spp`` = E_fitted / E_baseline;
+* ``METRIC_ratio_fitted_over_baseline_equal_time`` = (E_fitted t_fitted) / (E_baseline
+  t_baseline): the error fitted would have in the baseline's time, over the baseline's (the
   inverse of the ratio of efficiencies 1 / (E t));
-* ``time_ratio_fitted_over_baseline`` = t_fitted / t_estimate.
+* ``time_ratio_fitted_over_baseline`` = t_fitted / t_baseline.
 
 Every compared render is repeated at --validation-seeds seeds (3 by default); each ratio holds
 its value (the ratio of the means over frames and seeds), its standard error from the spread of
@@ -53,8 +56,14 @@ if TYPE_CHECKING:
     from dlbatch.image_compare import Errors
 
 FORMAT = "dlbatch-fit-report"
-VERSION = 2  # 2: every ratio fitted over the baseline, with standard errors from seeds
-METHODS = ("estimate", "fitted")
+# 2: every ratio fitted over the baseline, with standard errors from seeds. 3: the baseline is
+# chosen (--baseline, by default dlrender's default rather than --alpha estimate), so its method
+# key is "baseline", not "estimate", and settings record its name and flags; the fit may be
+# tree x visibility (fit.visibility instead of fit.parameters).
+VERSION = 3
+METHODS = ("baseline", "fitted")
+# dlrender's own defaults: what the baseline "default" renders with, by giving neither flag.
+DLRENDER_DEFAULT = "--mode auto --alpha tree"
 # The image errors (fields of image_compare.Errors) and their names in the conclusion.
 METRICS = {"mse": "image MSE", "relmse": "relMSE", "median_error": "median pixel error"}
 # What the ground truth's noise adds to each metric, under ground_truth.
@@ -75,6 +84,44 @@ class Measurements:
     # (method, spp, seed index) -> frame -> errors, and -> frame -> render time
     errors: dict[tuple[str, int, int], dict[int, Errors]]
     seconds: dict[tuple[str, int, int], dict[int, float]]
+
+
+def family_of(params: dict[str, Any]) -> str:
+    """The family of a params.json that fit.load_params accepted: "visibility" (tree x
+    visibility) or "features" (the six features)."""
+    return "visibility" if "visibility" in params else "features"
+
+
+def _model(params: dict[str, Any]) -> dict[str, Any]:
+    """What the report holds of the fitted model: the features' parameters and the objective
+    at uniform alpha; or the visibility grid's shape (its weights stay in params.json), the
+    range of its log weights, and the fit's grid and smoothness settings."""
+    if family_of(params) == "features":
+        return {"parameters": params.get("parameters"),
+                "objective_uniform": params.get("objective_uniform")}
+    grid = params["visibility"]
+    weights = grid["log_weights"]
+    return {"visibility": {**{k: v for k, v in grid.items() if k != "log_weights"},
+                           "weights": len(weights),
+                           "log_weight_range": [min(weights), max(weights)]},
+            "grid": params.get("grid"), "smoothness": params.get("smoothness")}
+
+
+def baseline_description(name: str, flags: list[str]) -> str:
+    """What the baseline renders with: "dlrender's default: --mode auto --alpha tree" or its
+    flags, "--mode union --alpha estimate"."""
+    return f"dlrender's default: {DLRENDER_DEFAULT}" if name == "default" else " ".join(flags)
+
+
+def baseline_phrase(name: str, flags: list[str]) -> str:
+    """"the baseline (dlrender's default: --mode auto --alpha tree)", for every text that
+    names it."""
+    return f"the baseline ({baseline_description(name, flags)})"
+
+
+def _baseline_of(report: dict[str, Any]) -> str:
+    settings = report["settings"]
+    return baseline_phrase(settings["baseline"], settings["baseline_flags"])
 
 
 def ratio_keys(metric: str) -> tuple[str, str]:
@@ -142,18 +189,18 @@ def _spp_entry(spp: int, m: Measurements, frames: list[int], seeds: int) -> dict
                             "seconds": m.seconds.get((method, spp, s), {}).get(f)}
                            for s in range(seeds) for f in common],
         }
-    e, f = entry["estimate"], entry["fitted"]
-    time_ratio = _ratio(f["seconds_per_frame"], e["seconds_per_frame"])
+    b, f = entry["baseline"], entry["fitted"]
+    time_ratio = _ratio(f["seconds_per_frame"], b["seconds_per_frame"])
     entry["time_ratio_fitted_over_baseline"] = time_ratio
     for metric in METRICS:
         spp_key, time_key = ratio_keys(metric)
-        per_seed = [_ratio(mean_of("fitted", metric, s), mean_of("estimate", metric, s))
+        per_seed = [_ratio(mean_of("fitted", metric, s), mean_of("baseline", metric, s))
                     for s in range(seeds)] if common else []
-        per_seed_time = [_ratio(r * tf, te) if r is not None and tf and te else None
-                         for r, tf, te in zip(per_seed, (time_of("fitted", s) for s in
+        per_seed_time = [_ratio(r * tf, tb) if r is not None and tf and tb else None
+                         for r, tf, tb in zip(per_seed, (time_of("fitted", s) for s in
                                                          range(seeds)),
-                                              (time_of("estimate", s) for s in range(seeds)))]
-        ratio = _ratio(f[metric], e[metric])
+                                              (time_of("baseline", s) for s in range(seeds)))]
+        ratio = _ratio(f[metric], b[metric])
         entry[spp_key] = _with_error(ratio, _seed_log_se(per_seed), seeds)
         entry[time_key] = _with_error(
             ratio * time_ratio if ratio is not None and time_ratio is not None else None,
@@ -318,7 +365,7 @@ def verdict_line(report: dict[str, Any]) -> str:
                                               if e[key]["ratio"] is not None])
             parts.append((_times(summary[key]["ratio"]), where, verdict))
     (r0, w0, v0), rest = parts[0], parts[1:]
-    text = f"fitted has {r0} the baseline's (estimate's) {name} at {w0} ({v0})"
+    text = f"fitted has {r0} the {name} of {_baseline_of(report)} at {w0} ({v0})"
     text += "".join(f", {r} at {w} ({v})" for r, w, v in rest)
     if "uncertain" in (v for _, _, v in parts):
         text += "; one seed leaves no error bar (give --validation-seeds 2 or more)"
@@ -342,7 +389,7 @@ def _heldout_sentence(report: dict[str, Any]) -> str:
 
 def conclusion(report: dict[str, Any]) -> str:
     """The verdict line, then one sentence per view of the fit, whichever way they come out.
-    Every ratio is fitted over the baseline (estimate): below 1, fitted has less error."""
+    Every ratio is fitted over the baseline: below 1, fitted has less error."""
     lines = [verdict_line(report), _heldout_sentence(report)]
     lines += [_metric_sentence(report, metric) for metric in METRICS]
     spp_states = {metric: state(report["summary"][ratio_keys(metric)[0]]) for metric in METRICS}
@@ -359,8 +406,8 @@ def conclusion(report: dict[str, Any]) -> str:
     spps = [e["spp"] for e in report["validation"] if e["frames"]]
     if spps:
         seeds = report["settings"]["validation_seeds"]
-        lines.append(f"Ratios are fitted over the baseline (below 1: fitted has less error), "
-                     f"geometric means over spp {','.join(map(str, spps))}, "
+        lines.append(f"Ratios are fitted over {_baseline_of(report)}, below 1 where fitted "
+                     f"has less error: geometric means over spp {','.join(map(str, spps))}, "
                      f"{_count(len(frames), 'frame')} and {_count(seeds, 'seed')}, against a "
                      f"{report['ground_truth']['spp']} spp per-light ground truth; +- is one "
                      f"standard error from the spread over the seeds.")
@@ -445,6 +492,10 @@ def build_report(settings: FitSettings, params: dict[str, Any], fit_seconds: flo
             "validation_seeds": settings.validation_seeds,
             "ground_truth_spp": settings.ground_truth_spp, "spp_list": sorted(settings.spp_list),
             "max_iterations": settings.max_iterations, "objective": settings.objective,
+            "family": settings.family, "objective_spp": settings.objective_spp,
+            "baseline": settings.baseline,
+            "baseline_flags": settings.method_flags("baseline"),
+            "fitted_flags": settings.method_flags("fitted"),
             "emitted": settings.emitted,
             "chunk": settings.chunk_size,
             "retries": settings.retries, "extra": settings.extra,
@@ -452,10 +503,11 @@ def build_report(settings: FitSettings, params: dict[str, Any], fit_seconds: flo
         },
         "reference_data": reference,
         "fit": {
-            "family": params.get("family"),
-            "parameters": params.get("parameters"),
+            "family": family_of(params),
+            "formula": params.get("family"),
+            **_model(params),
+            "objective_spp": params.get("objective_spp"),
             "objective_before": o_before, "objective_after": o_after,
-            "objective_uniform": params.get("objective_uniform"),
             "objective_reduction": (1 - o_after / o_before
                                     if _positive(o_before) and _number(o_after) else None),
             "predicted_variance_before": before, "predicted_variance_after": after,
@@ -492,7 +544,7 @@ def spp_line(entry: dict[str, Any]) -> str:
     standard error, at equal spp and at equal time, then the methods' own figures."""
     head = (f"{entry['spp']} spp, {_count(len(entry['frames']), 'frame')} x "
             f"{_count(entry['seeds'], 'seed')}")
-    if entry["estimate"]["mse"] is None:
+    if entry["baseline"]["mse"] is None:
         return head + ": not measured"
     ratios = []
     for metric in METRICS:
@@ -509,8 +561,8 @@ def spp_line(entry: dict[str, Any]) -> str:
         return (f"{method} MSE {e['mse']:.4g} relMSE {e['relmse']:.4g} median "
                 f"{e['median_error']:.3g}" + (f" {1000 * seconds:.1f} ms" if seconds else ""))
 
-    return (f"{head}: fitted/estimate {', '.join(ratios)}; "
-            f"{figures('estimate')}, {figures('fitted')}")
+    return (f"{head}: fitted/baseline {', '.join(ratios)}; "
+            f"{figures('baseline')}, {figures('fitted')}")
 
 
 def _write_atomically(path: str, write) -> None:
@@ -557,8 +609,11 @@ def write_plot(report: dict[str, Any], path: str) -> None:
     from matplotlib import pyplot as plt
     from matplotlib.ticker import NullFormatter
 
-    styles = {"estimate": ("tab:blue", "o", "--alpha estimate (baseline)"),
-              "fitted": ("tab:orange", "s", "--alpha fitted")}
+    settings = report["settings"]
+    styles = {"baseline": ("tab:blue", "o", "baseline: " + baseline_description(
+                  settings["baseline"], settings["baseline_flags"])),
+              "fitted": ("tab:orange", "s", f"fitted: --mode {settings['mode']} --alpha "
+                                            f"fitted ({report['fit']['family']} family)")}
     figure, (mse, median, ratios, by_time) = plt.subplots(1, 4, figsize=(18, 4.2), dpi=100)
     validation = [e for e in report["validation"] if e["frames"]]
     spps = [e["spp"] for e in validation]
@@ -608,7 +663,7 @@ def write_plot(report: dict[str, Any], path: str) -> None:
         spread += ys + ([e[key]["range"][j] for e in rows for j in (0, 1)] if bars else [])
     ratios.axhline(1, color="black", linewidth=1)
     _fit_axis(ratios, spread, "y")
-    ratios.set_ylabel("error ratio fitted / estimate at equal spp\n(below 1: fitted better)")
+    ratios.set_ylabel("error ratio fitted / baseline at equal spp\n(below 1: fitted better)")
     ratios.grid(True, which="both", alpha=0.3)
     ratios.legend(fontsize="small")
 
