@@ -1,15 +1,18 @@
 """End-to-end tests of `dlbatch fit`: the real dlrender and dlfit on a real LocalCluster, on
 scenes/cornell32.json at 32x24 pixels with little reference data and few samples, and the
 refusals and failures it must report: a bad command line, a failing dlfit, a failed validation
-frame with a failing held-out evaluation. The report's MSEs are checked against OpenImageIO's
+frame with a failing held-out evaluation. The defaults (dlfit's tree x visibility family, at
+dlfit --spp of the largest spp compared, against dlrender's default) and, in a second, smaller
+run, the six-feature family against --baseline estimate with --sampler=independent. The
+report's MSEs are checked against OpenImageIO's
 ImageBufAlgo.compare, its relMSE and median pixel errors against numpy on the images read
 back, its held-out prediction against dlfit --evaluate; the conclusion's verdicts against the
 report's figures. The report's own logic (verdict line, ratio directions, error bars from
 seeds, trend, plot axes) is tested on made-up measurements through build_report directly.
 
-About 20 s on two shared cores: one full run (3 seeds), one run whose dlfit fails, one whose
-fitted render of one frame and held-out evaluation fail (2 seeds), the refused command lines
-(no cluster) and the synthetic reports.
+About 25 s on two shared cores: one full run (3 seeds), one small run of the features family
+(1 frame, 2 seeds), one run whose dlfit fails, one whose fitted render of one frame and held-out
+evaluation fail (2 seeds), the refused command lines (no cluster) and the synthetic reports.
 """
 
 from __future__ import annotations
@@ -24,7 +27,7 @@ import numpy as np
 import pytest
 
 from dlbatch import fit_report
-from dlbatch.fit import FitError, load_params
+from dlbatch.fit import FitError, FitSettings, load_params
 from oiio_images import ImageReadError, read_images
 from test_dlbatch import run_dlbatch
 
@@ -32,13 +35,18 @@ REPO_ROOT = Path(__file__).resolve().parents[2]
 SCENE = REPO_ROOT / "scenes" / "cornell32.json"
 PARAMETERS = {"estimate", "power", "distance", "cos_receiver", "cos_luminaire", "solid_angle",
               "sun", "floor"}
+# Small and quick: what is tested is what dlbatch does with the fit, not how good it is (five
+# iterations of dlfit's visibility fit take about 0.8 s here, thirty 3 s).
 SMALL = ["--resolution", "32x24", "--reference-pixels", "256", "--reference-samples", "8",
-         "--max-iterations", "30", "--ground-truth-spp", "64", "--workers", "2"]
+         "--max-iterations", "5", "--ground-truth-spp", "64", "--workers", "2"]
 METRICS = ("mse", "relmse", "median_error")
 RATIO_KEYS = {metric: (f"{metric}_ratio_fitted_over_baseline_equal_spp",
                        f"{metric}_ratio_fitted_over_baseline_equal_time") for metric in METRICS}
 NAMES = {"mse": "image MSE", "relmse": "relMSE", "median_error": "median pixel error"}
 LUMINANCE = np.array([0.2126, 0.7152, 0.0722])
+DEFAULT_BASELINE = "the baseline (dlrender's default: --mode auto --alpha tree)"
+ESTIMATE_BASELINE = "the baseline (--mode union --alpha estimate)"
+VISIBILITY_KEYS = {"cells", "min", "max", "lanes", "tree_leaf_size", "log_weights"}
 
 
 def fit_args(dlrender: Path, dlfit: Path, params: Path, *options, frames: str = "1-2",
@@ -95,18 +103,34 @@ def fitted(dlrender, dlfit, tmp_path_factory) -> tuple[Path, subprocess.Complete
     return out, result
 
 
+@pytest.fixture(scope="module")
+def features_fit(dlrender, dlfit, tmp_path_factory) -> tuple[Path, subprocess.CompletedProcess]:
+    """The six-feature family against --baseline estimate, its renders with the independent
+    sampler (written --sampler=independent, as one word): small, 1 frame and 2 seeds."""
+    out = tmp_path_factory.mktemp("features")
+    result = run_dlbatch(*fit_args(dlrender, dlfit, out / "params.json", "--family", "features",
+                                   "--baseline", "estimate", "--validation-seeds", "2",
+                                   "--", "--sampler=independent", frames="1"), timeout=120)
+    return out, result
+
+
 def test_fit_runs_every_phase(fitted):
     out, result = fitted
     assert result.returncode == 0, result.stderr
-    for phase in ("[1/4] reference data", "[2/4] dlfit", "[3/4] validation", "[4/4] wrote"):
+    for phase in ("[1/4] reference data", "[2/4] dlfit --family auto --spp 4 on 2 files",
+                  "fitted visibility in", f"[3/4] validation: 2 frames (1-2) x (a per-light "
+                  f"ground truth at 64 spp + held-out reference data + {DEFAULT_BASELINE} and "
+                  f"fitted at spp 1,4 x 3 seeds)", "[4/4] wrote"):
         assert f"dlbatch: fit: {phase}" in result.stderr, result.stderr
-    assert re.search(r"^dlbatch: fit: 4 spp, 2 frames x 3 seeds: fitted/estimate mse \S+x \+- "
-                     r"\S+ \(equal time \S+x \+- \S+\), .*; estimate MSE \S+ relMSE \S+ median \S+",
+    assert re.search(r"^dlbatch: fit: 4 spp, 2 frames x 3 seeds: fitted/baseline mse \S+x \+- "
+                     r"\S+ \(equal time \S+x \+- \S+\), .*; baseline MSE \S+ relMSE \S+ median \S+",
                      result.stderr, re.M), result.stderr
     assert re.search(r"^dlbatch: fit: held-out prediction \(\d+ records of 2 frames \(1-2\)\): "
                      r"predicted variance \S+ at the start, \S+ fitted$", result.stderr, re.M)
-    assert re.search(r"^dlbatch: fit: fitted has \S+x the baseline's \(estimate's\) MSE at equal "
-                     r"spp \(.*\), \S+x at equal time \(.*\)\.$", result.stderr, re.M), result.stderr
+    assert re.search(rf"^dlbatch: fit: fitted has \S+x the MSE of {re.escape(DEFAULT_BASELINE)} "
+                     rf"at equal spp \(.*\), \S+x at equal time \(.*\)\.$", result.stderr,
+                     re.M), result.stderr
+    assert "estimate" not in result.stderr
     assert "dlbatch: error" not in result.stderr
     work = out / "params.json.work"
     assert sorted(p.name for p in (work / "reference").iterdir()) == \
@@ -116,19 +140,133 @@ def test_fit_runs_every_phase(fitted):
     assert not list(out.glob(".*tmp*")), "a temporary file was left"
 
 
+def _log_commands(log: Path) -> list[list[str]]:
+    """The commands a dlbatch log file says it ran ("dlbatch: /path/to/tool ARGS")."""
+    return [line.split()[1:] for line in log.read_text().splitlines()
+            if line.startswith("dlbatch: /")]
+
+
+def _dlfit_commands(out: Path) -> dict[str, list[str]]:
+    """dlfit's command line of the fit and of each --evaluate, from the run's logs."""
+    (log_dir,) = (out / "params.json.work" / "logs").iterdir()
+    return {log.stem: command for log in log_dir.glob("dlfit*.log")
+            for command in _log_commands(log)}
+
+
+def _flag(command: list[str], flag: str) -> str | None:
+    return command[command.index(flag) + 1] if flag in command else None
+
+
 def test_params_are_dlfits_and_finite(fitted):
+    """By default dlfit fits its own default family, tree x visibility, for the largest spp
+    compared (--spp 4 of --spp-list 1,4), and so does each held-out evaluation."""
     out, result = fitted
     assert result.returncode == 0, result.stderr
     params = json.loads((out / "params.json").read_text())
-    assert set(params["parameters"]) == PARAMETERS
+    assert "parameters" not in params and set(params["visibility"]) == VISIBILITY_KEYS
+    weights = params["visibility"]["log_weights"]
+    assert weights and all(math.isfinite(w) for w in weights)
+    assert any(w != 0 for w in weights), "the fit moved no weight"
+    assert params["objective_spp"] == 4
+    commands = _dlfit_commands(out)
+    assert sorted(commands) == ["dlfit", "dlfit-evaluate-fitted", "dlfit-evaluate-start"]
+    assert _flag(commands["dlfit"], "--family") == "auto"
+    for name, command in commands.items():
+        assert _flag(command, "--spp") == "4", name
+    work = out / "params.json.work"
+    for label in ("start", "fitted"):
+        evaluation = json.loads((work / "heldout" / f"evaluate.{label}.json").read_text())
+        assert evaluation["objective_spp"] == 4
+    for key in ("objective_before", "objective_after"):
+        assert math.isfinite(params[key]) and params[key] > 0
+    # Levenberg-Marquardt starts at the tree (every weight 0) and never goes uphill.
+    assert params["objective_after"] <= params["objective_before"]
+    assert params["data"]["bytes"] == sum(p.stat().st_size
+                                          for p in (work / "reference").glob("*.dlref"))
+
+
+def _render_commands(out: Path, method: str) -> list[list[str]]:
+    """The dlrender command lines of ``method``'s validation renders, from their chunk logs."""
+    (log_dir,) = (out / "params.json.work" / "logs").iterdir()
+    logs = sorted((log_dir / "validation").glob(f"{method}-*spp-seed*.chunk*.try*.log"))
+    assert logs, f"no {method} render logs in {log_dir}"
+    return [command for log in logs for command in _log_commands(log)]
+
+
+def _estimator_flags(command: list[str]) -> list[str]:
+    return [w for i, w in enumerate(command)
+            if w in ("--mode", "--alpha") or command[i - 1] in ("--mode", "--alpha")]
+
+
+def test_renders_carry_their_methods_flags(fitted, features_fit):
+    """The default baseline renders with neither --mode nor --alpha (dlrender's own defaults),
+    --baseline estimate with --mode union --alpha estimate; fitted always with --mode union
+    --alpha fitted:PARAMS. The report records the baseline's flags as they were given."""
+    for (out, result), baseline in ((fitted, []),
+                                    (features_fit, ["--mode", "union", "--alpha", "estimate"])):
+        assert result.returncode == 0, result.stderr
+        report = json.loads((out / "params.report.json").read_text())
+        assert report["settings"]["baseline_flags"] == baseline
+        for command in _render_commands(out, "baseline"):
+            assert _estimator_flags(command) == baseline, command
+        for command in _render_commands(out, "fitted"):
+            assert _estimator_flags(command) == ["--mode", "union", "--alpha",
+                                                 f"fitted:{out / 'params.json'}"], command
+
+
+def test_features_family_end_to_end(features_fit, dlfit):
+    """--family features: dlfit fits the six features, the report holds their parameters and
+    compares them with --alpha estimate (named so in the verdict), and the start is the
+    features' own (estimate 1, floor 0.1), dlfit's starting point. --sampler=independent after
+    '--' makes every dlfit run --spp 1 (no strata to weigh), though --spp-list goes to 4."""
+    out, result = features_fit
+    assert result.returncode == 0, result.stderr
+    assert "dlbatch: fit: [2/4] dlfit --family features --spp 1 on 1 files" in result.stderr
+    params = json.loads((out / "params.json").read_text())
+    assert "visibility" not in params and set(params["parameters"]) == PARAMETERS
     assert all(math.isfinite(v) for v in params["parameters"].values())
     assert 0.001 <= params["parameters"]["floor"] <= 1
-    for key in ("objective_before", "objective_after", "objective_uniform"):
-        assert math.isfinite(params[key]) and params[key] > 0
-    # Levenberg-Marquardt starts at the estimate strategy and never goes uphill.
     assert params["objective_after"] <= params["objective_before"]
-    assert params["data"]["bytes"] == sum(
-        p.stat().st_size for p in (out / "params.json.work" / "reference").glob("*.dlref"))
+    assert params["objective_spp"] == 1
+    commands = _dlfit_commands(out)
+    assert _flag(commands["dlfit"], "--family") == "features"
+    for name, command in commands.items():
+        assert _flag(command, "--spp") == "1", name
+    report = json.loads((out / "params.report.json").read_text())
+    assert (report["settings"]["family"], report["settings"]["objective_spp"]) == ("features", 1)
+    assert report["settings"]["baseline"] == "estimate"
+    fit = report["fit"]
+    assert fit["family"] == "features" and "visibility" not in fit
+    assert fit["parameters"] == params["parameters"]
+    assert fit["objective_uniform"] == params["objective_uniform"] > 0
+    assert f"the MSE of {ESTIMATE_BASELINE} at equal spp" in report["conclusion"].splitlines()[0]
+    (entry, *_) = report["validation"]
+    assert entry["frames"] == [1] and entry["seeds"] == 2 and entry["baseline"]["mse"] > 0
+    start = json.loads(Path(report["heldout"]["start_params"]).read_text())
+    assert start == {"format": params["format"], "version": params["version"],
+                     "parameters": {name: {"estimate": 1.0, "floor": 0.1}.get(name, 0.0)
+                                    for name in PARAMETERS}}
+    work = out / "params.json.work"
+    assert _own_start_variance(dlfit, work, report["heldout"]["start_params"], 1) == \
+        pytest.approx(params["predicted_variance_before"], rel=1e-9)
+    images = read_images(work / "validation" / "baseline.spp0004.seed1.0001.exr",
+                         work / "validation" / "fitted.spp0004.seed1.0001.exr")
+    assert [(i.meta["dl:alpha"], i.meta["dl:mode"], i.meta["dl:sampler"]) for i in images] == \
+        [("estimate", "union", "independent"),
+         (f"fitted:{out / 'params.json'}", "union", "independent")]
+
+
+@pytest.mark.parametrize("extra, spp", [
+    ([], 16), (["--sampler", "independent"], 1), (["--sampler=independent"], 1),
+    (["--sampler", "sobol"], 16), (["--sampler=independent", "--sampler", "sobol"], 16),
+    (["--shadow-rays", "2", "--sampler", "independent"], 1)])
+def test_objective_spp(extra, spp):
+    """dlfit --spp is the largest of --spp-list, or 1 when dlrender's last --sampler after '--'
+    is independent, in either spelling."""
+    settings = FitSettings(scene="s.json", frames=[1], validation_frames=[1], params="p.json",
+                           workdir="w", report="r.json", plot="r.png", log_dir="l",
+                           dlrender="dlrender", dlfit="dlfit", spp_list=[1, 16, 4], extra=extra)
+    assert settings.objective_spp == spp
 
 
 def test_report_has_every_figure(fitted):
@@ -146,12 +284,23 @@ def test_report_has_every_figure(fitted):
         (0, 1, 2)
     assert settings["spp_list"] == [1, 4] and settings["ground_truth_spp"] == 64
     assert settings["validation_seeds"] == 3
+    assert (settings["family"], settings["objective_spp"]) == ("auto", 4)
+    # The baseline is dlrender with neither --mode nor --alpha; fitted has both.
+    assert (settings["baseline"], settings["baseline_flags"]) == ("default", [])
+    assert settings["fitted_flags"] == ["--mode", "union", "--alpha",
+                                        f"fitted:{out / 'params.json'}"]
     params = json.loads((out / "params.json").read_text())
     fit = report["fit"]
-    assert fit["parameters"] == params["parameters"]
-    for key in ("objective_before", "objective_after", "predicted_variance_before",
-                "predicted_variance_after"):
-        assert fit[key] == params[key]
+    assert fit["family"] == "visibility" and fit["formula"] == params["family"]
+    assert "parameters" not in fit
+    grid = params["visibility"]
+    assert fit["visibility"] == {**{k: v for k, v in grid.items() if k != "log_weights"},
+                                 "weights": len(grid["log_weights"]),
+                                 "log_weight_range": [min(grid["log_weights"]),
+                                                      max(grid["log_weights"])]}
+    for key in ("objective_spp", "objective_before", "objective_after",
+                "predicted_variance_before", "predicted_variance_after", "grid", "smoothness"):
+        assert fit[key] == params[key], key
     assert fit["data"] == params["data"] and fit["seconds"] > 0
     assert report["reference_data"]["bytes"] == params["data"]["bytes"]
     truth = report["ground_truth"]
@@ -167,8 +316,10 @@ def test_report_has_every_figure(fitted):
     for key in (k for keys in RATIO_KEYS.values() for k in keys):
         assert report["summary"][key]["ratio"] > 0, key
     # No key of the old, two-directional report is left.
-    old = {"equal_spp_ratio", "equal_time_ratio", "time_ratio", "equal_spp", "equal_time"}
+    old = {"equal_spp_ratio", "equal_time_ratio", "time_ratio", "equal_spp", "equal_time",
+           "estimate"}
     assert not old & set(report["summary"]) and not old & set(report["validation"][0])
+    assert report["version"] == 3
     # Every figure is a finite number, and none is missing: the only nulls of a clean run are
     # the held-out prediction's error and trends, which two spp without a clear one may lack.
     assert [n for n in nulls(report) if not n.endswith(".trend")] == ["report.heldout.error"], \
@@ -188,7 +339,7 @@ def test_report_figures_agree(fitted):
     assert [e["spp"] for e in entries] == [1, 4]
     for e in entries:
         assert e["frames"] == [1, 2] and e["seeds"] == 3
-        for method in ("estimate", "fitted"):
+        for method in ("baseline", "fitted"):
             m = e[method]
             assert m["seconds_per_frame"] > 0
             assert sorted((r["seed_index"], r["frame"]) for r in m["per_render"]) == \
@@ -198,7 +349,7 @@ def test_report_figures_agree(fitted):
                 assert m[metric] == pytest.approx(np.mean([r[metric] for r in m["per_render"]]))
             assert m["seconds_per_frame"] == pytest.approx(
                 np.mean([r["seconds"] for r in m["per_render"]]))
-        est, fit = e["estimate"], e["fitted"]
+        est, fit = e["baseline"], e["fitted"]
         time_ratio = fit["seconds_per_frame"] / est["seconds_per_frame"]
         assert e["time_ratio_fitted_over_baseline"] == pytest.approx(time_ratio)
         for metric, (spp_key, time_key) in RATIO_KEYS.items():
@@ -212,7 +363,7 @@ def test_report_figures_agree(fitted):
             assert e[spp_key]["log_standard_error"] == pytest.approx(log_se)
             assert e[spp_key]["standard_error"] == pytest.approx(e[spp_key]["ratio"] * log_se)
     # More samples, less error, for both methods and every metric.
-    for method in ("estimate", "fitted"):
+    for method in ("baseline", "fitted"):
         for metric in METRICS:
             assert entries[1][method][metric] < entries[0][method][metric], (method, metric)
     summary = report["summary"]
@@ -227,11 +378,21 @@ def test_report_figures_agree(fitted):
         math.exp(np.mean([math.log(e["time_ratio_fitted_over_baseline"]) for e in entries])))
 
 
-def test_heldout_prediction_is_dlfits(fitted, dlfit):
+def _own_start_variance(dlfit: Path, work: Path, start: str, spp: int) -> float:
+    """dlfit --evaluate's predicted variance of ``start`` on the fit's own reference data."""
+    own = subprocess.run([dlfit, *sorted((work / "reference").glob("*.dlref")), "--evaluate",
+                          start, "--spp", str(spp), "-q"], capture_output=True, text=True,
+                         timeout=60)
+    assert own.returncode == 0, own.stderr
+    return json.loads(own.stdout)["predicted_variance"]
+
+
+def test_heldout_prediction_is_dlfits(fitted, dlfit, dlrender, tmp_path):
     """The held-out reference data is the validation frames at the validation seed; the report's
     predicted variances are dlfit --evaluate's on it, of the fitted parameters and of a start
-    file that is exactly dlfit's starting point (evaluated on the fit's own data it gives the
-    fit's predicted_variance_before)."""
+    file that is exactly dlfit's starting point: the fitted grid with every weight 0, which
+    evaluated on the fit's own data gives the fit's predicted_variance_before and which dlrender
+    renders exactly as --alpha tree."""
     out, result = fitted
     assert result.returncode == 0, result.stderr
     report = json.loads((out / "params.report.json").read_text())
@@ -250,15 +411,19 @@ def test_heldout_prediction_is_dlfits(fitted, dlfit):
         heldout["predicted_variance_fitted"] / heldout["predicted_variance_start"])
     start = json.loads(Path(heldout["start_params"]).read_text())
     params = json.loads((out / "params.json").read_text())
-    assert set(start["parameters"]) == PARAMETERS
-    assert start["parameters"] == {name: {"estimate": 1.0, "floor": 0.1}.get(name, 0.0)
-                                   for name in PARAMETERS}
-    own = subprocess.run([dlfit, *sorted((work / "reference").glob("*.dlref")), "--evaluate",
-                          heldout["start_params"], "-q"], capture_output=True, text=True,
-                         timeout=60)
-    assert own.returncode == 0, own.stderr
-    assert json.loads(own.stdout)["predicted_variance"] == \
+    grid = params["visibility"]
+    assert start == {"format": params["format"], "version": params["version"],
+                     "visibility": {**grid, "log_weights": [0.0] * len(grid["log_weights"])}}
+    assert _own_start_variance(dlfit, work, heldout["start_params"], 4) == \
         pytest.approx(params["predicted_variance_before"], rel=1e-9)
+    images = []
+    for alpha, name in ((f"fitted:{heldout['start_params']}", "start.exr"), ("tree", "tree.exr")):
+        render = subprocess.run([dlrender, SCENE, "--resolution", "16x12", "--spp", "2",
+                                 "--mode", "union", "--alpha", alpha, "-o", tmp_path / name,
+                                 "-q"], capture_output=True, text=True, timeout=60)
+        assert render.returncode == 0, render.stderr
+        images.append(read_images(tmp_path / name)[0].pixels)
+    assert np.array_equal(*images), "the start is not the light tree"
     # The reference data of the fit and the held-out data differ (other seed).
     assert (work / "heldout" / "ref.0001.dlref").read_bytes() != \
         (work / "reference" / "ref.0001.dlref").read_bytes()
@@ -272,6 +437,12 @@ def _verdict(ratio: dict) -> str:
     return "better" if high < 1 else "worse" if low > 1 else "no clear difference"
 
 
+def shown(value: float):
+    """A ratio as the conclusion shows it, with two decimals ("0.13x", "2.47x") or three near 1
+    ("0.986x"): within 0.005, or 2% of a large one."""
+    return pytest.approx(value, rel=0.02, abs=0.005)
+
+
 def test_conclusion_states_every_view(fitted):
     """The verdict first, then the held-out prediction, one sentence per metric with the
     report's own numbers and verdicts, the time, and what the ratios are."""
@@ -281,11 +452,11 @@ def test_conclusion_states_every_view(fitted):
     lines = report["conclusion"].splitlines()
     summary = report["summary"]
     spp_key, time_key = RATIO_KEYS["mse"]
-    m = re.fullmatch(r"fitted has (\S+)x the baseline's \(estimate's\) MSE at equal spp "
-                     r"\(([^)]+)\), (\S+)x at equal time \(([^)]+)\)\.", lines[0])
+    m = re.fullmatch(rf"fitted has (\S+)x the MSE of {re.escape(DEFAULT_BASELINE)} at equal spp "
+                     rf"\(([^)]+)\), (\S+)x at equal time \(([^)]+)\)\.", lines[0])
     assert m, lines[0]
-    assert float(m[1]) == pytest.approx(summary[spp_key]["ratio"], rel=0.02)
-    assert float(m[3]) == pytest.approx(summary[time_key]["ratio"], rel=0.02)
+    assert float(m[1]) == shown(summary[spp_key]["ratio"])
+    assert float(m[3]) == shown(summary[time_key]["ratio"])
     for verdict, key in ((m[2], spp_key), (m[4], time_key)):
         per_spp = {_verdict(e[key]) for e in report["validation"]}
         assert verdict == _verdict(summary[key]) or (
@@ -297,7 +468,7 @@ def test_conclusion_states_every_view(fitted):
                      r"start's \((lower|higher|no difference); \S+x on the fit's own data\)\.",
                      lines[1])
     assert m, lines[1]
-    assert float(m[1]) == pytest.approx(ratio, rel=0.02)
+    assert float(m[1]) == shown(ratio)
     assert m[2] == ("lower" if ratio < 0.99 else "higher" if ratio > 1.01 else "no difference")
     for line, (metric, name) in zip(lines[2:5], NAMES.items()):
         spp_key, time_key = RATIO_KEYS[metric]
@@ -306,44 +477,42 @@ def test_conclusion_states_every_view(fitted):
                      rf"s\.e\. \S+x to \S+x\); per spp (\S+)x \+- \S+ at 1, (\S+)x \+- \S+ at 4",
                      line)
         assert m, line
-        assert float(m[1]) == pytest.approx(summary[spp_key]["ratio"], rel=0.02)
-        assert float(m[3]) == pytest.approx(summary[time_key]["ratio"], rel=0.02)
+        assert float(m[1]) == shown(summary[spp_key]["ratio"])
+        assert float(m[3]) == shown(summary[time_key]["ratio"])
         for value, entry in zip((m[5], m[6]), report["validation"]):
-            assert float(value) == pytest.approx(entry[spp_key]["ratio"], rel=0.02)
+            assert float(value) == shown(entry[spp_key]["ratio"])
     m = re.fullmatch(r"Time per frame: fitted takes (\S+)x the baseline's\.", lines[5])
-    assert m and float(m[1]) == pytest.approx(summary["time_ratio_fitted_over_baseline"],
-                                              rel=0.02), lines[5]
-    assert lines[6].startswith("Ratios are fitted over the baseline (below 1: fitted has less "
-                               "error), geometric means over spp 1,4, 2 frames and 3 seeds, "
-                               "against a 64 spp per-light ground truth"), lines[6]
+    assert m and float(m[1]) == shown(summary["time_ratio_fitted_over_baseline"]), lines[5]
+    assert lines[6].startswith(f"Ratios are fitted over {DEFAULT_BASELINE}, below 1 where "
+                               f"fitted has less error; geometric means over spp 1,4, 2 frames "
+                               f"and 3 seeds, against a 64 spp per-light ground truth"), lines[6]
 
 
 def _synthetic_report(factors: list[float], slower: float = 1.0, jitter: float = 0.02,
                       seeds: int = 3, median: list[float] | None = None,
-                      objective: str = "absolute") -> dict:
+                      objective: str = "absolute", baseline: str = "default") -> dict:
     """build_report over made-up measurements of 2 frames at spp 1, 4, 16 and ``seeds`` seeds:
-    fitted's errors ``factors[i]`` times estimate's at the i-th spp (the median error
+    fitted's errors ``factors[i]`` times the baseline's at the i-th spp (the median error
     ``median[i]`` times), scattered over the seeds by ``jitter``; fitted ``slower`` times
-    estimate's time."""
-    from dlbatch.fit import FitSettings
+    the baseline's time."""
     from dlbatch.image_compare import Errors
 
     spps = [1, 4, 16]
     settings = FitSettings(scene="scene.json", frames=[1, 2], validation_frames=[1, 2],
                            params="p.json", workdir="w", report="r.json", plot="r.png",
                            log_dir="l", dlrender="dlrender", dlfit="dlfit", spp_list=spps,
-                           validation_seeds=seeds, objective=objective)
+                           validation_seeds=seeds, objective=objective, baseline=baseline)
     errors, seconds = {}, {}
     for i, spp in enumerate(spps):
         for s in range(seeds):
             wobble = 1 + jitter * (s - (seeds - 1) / 2)
             k = factors[i] * wobble
             km = (median[i] if median else factors[i]) * wobble
-            errors["estimate", spp, s] = {f: Errors(1.0 / spp, 0.1 / spp, 0.01 / spp)
+            errors["baseline", spp, s] = {f: Errors(1.0 / spp, 0.1 / spp, 0.01 / spp)
                                           for f in (1, 2)}
             errors["fitted", spp, s] = {f: Errors(k / spp, 0.1 * k / spp, 0.01 * km / spp)
                                         for f in (1, 2)}
-            seconds["estimate", spp, s] = {f: 0.01 * spp for f in (1, 2)}
+            seconds["baseline", spp, s] = {f: 0.01 * spp for f in (1, 2)}
             seconds["fitted", spp, s] = {f: 0.01 * spp * slower for f in (1, 2)}
     m = fit_report.Measurements(truth_noise={f: Errors(1e-6, 1e-7, 1e-9) for f in (1, 2)},
                                 truth_seconds={1: 1.0, 2: 1.0}, errors=errors, seconds=seconds)
@@ -360,24 +529,24 @@ def state_of(report: dict) -> str:
 
 @pytest.mark.parametrize("factors, slower, jitter, first", [
     # Fitted has less error everywhere and costs nothing: better, better.
-    ([0.8, 0.8, 0.8], 1.0, 0.02, "fitted has 0.80x the baseline's (estimate's) MSE at equal spp "
+    ([0.8, 0.8, 0.8], 1.0, 0.02, f"fitted has 0.80x the MSE of {DEFAULT_BASELINE} at equal spp "
                                  "(better), 0.80x at equal time (better)."),
     # Less error per sample, but slower by more than it gains: better, then worse.
-    ([0.8, 0.8, 0.8], 1.5, 0.02, "fitted has 0.80x the baseline's (estimate's) MSE at equal spp "
+    ([0.8, 0.8, 0.8], 1.5, 0.02, f"fitted has 0.80x the MSE of {DEFAULT_BASELINE} at equal spp "
                                  "(better), 1.20x at equal time (worse)."),
     # More error per sample: worse, worse.
-    ([1.2, 1.2, 1.2], 1.0, 0.02, "fitted has 1.20x the baseline's (estimate's) MSE at equal spp "
+    ([1.2, 1.2, 1.2], 1.0, 0.02, f"fitted has 1.20x the MSE of {DEFAULT_BASELINE} at equal spp "
                                  "(worse), 1.20x at equal time (worse)."),
     # A 3% change the seeds' scatter of 20% cannot tell from none.
-    ([1.03, 1.03, 1.03], 1.0, 0.2, "fitted has 1.030x the baseline's (estimate's) MSE at equal "
+    ([1.03, 1.03, 1.03], 1.0, 0.2, f"fitted has 1.030x the MSE of {DEFAULT_BASELINE} at equal "
                                    "spp (no clear difference), 1.030x at equal time (no clear "
                                    "difference)."),
     # Within 1% of 1, however sure: no difference.
-    ([1.005, 1.005, 1.005], 1.0, 0.001, "fitted has 1.005x the baseline's (estimate's) MSE at "
+    ([1.005, 1.005, 1.005], 1.0, 0.001, f"fitted has 1.005x the MSE of {DEFAULT_BASELINE} at "
                                         "equal spp (no difference), 1.005x at equal time (no "
                                         "difference)."),
     # The issue's trend, 1.27x, 0.92x, 0.82x: it depends on spp, never "no difference".
-    ([1.27, 0.92, 0.82], 1.0, 0.02, "fitted has 0.986x the baseline's (estimate's) MSE at equal "
+    ([1.27, 0.92, 0.82], 1.0, 0.02, f"fitted has 0.986x the MSE of {DEFAULT_BASELINE} at equal "
                                     "spp (depends on spp: worse at 1 spp, better at 4, 16 spp), "
                                     "0.986x at equal time (depends on spp: worse at 1 spp, "
                                     "better at 4, 16 spp)."),
@@ -427,15 +596,19 @@ def test_every_ratio_is_fitted_over_the_baseline():
     for entry in report["validation"]:
         assert entry["time_ratio_fitted_over_baseline"] == pytest.approx(2.0)
         line = fit_report.spp_line(entry)
-        assert f"{entry['spp']} spp, 2 frames x 3 seeds: fitted/estimate mse 0.50x +- 0 " \
+        assert f"{entry['spp']} spp, 2 frames x 3 seeds: fitted/baseline mse 0.50x +- 0 " \
                "(equal time 1.000x +- 0)" in line, line
-    assert report["conclusion"].startswith("fitted has 0.50x the baseline's (estimate's) MSE at "
+    assert report["conclusion"].startswith(f"fitted has 0.50x the MSE of {DEFAULT_BASELINE} at "
                                            "equal spp (better)")
     assert "Time per frame: fitted takes 2.00x the baseline's." in report["conclusion"]
     # --objective relative: the verdict line names relMSE; the median, twice as bad, is worse.
-    relative = _synthetic_report([0.5, 0.5, 0.5], median=[2.0, 2.0, 2.0], objective="relative")
-    assert relative["conclusion"].startswith("fitted has 0.50x the baseline's (estimate's) "
-                                             "relMSE at equal spp (better)")
+    # A named baseline is named by its flags, in the verdict and in what the ratios are.
+    relative = _synthetic_report([0.5, 0.5, 0.5], median=[2.0, 2.0, 2.0], objective="relative",
+                                 baseline="estimate")
+    assert relative["conclusion"].startswith(f"fitted has 0.50x the relMSE of "
+                                             f"{ESTIMATE_BASELINE} at equal spp (better)")
+    assert f"Ratios are fitted over {ESTIMATE_BASELINE}, below 1" in relative["conclusion"]
+    assert relative["settings"]["baseline_flags"] == ["--mode", "union", "--alpha", "estimate"]
     (median_line,) = [x for x in relative["conclusion"].splitlines()
                       if x.startswith("On the median pixel error,")]
     assert median_line.startswith("On the median pixel error, fitted has 2.00x the baseline's "
@@ -464,7 +637,7 @@ def test_error_bars_from_three_seeds():
     entry = one["validation"][0]["mse_ratio_fitted_over_baseline_equal_spp"]
     assert entry["standard_error"] is None and entry["range"] is None
     assert one["conclusion"].splitlines()[0] == (
-        "fitted has 0.80x the baseline's (estimate's) MSE at equal spp (uncertain), 0.80x at "
+        f"fitted has 0.80x the MSE of {DEFAULT_BASELINE} at equal spp (uncertain), 0.80x at "
         "equal time (uncertain); one seed leaves no error bar (give --validation-seeds 2 or "
         "more).")
 
@@ -490,7 +663,10 @@ def test_plot_axes_fit_the_data(tmp_path):
             plt.Figure.savefig = real_savefig
         mse, median, ratios, by_time = captured["axes"]
         assert "median pixel error" in median.get_ylabel()
-        assert "fitted / estimate" in ratios.get_ylabel() and "below 1" in ratios.get_ylabel()
+        assert "fitted / baseline" in ratios.get_ylabel() and "below 1" in ratios.get_ylabel()
+        assert [t.get_text() for t in mse.get_legend().get_texts()][:2] == [
+            "baseline: dlrender's default: --mode auto --alpha tree",
+            "fitted: --mode union --alpha fitted (features family)"]
         assert ratios.get_yscale() == scale
         low, high = ratios.get_ylim()
         values = [e["mse_ratio_fitted_over_baseline_equal_spp"]["ratio"]
@@ -498,7 +674,7 @@ def test_plot_axes_fit_the_data(tmp_path):
         assert low < min(values) and max(values) < high
         assert high / low < 2 * max(values) / min(values)  # a margin, not the decades of old
         lo, hi = mse.get_ylim()
-        errors = [e[m]["mse"] for e in report["validation"] for m in ("estimate", "fitted")]
+        errors = [e[m]["mse"] for e in report["validation"] for m in ("baseline", "fitted")]
         # The ground truth's 1e-6, far below, is not drawn and does not stretch the axis.
         assert min(errors) / 2 < lo < min(errors) and max(errors) < hi < 2 * max(errors)
     assert (tmp_path / "plot.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
@@ -507,16 +683,18 @@ def test_plot_axes_fit_the_data(tmp_path):
 def test_errors_match_the_images(fitted):
     """The MSE is OpenImageIO's ImageBufAlgo.compare over the same files, relMSE and the
     median pixel error numpy's over the images read back; the renders are what the report says
-    they are: held-out seeds, the ground truth per-light."""
+    they are: held-out seeds, the ground truth per-light, the baseline dlrender's default (no
+    --mode, no --alpha: on cornell32's 32 luminaires dlrender's auto is per-light), fitted the
+    union."""
     out, result = fitted
     assert result.returncode == 0, result.stderr
     report = json.loads((out / "params.report.json").read_text())
     v = out / "params.json.work" / "validation"
     paths = (v / "truth.0002.exr", v / "truth.variance.0002.exr",
-             v / "estimate.spp0001.seed0.0002.exr", v / "fitted.spp0004.seed2.0002.exr")
-    truth, variance, estimate, fitted_ = read_images(*paths)
+             v / "baseline.spp0001.seed0.0002.exr", v / "fitted.spp0004.seed2.0002.exr")
+    truth, variance, baseline, fitted_ = read_images(*paths)
     entries = {e["spp"]: e for e in report["validation"]}
-    for image, path, spp, method, seed in ((estimate, paths[2], 1, "estimate", 0),
+    for image, path, spp, method, seed in ((baseline, paths[2], 1, "baseline", 0),
                                            (fitted_, paths[3], 4, "fitted", 2)):
         (frame,) = [r for r in entries[spp][method]["per_render"]
                     if r["frame"] == 2 and r["seed_index"] == seed]
@@ -527,9 +705,11 @@ def test_errors_match_the_images(fitted):
         assert frame["median_error"] == pytest.approx(np.median((error @ LUMINANCE) ** 2),
                                                       rel=1e-9)
         assert image.meta["dl:seed"] == str(2 + seed) and image.meta["dl:spp"] == spp
-        assert image.meta["dl:mode"] == "union"
     assert fitted_.meta["dl:alpha"] == f"fitted:{out / 'params.json'}"
-    assert estimate.meta["dl:alpha"] == "estimate"
+    assert fitted_.meta["dl:mode"] == "union"
+    assert (baseline.meta["dl:alpha"], baseline.meta["dl:mode"]) == ("tree", "per-light")
+    command = baseline.meta["dl:commandLine"].split()
+    assert "--mode" not in command and "--alpha" not in command, command
     assert truth.meta["dl:mode"] == "per-light" and truth.meta["dl:seed"] == "1"
     assert truth.meta["dl:spp"] == 64
     # The report's noise figures are over both frames; frame 2's are within them of frame 1's.
@@ -573,7 +753,11 @@ def test_plot_is_a_png(fitted):
     ({"output": "params.txt"}, "-o: params.txt: expected the parameters' .json file"),
     ({"options": ["--dlfit", "/nonexistent/dlfit"]},
      "--dlfit: /nonexistent/dlfit is not an executable file"),
-    ({"extra": ["--alpha", "power"]}, "dlrender flag --alpha after '--' is set by dlbatch"),
+    ({"options": ["--baseline", "fitted"]}, "argument --baseline: invalid choice: 'fitted'"),
+    ({"options": ["--baseline", ""]}, "argument --baseline: invalid choice: ''"),
+    ({"options": ["--family", "tree"]}, "argument --family: invalid choice: 'tree'"),
+    ({"extra": ["--alpha", "power"]}, "dlrender flag --alpha after '--' is set by dlbatch; use "
+                                      "--baseline"),
     ({"extra": ["--spp", "8"]}, "dlrender flag --spp after '--' is set by dlbatch; use --spp-list"),
 ])
 def test_refused_command_lines(dlrender, dlfit, tmp_path, monkeypatch, change, message):
@@ -590,15 +774,47 @@ def test_refused_command_lines(dlrender, dlfit, tmp_path, monkeypatch, change, m
     assert list(tmp_path.iterdir()) == [], "a refused command line wrote something"
 
 
+def _visibility(**change) -> str:
+    grid = {"cells": [1, 1, 1], "min": [0, 0, 0], "max": [1, 1, 1], "lanes": 1,
+            "tree_leaf_size": 1, "log_weights": [0.5, -0.25]}
+    grid.update(change)
+    return json.dumps({"visibility": {k: v for k, v in grid.items() if v is not None}})
+
+
 def test_load_params_refuses_what_dlrender_would(tmp_path):
+    """Either family's params.json loads; a file with neither, both, or a non-finite or
+    missing number dlbatch relies on is refused in one line naming the file and the key."""
     path = tmp_path / "params.json"
     for text, message in (("{", "no readable parameters"),
-                          ('{"parameters": {}}', "no 'parameters' object"),
+                          ("[]", "not a JSON object"),
+                          ("{}", "no 'parameters' or 'visibility' object"),
+                          ('{"parameters": {}}', "no 'parameters' or 'visibility' object"),
                           ('{"parameters": {"floor": NaN}}', "parameters.floor is nan"),
-                          ('{"parameters": {"sun": "1"}}', "parameters.sun is '1'")):
+                          ('{"parameters": {"sun": "1"}}', "parameters.sun is '1'"),
+                          ('{"parameters": {"sun": 1}, "visibility": {}}',
+                           "both a 'parameters' and a 'visibility' object"),
+                          ('{"visibility": [1]}', "'visibility' is [1], not an object"),
+                          (_visibility(log_weights=None), "visibility.log_weights is missing"),
+                          (_visibility(cells=None), "visibility.cells is missing"),
+                          (_visibility(log_weights=[]), "visibility.log_weights is [], not a "
+                                                        "non-empty list"),
+                          (_visibility(log_weights=0.5), "visibility.log_weights is 0.5, not a "
+                                                         "non-empty list"),
+                          (_visibility(log_weights=[0.5, float("nan")]),
+                           "visibility.log_weights[1] is nan, not a finite number"),
+                          (_visibility(log_weights=[float("inf")]),
+                           "visibility.log_weights[0] is inf, not a finite number"),
+                          (_visibility(log_weights=[True]),
+                           "visibility.log_weights[0] is True, not a finite number")):
         path.write_text(text)
-        with pytest.raises(FitError, match=re.escape(message)):
+        with pytest.raises(FitError) as caught:
             load_params(str(path))
+        line = str(caught.value)
+        assert message in line and str(path) in line and "\n" not in line, line
+    path.write_text(_visibility())
+    assert load_params(str(path))["visibility"]["log_weights"] == [0.5, -0.25]
+    path.write_text('{"parameters": {"estimate": 1, "floor": 0.1}}')
+    assert load_params(str(path))["parameters"] == {"estimate": 1, "floor": 0.1}
 
 
 # ------------------------------------------------------------------------------------------------
@@ -664,7 +880,7 @@ exec {dlfit} "$@"
         assert failure["frames"] == [2] and "injected failure" in failure["error"]
     (entry,) = report["validation"]
     assert entry["frames"] == [1] and entry["seeds"] == 2
-    assert sorted((r["seed_index"], r["frame"]) for r in entry["estimate"]["per_render"]) == \
+    assert sorted((r["seed_index"], r["frame"]) for r in entry["baseline"]["per_render"]) == \
         [(0, 1), (1, 1)]
     assert entry["mse_ratio_fitted_over_baseline_equal_spp"]["seeds"] == 2
     heldout = report["heldout"]
