@@ -299,9 +299,9 @@ def build_parser() -> argparse.ArgumentParser:
                       help="seed of the reference data; the ground truth uses S+1, the "
                            "validation renders S+2 onwards (default 0)")
     data.add_argument("--mode", choices=["union", "sun+union"], default="union",
-                      help="the estimator alpha is fitted for, of the reference data and "
-                           "the fitted renders (and of a --baseline other than default) "
-                           "(default union)")
+                      help="the estimator alpha is fitted for: of the reference data, the "
+                           "fitted renders and a --baseline other than default (default "
+                           "union)")
     data.add_argument("--resolution", type=_resolution, metavar="WxH",
                       help="image size of every render (default: the scene's)")
     data.add_argument("--dlfit", metavar="PATH",

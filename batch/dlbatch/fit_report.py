@@ -407,7 +407,7 @@ def conclusion(report: dict[str, Any]) -> str:
     if spps:
         seeds = report["settings"]["validation_seeds"]
         lines.append(f"Ratios are fitted over {_baseline_of(report)}, below 1 where fitted "
-                     f"has less error: geometric means over spp {','.join(map(str, spps))}, "
+                     f"has less error; geometric means over spp {','.join(map(str, spps))}, "
                      f"{_count(len(frames), 'frame')} and {_count(seeds, 'seed')}, against a "
                      f"{report['ground_truth']['spp']} spp per-light ground truth; +- is one "
                      f"standard error from the spread over the seeds.")
