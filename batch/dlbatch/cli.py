@@ -44,8 +44,10 @@ _FIT_MANAGED_FLAGS = {
     "--variance-out": "(none: the ground truth's is in the work folder)",
     "--skip-existing": "(none: dlbatch fit renders everything afresh)",
 }
-# dlbatch fit --baseline: "default" is dlrender with neither --mode nor --alpha; the others are
-# dlrender's alpha strategies but fitted, at dlbatch fit's --mode.
+# dlbatch fit --baseline: an alpha strategy at dlbatch fit's --mode (the default, tree, is
+# dlrender's default alpha: the fit's own start), or "default", dlrender with neither --mode nor
+# --alpha (what a user gets without the fit: per-light on up to 32 luminaires, sun+union with a
+# sun).
 _BASELINES = ("default", "tree", "estimate", "power", "uniform", "center")
 _IMAGE_EXTENSIONS = {".exr", ".png", ".jpg", ".jpeg", ".tif", ".tiff"}
 _MAX_SPP = 1 << 24  # dlrender's --spp limit
@@ -92,8 +94,9 @@ The phases (1 and 3 on the cluster, with the same options as dlbatch render):
      the largest of --spp-list, or 1 with -- --sampler independent
   3. validation: per frame of --validation-frames, a per-light ground truth at
      --ground-truth-spp (seed + 1), held-out reference data (seed + 2) and, for each spp of
-     --spp-list, the baseline (by default dlrender's default, --mode auto --alpha tree; with
-     --baseline NAME, --mode MODE --alpha NAME) and --mode MODE --alpha fitted:PARAMS at each
+     --spp-list, the baseline (--mode MODE --alpha NAME, by default tree, dlrender's default
+     alpha; --baseline default: dlrender's defaults, neither --mode nor --alpha) and
+     --mode MODE --alpha fitted:PARAMS at each
      of --validation-seeds seeds (seed + 2, seed + 3, ...: held out from the fit's data)
   4. the report: dlfit --evaluate --spp S of the fitted and the start parameters (the light
      tree for the visibility family, the estimate strategy for the features) on the held-out
@@ -278,8 +281,8 @@ def build_parser() -> argparse.ArgumentParser:
         "fit", help="fit alpha to a scene's reference data with dlfit, and validate the fit",
         description="Renders the reference data of the frames on Dask workers, fits the "
                     "'fitted' alpha strategy's parameters to it with dlfit, and measures the "
-                    "fit against a baseline (by default dlrender's default, --mode auto --alpha "
-                    "tree) on held-out renders, at equal spp and at equal time.",
+                    "fit against a baseline (by default dlrender's default alpha, tree, in the "
+                    "same mode) on held-out renders, at equal spp and at equal time.",
         epilog=FIT_EPILOG, formatter_class=argparse.RawDescriptionHelpFormatter)
     fit.add_argument("scene", help="scene file, as dlrender reads it")
     fit.add_argument("--frames", required=True,
@@ -322,11 +325,12 @@ def build_parser() -> argparse.ArgumentParser:
                        help="compare images with the luminaires seen directly (default: the "
                             "reflected direct light alone, dlrender --no-emitted, since a lamp's "
                             "edge is camera-jitter noise that no alpha changes)")
-    check.add_argument("--baseline", choices=_BASELINES, default="default",
-                       help="what fitted is compared with: default, dlrender with neither --mode "
-                            "nor --alpha (its --mode auto --alpha tree, what a user gets "
-                            "without the fit); or an alpha strategy, rendered with --mode MODE "
-                            "--alpha NAME (default default)")
+    check.add_argument("--baseline", choices=_BASELINES, default="tree",
+                       help="what fitted is compared with: an alpha strategy, rendered with "
+                            "--mode MODE --alpha NAME; or default, dlrender with neither --mode "
+                            "nor --alpha (its --mode auto: per-light on up to 32 luminaires, "
+                            "sun+union with a sun; what a user gets without the fit) "
+                            "(default tree, dlrender's default alpha and the fit's start)")
     check.add_argument("--validation-frames", metavar="RANGE",
                        help="frames to validate on (default: --frames)")
     check.add_argument("--spp-list", default="1,2,4,8,16", metavar="N,N,...",

@@ -72,9 +72,10 @@ class FitSettings:
     max_iterations: int | None = None
     objective: str = "absolute"  # dlfit --objective, for the fit and the held-out evaluation
     family: str = "auto"  # dlfit --family
-    # What the fitted renders are compared with: "default", dlrender with neither --mode nor
-    # --alpha (what a user gets without the fit), or an alpha strategy at --mode ``mode``.
-    baseline: str = "default"
+    # What the fitted renders are compared with: an alpha strategy at --mode ``mode`` (tree:
+    # dlrender's default alpha, the fit's start), or "default", dlrender with neither --mode nor
+    # --alpha (what a user gets without the fit).
+    baseline: str = "tree"
     # Validation images with luminaires seen directly (dlrender without --no-emitted). Off by
     # default: a lamp's edge in a pixel is camera-jitter noise, the same for every alpha, that
     # would swamp what alpha changes in the image MSE.
@@ -94,18 +95,24 @@ class FitSettings:
         return (self.seed + 2) % _SEED_RANGE
 
     @property
-    def objective_spp(self) -> int:
-        """dlfit --spp, for the fit and the held-out evaluation: dlrender's Sobol sampler
-        stratifies the luminaire choice over a pixel's samples, which dlfit weighs for this
-        many; the largest spp compared, since the fit is for the renders that take longest.
-        1 when the dlrender flags after '--' ask for --sampler independent (no strata)."""
+    def sampler(self) -> str | None:
+        """The last --sampler of the dlrender flags after '--', in either spelling; None if
+        they name none."""
         sampler = None
         for i, arg in enumerate(self.extra):
             if arg == "--sampler" and i + 1 < len(self.extra):
                 sampler = self.extra[i + 1]
             elif arg.startswith("--sampler="):
                 sampler = arg.split("=", 1)[1]
-        return 1 if sampler == "independent" else max(self.spp_list)
+        return sampler
+
+    @property
+    def objective_spp(self) -> int:
+        """dlfit --spp, for the fit and the held-out evaluation: dlrender's Sobol sampler
+        stratifies the luminaire choice over a pixel's samples, which dlfit weighs for this
+        many; the largest spp compared, since the fit is for the renders that take longest.
+        1 when the dlrender flags after '--' ask for --sampler independent (no strata)."""
+        return 1 if self.sampler == "independent" else max(self.spp_list)
 
     def method_flags(self, method: str) -> list[str]:
         """The dlrender flags that make a validation render ``method``'s: none for the default
@@ -191,7 +198,12 @@ def validation_jobs(settings: FitSettings,
     frames = settings.validation_frames
     emitted = [] if settings.emitted else ["--no-emitted"]
     truth = _job(settings, cluster, "truth", frames, settings.truth_pattern(),
-                 [*emitted, "--mode", "per-light", "--spp", str(settings.ground_truth_spp),
+                 # Independent samples unless the user names a sampler: its --variance-out is
+                 # then exactly its noise (Sobol's strata would make that an upper bound),
+                 # which the report subtracts.
+                 [*emitted, "--mode", "per-light",
+                  *(["--sampler", "independent"] if settings.sampler is None else []),
+                  "--spp", str(settings.ground_truth_spp),
                   "--seed", str(settings.ground_truth_seed),
                   "--variance-out", settings.variance_pattern()], log_dir)
     heldout = _job(settings, cluster, "heldout", frames, settings.heldout_pattern(),

@@ -2,8 +2,9 @@
 scenes/cornell32.json at 32x24 pixels with little reference data and few samples, and the
 refusals and failures it must report: a bad command line, a failing dlfit, a failed validation
 frame with a failing held-out evaluation. The defaults (dlfit's tree x visibility family, at
-dlfit --spp of the largest spp compared, against dlrender's default) and, in a second, smaller
-run, the six-feature family against --baseline estimate with --sampler=independent. The
+dlfit --spp of the largest spp compared, against dlrender's default alpha, tree, in the fit's
+mode) and, in a second, smaller run, the six-feature family against --baseline default
+(dlrender's defaults) with --sampler=independent. The
 report's MSEs are checked against OpenImageIO's
 ImageBufAlgo.compare, its relMSE and median pixel errors against numpy on the images read
 back, its held-out prediction against dlfit --evaluate; the conclusion's verdicts against the
@@ -46,6 +47,7 @@ NAMES = {"mse": "image MSE", "relmse": "relMSE", "median_error": "median pixel e
 LUMINANCE = np.array([0.2126, 0.7152, 0.0722])
 DEFAULT_BASELINE = "the baseline (dlrender's default: --mode auto --alpha tree)"
 ESTIMATE_BASELINE = "the baseline (--mode union --alpha estimate)"
+TREE_BASELINE = "the baseline (--mode union --alpha tree)"
 VISIBILITY_KEYS = {"cells", "min", "max", "lanes", "tree_leaf_size", "log_weights"}
 
 
@@ -105,11 +107,12 @@ def fitted(dlrender, dlfit, tmp_path_factory) -> tuple[Path, subprocess.Complete
 
 @pytest.fixture(scope="module")
 def features_fit(dlrender, dlfit, tmp_path_factory) -> tuple[Path, subprocess.CompletedProcess]:
-    """The six-feature family against --baseline estimate, its renders with the independent
-    sampler (written --sampler=independent, as one word): small, 1 frame and 2 seeds."""
+    """The six-feature family against --baseline default (dlrender's defaults), its renders with
+    the independent sampler (written --sampler=independent, as one word): small, 1 frame and 2
+    seeds."""
     out = tmp_path_factory.mktemp("features")
     result = run_dlbatch(*fit_args(dlrender, dlfit, out / "params.json", "--family", "features",
-                                   "--baseline", "estimate", "--validation-seeds", "2",
+                                   "--baseline", "default", "--validation-seeds", "2",
                                    "--", "--sampler=independent", frames="1"), timeout=120)
     return out, result
 
@@ -119,7 +122,7 @@ def test_fit_runs_every_phase(fitted):
     assert result.returncode == 0, result.stderr
     for phase in ("[1/4] reference data", "[2/4] dlfit --family auto --spp 4 on 2 files",
                   "fitted visibility in", f"[3/4] validation: 2 frames (1-2) x (a per-light "
-                  f"ground truth at 64 spp + held-out reference data + {DEFAULT_BASELINE} and "
+                  f"ground truth at 64 spp + held-out reference data + {TREE_BASELINE} and "
                   f"fitted at spp 1,4 x 3 seeds)", "[4/4] wrote"):
         assert f"dlbatch: fit: {phase}" in result.stderr, result.stderr
     assert re.search(r"^dlbatch: fit: 4 spp, 2 frames x 3 seeds: fitted/baseline mse \S+x \+- "
@@ -127,7 +130,7 @@ def test_fit_runs_every_phase(fitted):
                      result.stderr, re.M), result.stderr
     assert re.search(r"^dlbatch: fit: held-out prediction \(\d+ records of 2 frames \(1-2\)\): "
                      r"predicted variance \S+ at the start, \S+ fitted$", result.stderr, re.M)
-    assert re.search(rf"^dlbatch: fit: fitted has \S+x the MSE of {re.escape(DEFAULT_BASELINE)} "
+    assert re.search(rf"^dlbatch: fit: fitted has \S+x the MSE of {re.escape(TREE_BASELINE)} "
                      rf"at equal spp \(.*\), \S+x at equal time \(.*\)\.$", result.stderr,
                      re.M), result.stderr
     assert "estimate" not in result.stderr
@@ -199,11 +202,11 @@ def _estimator_flags(command: list[str]) -> list[str]:
 
 
 def test_renders_carry_their_methods_flags(fitted, features_fit):
-    """The default baseline renders with neither --mode nor --alpha (dlrender's own defaults),
-    --baseline estimate with --mode union --alpha estimate; fitted always with --mode union
+    """The default baseline, tree, renders with --mode union --alpha tree; --baseline default
+    with neither --mode nor --alpha (dlrender's own defaults); fitted always with --mode union
     --alpha fitted:PARAMS. The report records the baseline's flags as they were given."""
-    for (out, result), baseline in ((fitted, []),
-                                    (features_fit, ["--mode", "union", "--alpha", "estimate"])):
+    for (out, result), baseline in ((fitted, ["--mode", "union", "--alpha", "tree"]),
+                                    (features_fit, [])):
         assert result.returncode == 0, result.stderr
         report = json.loads((out / "params.report.json").read_text())
         assert report["settings"]["baseline_flags"] == baseline
@@ -216,7 +219,7 @@ def test_renders_carry_their_methods_flags(fitted, features_fit):
 
 def test_features_family_end_to_end(features_fit, dlfit):
     """--family features: dlfit fits the six features, the report holds their parameters and
-    compares them with --alpha estimate (named so in the verdict), and the start is the
+    compares them with dlrender's defaults (named so in the verdict), and the start is the
     features' own (estimate 1, floor 0.1), dlfit's starting point. --sampler=independent after
     '--' makes every dlfit run --spp 1 (no strata to weigh), though --spp-list goes to 4."""
     out, result = features_fit
@@ -234,12 +237,12 @@ def test_features_family_end_to_end(features_fit, dlfit):
         assert _flag(command, "--spp") == "1", name
     report = json.loads((out / "params.report.json").read_text())
     assert (report["settings"]["family"], report["settings"]["objective_spp"]) == ("features", 1)
-    assert report["settings"]["baseline"] == "estimate"
+    assert report["settings"]["baseline"] == "default"
     fit = report["fit"]
     assert fit["family"] == "features" and "visibility" not in fit
     assert fit["parameters"] == params["parameters"]
     assert fit["objective_uniform"] == params["objective_uniform"] > 0
-    assert f"the MSE of {ESTIMATE_BASELINE} at equal spp" in report["conclusion"].splitlines()[0]
+    assert f"the MSE of {DEFAULT_BASELINE} at equal spp" in report["conclusion"].splitlines()[0]
     (entry, *_) = report["validation"]
     assert entry["frames"] == [1] and entry["seeds"] == 2 and entry["baseline"]["mse"] > 0
     start = json.loads(Path(report["heldout"]["start_params"]).read_text())
@@ -252,7 +255,7 @@ def test_features_family_end_to_end(features_fit, dlfit):
     images = read_images(work / "validation" / "baseline.spp0004.seed1.0001.exr",
                          work / "validation" / "fitted.spp0004.seed1.0001.exr")
     assert [(i.meta["dl:alpha"], i.meta["dl:mode"], i.meta["dl:sampler"]) for i in images] == \
-        [("estimate", "union", "independent"),
+        [("tree", "per-light", "independent"),  # cornell32's 32 luminaires: auto is per-light
          (f"fitted:{out / 'params.json'}", "union", "independent")]
 
 
@@ -267,6 +270,18 @@ def test_objective_spp(extra, spp):
                            workdir="w", report="r.json", plot="r.png", log_dir="l",
                            dlrender="dlrender", dlfit="dlfit", spp_list=[1, 16, 4], extra=extra)
     assert settings.objective_spp == spp
+
+
+@pytest.mark.parametrize("baseline", ["default", "tree", "estimate", "power", "uniform", "center"])
+def test_method_flags(baseline):
+    """The baseline renders with --mode MODE --alpha NAME, "default" with neither; fitted always
+    with --mode MODE --alpha fitted:PARAMS."""
+    settings = FitSettings(scene="s.json", frames=[1], validation_frames=[1], params="p.json",
+                           workdir="w", report="r.json", plot="r.png", log_dir="l",
+                           dlrender="dlrender", dlfit="dlfit", mode="sun+union", baseline=baseline)
+    assert settings.method_flags("baseline") == (
+        [] if baseline == "default" else ["--mode", "sun+union", "--alpha", baseline])
+    assert settings.method_flags("fitted") == ["--mode", "sun+union", "--alpha", "fitted:p.json"]
 
 
 def test_report_has_every_figure(fitted):
@@ -285,8 +300,9 @@ def test_report_has_every_figure(fitted):
     assert settings["spp_list"] == [1, 4] and settings["ground_truth_spp"] == 64
     assert settings["validation_seeds"] == 3
     assert (settings["family"], settings["objective_spp"]) == ("auto", 4)
-    # The baseline is dlrender with neither --mode nor --alpha; fitted has both.
-    assert (settings["baseline"], settings["baseline_flags"]) == ("default", [])
+    # The baseline is dlrender's default alpha in the fit's mode.
+    assert (settings["baseline"], settings["baseline_flags"]) == \
+        ("tree", ["--mode", "union", "--alpha", "tree"])
     assert settings["fitted_flags"] == ["--mode", "union", "--alpha",
                                         f"fitted:{out / 'params.json'}"]
     params = json.loads((out / "params.json").read_text())
@@ -452,7 +468,7 @@ def test_conclusion_states_every_view(fitted):
     lines = report["conclusion"].splitlines()
     summary = report["summary"]
     spp_key, time_key = RATIO_KEYS["mse"]
-    m = re.fullmatch(rf"fitted has (\S+)x the MSE of {re.escape(DEFAULT_BASELINE)} at equal spp "
+    m = re.fullmatch(rf"fitted has (\S+)x the MSE of {re.escape(TREE_BASELINE)} at equal spp "
                      rf"\(([^)]+)\), (\S+)x at equal time \(([^)]+)\)\.", lines[0])
     assert m, lines[0]
     assert float(m[1]) == shown(summary[spp_key]["ratio"])
@@ -481,9 +497,14 @@ def test_conclusion_states_every_view(fitted):
         assert float(m[3]) == shown(summary[time_key]["ratio"])
         for value, entry in zip((m[5], m[6]), report["validation"]):
             assert float(value) == shown(entry[spp_key]["ratio"])
+    # Where the MSE's verdict and the median's differ, one sentence says why.
+    states = {fit_report.state(summary[RATIO_KEYS[k][0]]) for k in ("mse", "median_error")}
+    if len(states) > 1:
+        assert lines.pop(5).startswith("The measures disagree: the means (MSE, relMSE) are "
+                                       "dominated by a few pixels"), lines
     m = re.fullmatch(r"Time per frame: fitted takes (\S+)x the baseline's\.", lines[5])
     assert m and float(m[1]) == shown(summary["time_ratio_fitted_over_baseline"]), lines[5]
-    assert lines[6].startswith(f"Ratios are fitted over {DEFAULT_BASELINE}, below 1 where "
+    assert lines[6].startswith(f"Ratios are fitted over {TREE_BASELINE}, below 1 where "
                                f"fitted has less error; geometric means over spp 1,4, 2 frames "
                                f"and 3 seeds, against a 64 spp per-light ground truth"), lines[6]
 
@@ -683,9 +704,8 @@ def test_plot_axes_fit_the_data(tmp_path):
 def test_errors_match_the_images(fitted):
     """The MSE is OpenImageIO's ImageBufAlgo.compare over the same files, relMSE and the
     median pixel error numpy's over the images read back; the renders are what the report says
-    they are: held-out seeds, the ground truth per-light, the baseline dlrender's default (no
-    --mode, no --alpha: on cornell32's 32 luminaires dlrender's auto is per-light), fitted the
-    union."""
+    they are: held-out seeds, the ground truth per-light, the baseline dlrender's default alpha
+    in the union, fitted the union."""
     out, result = fitted
     assert result.returncode == 0, result.stderr
     report = json.loads((out / "params.report.json").read_text())
@@ -707,10 +727,9 @@ def test_errors_match_the_images(fitted):
         assert image.meta["dl:seed"] == str(2 + seed) and image.meta["dl:spp"] == spp
     assert fitted_.meta["dl:alpha"] == f"fitted:{out / 'params.json'}"
     assert fitted_.meta["dl:mode"] == "union"
-    assert (baseline.meta["dl:alpha"], baseline.meta["dl:mode"]) == ("tree", "per-light")
-    command = baseline.meta["dl:commandLine"].split()
-    assert "--mode" not in command and "--alpha" not in command, command
+    assert (baseline.meta["dl:alpha"], baseline.meta["dl:mode"]) == ("tree", "union")
     assert truth.meta["dl:mode"] == "per-light" and truth.meta["dl:seed"] == "1"
+    assert truth.meta["dl:sampler"] == "independent"
     assert truth.meta["dl:spp"] == 64
     # The report's noise figures are over both frames; frame 2's are within them of frame 1's.
     ground = report["ground_truth"]

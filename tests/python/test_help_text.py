@@ -24,7 +24,7 @@ DLRENDER_VALUES = {
 DLFIT_VALUES = {
     "data": "FILE", "--output": "FILE", "--max-iterations": "INT", "--threads": "INT",
     "--evaluate": "FILE", "--hold": "NAMES", "--objective": "NAME", "--family": "NAME",
-    "--grid": "INT", "--smoothness": "FLOAT",
+    "--grid": "INT", "--smoothness": "FLOAT", "--spp": "INT",
 }
 
 
