@@ -8,6 +8,8 @@
 
 #include <OpenImageIO/imagebuf.h>
 
+#include "test_support.h"
+
 #include <gtest/gtest.h>
 
 #include <cmath>
@@ -43,12 +45,7 @@ dl::SceneDescription floor_and_light(int w, int h) {
   return d;
 }
 
-fs::path temp_dir(const std::string& name) {
-  const fs::path p = fs::temp_directory_path() / ("dl_render_test_" + name);
-  fs::remove_all(p);
-  fs::create_directories(p);
-  return p;
-}
+fs::path temp_dir(const std::string& name) { return dltest::temp_dir("render_test", name); }
 
 TEST(Render, SameImageAtAnyThreadCount) {
   const dl::Scene scene(floor_and_light(48, 32));
