@@ -395,10 +395,11 @@ def conclusion(report: dict[str, Any]) -> str:
     spp_states = {metric: state(report["summary"][ratio_keys(metric)[0]]) for metric in METRICS}
     if spp_states["mse"] != spp_states["median_error"] and "unknown" not in spp_states.values():
         lines.append("The measures disagree: the means (MSE, relMSE) are dominated by a few "
-                     "pixels whose noise is the camera's jitter (footprints straddling edges, "
-                     "shadow boundaries and, with --with-emitted, luminaires seen directly), "
-                     "the same for every alpha; the median pixel error shows the typical "
-                     "pixel, where alpha acts.")
+                     "pixels, the brightest for the MSE and the dimmest for relMSE, often those "
+                     "whose noise is the camera's jitter (footprints straddling edges, shadow "
+                     "boundaries and, with --with-emitted, luminaires seen directly), the same "
+                     "for every alpha; the median pixel error shows the typical pixel, where "
+                     "alpha acts.")
     slower = report["summary"]["time_ratio_fitted_over_baseline"]
     if slower is not None:
         lines.append(f"Time per frame: fitted takes {_times(slower)} the baseline's.")
