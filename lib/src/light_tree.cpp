@@ -264,8 +264,10 @@ class TreeSampler final : public LightSampler {
     const Top top = this->top(ctx, sh, f);
     if (u < top.p_sun) return SampledLight{static_cast<std::uint32_t>(sun_), static_cast<float>(top.p_sun)};
     if (!top.tree_can_contribute || top.p_sun >= 1.0) return std::nullopt;
-    u = std::min((u - top.p_sun) / (1.0 - top.p_sun), kOneBelow);
-    double p = 1.0 - top.p_sun;
+    // The descent narrows [lo, lo + p) around u, p being the path's probability: a child's part
+    // of it starts at lo + p x (its siblings' shares before it). u is rescaled into the chosen
+    // part once, for the cluster, rather than at every level (a division per level).
+    double lo = top.p_sun, p = 1.0 - top.p_sun;
     std::uint32_t w = 0;
     f4 importances = top.root;
     for (;;) {
@@ -282,11 +284,12 @@ class TreeSampler final : public LightSampler {
         if (share[j] <= 0) continue;
         k = j;  // the last with a share: rounding of the sum cannot leave u past the end
         before = cdf;
-        if (u < (cdf += share[j])) break;
+        if (u < lo + p * (cdf += share[j])) break;
       }
-      u = std::min((u - before) / share[k], kOneBelow);
+      lo += p * before;
       p *= share[k];
-      if (node.count[k] > 0) return from_cluster(node.child[k], node.count[k], ctx, u, p);
+      if (node.count[k] > 0)
+        return from_cluster(node.child[k], node.count[k], ctx, std::clamp((u - lo) / p, 0.0, kOneBelow), p);
       w = node.child[k];
       importances = weigh(importance(wide_[w], ctx, sh), wide_[w], f);
     }
@@ -415,7 +418,7 @@ class TreeSampler final : public LightSampler {
     if (sh.specular > 0.0f)
       for (int k = 0; k < node.width; ++k)
         lobe[k] = sh.bound(glm::vec3(wx[k], wy[k], wz[k]), cos_b[k], sin_b[k]);
-    f4 value = inside ? near : node.intensity * falloff * receive * lobe / d2;
+    f4 value = inside ? near : node.intensity * falloff * receive * lobe * (inv_distance * inv_distance);
     // Overflow or 0/0 (a child of no extent at x) weighs as much as anything can.
     constexpr float kMax = std::numeric_limits<float>::max();
     value = value == value && value <= kMax ? max4(value, splat(0.0f)) : splat(kMax);
@@ -426,20 +429,24 @@ class TreeSampler final : public LightSampler {
   }
 
   // The probabilities of the first `width` choices of the given importances (-1: impossible).
+  // One division per level, not one per lane: a descent step is a chain of dependent latencies
+  // (its choice picks the next node), and a division is the longest link.
   static void choose(const f4& importances, int width, std::array<double, kWidth>& share) {
+    static constexpr std::array<double, kWidth + 1> kEven{0.0, 1.0, 1.0 / 2, 1.0 / 3, 1.0 / 4};  // 1/m
     int possible = 0;
     double total = 0;
     for (int k = 0; k < width; ++k)
       if (importances[k] >= 0) ++possible, total += double(importances[k]);
+    const double floor = kDescentFloor * kEven[possible], scale = (1.0 - kDescentFloor) / total;
     for (int k = 0; k < width; ++k) {
       if (possible == 0)
-        share[k] = 1.0 / width;  // mass that reached here still needs a place to go
+        share[k] = kEven[width];  // mass that reached here still needs a place to go
       else if (importances[k] < 0)
         share[k] = 0.0;
       else if (!(total > 0))
-        share[k] = 1.0 / possible;
+        share[k] = kEven[possible];
       else
-        share[k] = kDescentFloor / possible + (1.0 - kDescentFloor) * (double(importances[k]) / total);
+        share[k] = floor + scale * double(importances[k]);
     }
   }
 
