@@ -12,9 +12,17 @@ options and the alternatives (--alpha estimate/tree/power/uniform, --mode per-li
 sun+union with a sun, --triangle-sampling area), each labelled by the mode and alpha its
 --stats-json reports.
 
-Every image is compared with a high-spp reference (dlrender --mode per-light --no-emitted at
-1024 spp; over 128 luminaires --mode union --alpha power at 4096 spp; or --reference FILE):
-MSE over all pixels and channels, and efficiency = 1 / (MSE x median seconds).
+Every image is compared with a high-spp reference: the mean r = (r1 + r2) / 2 of two dlrender
+renders with different seeds (--mode per-light --no-emitted at 1024 spp; over 128 luminaires
+--mode union --alpha power at 4096 spp), or --reference FILE[,FILE2]. The reference's own noise
+adds Var(r) to every MSE against it, which pulls every efficiency ratio towards 1; for
+independent unbiased renders Var(r) = (v1 + v2) / 4 = E[MSE(r1, r2)] / 4, so MSE(r1, r2) / 4
+estimates it without bias (dlrender's --variance-out only bounds it from above with Sobol
+numbers). Each row reports the raw MSE (all pixels and channels) and the corrected MSE = raw -
+that estimate; efficiency = 1 / (corrected MSE x median seconds). A corrected MSE below 2
+standard errors of the estimate is lost in the reference's noise: 2 standard errors stands in
+for it and the efficiency and its ratio are marked as bounds (">=", "<="). One --reference FILE: no
+correction (its noise is unknown).
 
 Luminaires seen directly: dlrender --no-emitted leaves out the emission of luminaires hit by
 camera rays (it still shades their own material). Mitsuba's `direct` always adds it, and its
@@ -637,15 +645,12 @@ class DlRun:
 
 
 def run_dlrender(dlrender: Path, scene: Path, args: Sequence[str], work: Path, *, spp: int,
-                 width: int, height: int, threads: int, seed: int, variance: bool = False,
-                 mi: Any = None) -> DlRun:
+                 width: int, height: int, threads: int, seed: int, mi: Any = None) -> DlRun:
     out = work / f"dl_{os.getpid()}_{seed}.exr"
     stats = work / f"dl_{os.getpid()}_{seed}.json"
     cmd = [str(dlrender), str(scene), "--spp", str(spp), "--resolution", f"{width}x{height}",
            "--threads", str(threads), "--seed", str(seed), "--no-emitted", "-q",
            "-o", str(out), "--stats-json", str(stats), *args]
-    if variance:
-        cmd += ["--variance-out", str(out.with_suffix(".var.exr"))]
     p: Optional[subprocess.CompletedProcess] = None
     wall = 0.0
     failures = 0
@@ -670,10 +675,7 @@ def run_dlrender(dlrender: Path, scene: Path, args: Sequence[str], work: Path, *
     st = json.loads(stats.read_text())
     st = st[0] if isinstance(st, list) else st
     img = read_exr(out, mi)
-    run = DlRun(img, float(st["render_seconds"]), wall, st)
-    if variance:
-        run.stats["variance_image"] = str(out.with_suffix(".var.exr"))
-    return run
+    return DlRun(img, float(st["render_seconds"]), wall, st)
 
 
 def file_digest(paths: Iterable[Path]) -> str:
@@ -683,10 +685,40 @@ def file_digest(paths: Iterable[Path]) -> str:
     return h.hexdigest()[:16]
 
 
-def reference_image(args: argparse.Namespace, scene: Scene, work: Path, mi: Any) -> tuple[np.ndarray, dict]:
-    """The reference: --reference FILE, or dlrender --mode per-light at --ref-spp (cached)."""
+REFERENCE_SEEDS = (987654321, 987654322)
+
+
+def reference_noise(r1: np.ndarray, r2: np.ndarray) -> dict:
+    """The noise of the reference (r1 + r2) / 2, from two independent unbiased renders.
+
+    E[(r1 - r2)^2] = v1 + v2 and Var((r1 + r2) / 2) = (v1 + v2) / 4, so MSE(r1, r2) / 4 is an
+    unbiased estimate of what the reference's noise adds to every MSE against it, with no
+    assumption that the two renders are equally noisy (dlrender's --variance-out is only an
+    upper bound with Sobol numbers).
+
+    Its standard error is taken against what this reference's errors e1, e2 (from the truth)
+    actually add, mean((e1 + e2)^2) / 4: the estimate mean((e1 - e2)^2) / 4 misses that by
+    mean(e1 e2), whose variance per pixel is v1 v2 <= E[(r1 - r2)^4] / 8 (E[d^4] = m4_1 + m4_2 +
+    6 v1 v2 and m4 >= v^2, for any distribution). std((r1 - r2)^2 / 4) / sqrt(n) measures only
+    the estimate's spread around the expected noise: 1.2-2.5x too small for 9 pairs of 64 spp
+    cornell2 renders at 32x32, against a 16384 spp image.
+    Pixels are taken as independent, a pixel's three channels as one correlated unit (one sample
+    drives all three)."""
+    per_pixel = ((r1 - r2) ** 2 / 4).reshape(-1, 3).mean(axis=1)
+    # (r1 - r2)^4 / 8 = 2 per_pixel^2
+    return {"mse": float(per_pixel.mean()),
+            "se": math.sqrt(2 * float(np.mean(per_pixel ** 2)) / per_pixel.size)}
+
+
+def reference_image(args: argparse.Namespace, scene: Scene, mi: Any) -> tuple[np.ndarray, dict]:
+    """The reference and its noise: --reference FILE (noise unknown) or FILE1,FILE2 (averaged),
+    else the average of two dlrender renders (--mode per-light at --ref-spp, or union, --alpha
+    power at 4x that above 128 luminaires) with different seeds, cached."""
     if args.reference:
-        return read_exr(Path(args.reference), mi), {"source": args.reference, "noise_floor": None}
+        files = [Path(f) for f in args.reference.split(",")]
+        imgs = [read_exr(f, mi) for f in files]
+        noise = reference_noise(*imgs) if len(imgs) == 2 else None
+        return sum(imgs) / len(imgs), {"source": args.reference, "noise": noise}
     mode = args.ref_mode
     if mode == "auto":
         mode = "per-light" if scene.luminaire_count() <= 128 else "union"
@@ -696,30 +728,34 @@ def reference_image(args: argparse.Namespace, scene: Scene, work: Path, mi: Any)
                             for s in json.loads(scene.path.read_text()).get("shapes", []) if "file" in s]
     # Keyed on the scene's files and the settings, not on the dlrender build: a converged
     # per-light image should not depend on it (--refresh-reference renders it again).
-    key = file_digest(files) + f"_{'_'.join(extra[1::2])}_{spp}_{args.width}x{args.height}"
+    # "_2seeds": a cache of the earlier single-render reference is never taken for this one.
+    key = file_digest(files) + f"_{'_'.join(extra[1::2])}_{spp}_{args.width}x{args.height}_2seeds"
     dl = Path(args.dlrender)
     cache = Path(args.cache_dir) / f"ref_{scene.path.stem}_{key}"
-    img_path, var_path, meta_path = cache / "ref.exr", cache / "ref.var.exr", cache / "ref.json"
+    img_paths = [cache / f"ref_seed{seed}.exr" for seed in REFERENCE_SEEDS]
+    meta_path = cache / "ref.json"
     if args.refresh_reference or not meta_path.exists():
         cache.mkdir(parents=True, exist_ok=True)
-        print(f"  reference: dlrender --mode {mode} --spp {spp} ... ", end="", flush=True)
-        run = run_dlrender(dl, scene.path, extra, cache, spp=spp, width=args.width,
-                           height=args.height, threads=args.threads, seed=987654321,
-                           variance=True, mi=mi)
-        # run_dlrender wrote dl_<pid>_<seed>[.var].exr into the cache folder: fixed names
-        Path(run.stats["variance_image"]).replace(var_path)
-        Path(run.stats["output"]).replace(img_path)
-        meta = {"source": f"dlrender {' '.join(extra)} --spp {spp} --no-emitted", "mode": mode,
-                "spp": spp, "render_seconds": run.render_seconds, "digest": key,
+        seconds = []
+        for seed, img_path in zip(REFERENCE_SEEDS, img_paths):
+            print(f"  reference: dlrender --mode {mode} --spp {spp} --seed {seed} ... ", end="", flush=True)
+            run = run_dlrender(dl, scene.path, extra, cache, spp=spp, width=args.width,
+                               height=args.height, threads=args.threads, seed=seed, mi=mi)
+            # run_dlrender wrote dl_<pid>_<seed>.exr into the cache folder: a fixed name
+            Path(run.stats["output"]).replace(img_path)
+            seconds.append(run.render_seconds)
+            print(f"{run.render_seconds:.1f} s")
+        meta = {"source": f"dlrender {' '.join(extra)} --spp {spp} --no-emitted, mean of seeds "
+                          + " and ".join(map(str, REFERENCE_SEEDS)),
+                "mode": mode, "spp": spp, "seeds": list(REFERENCE_SEEDS),
+                "render_seconds": seconds, "digest": key,
                 "dlrender_mtime": time.ctime(dl.stat().st_mtime)}
         meta_path.write_text(json.dumps(meta, indent=1))
-        print(f"{run.render_seconds:.1f} s")
     meta = json.loads(meta_path.read_text())
-    img = read_exr(img_path, mi)
-    var = read_exr(var_path, mi)
-    meta["noise_floor"] = float(var.mean())  # E[MSE] added by the reference's own noise
+    r1, r2 = (read_exr(f, mi) for f in img_paths)
+    meta["noise"] = reference_noise(r1, r2)
     meta["cache"] = str(cache)
-    return img, meta
+    return (r1 + r2) / 2, meta
 
 
 # --------------------------------------------------------------------------------------------
@@ -728,6 +764,18 @@ def reference_image(args: argparse.Namespace, scene: Scene, work: Path, mi: Any)
 
 def mse(a: np.ndarray, b: np.ndarray) -> float:
     return float(np.mean((a - b) ** 2))
+
+
+def corrected_mse(raw: float, noise: Optional[dict]) -> tuple[Optional[float], float, bool]:
+    """(raw MSE less the reference's noise, the MSE that efficiency uses, whether that MSE is
+    only an upper bound). Below 2 standard errors of the noise estimate a method's own error is
+    lost in the reference's noise: 2 standard errors then stands for its MSE, so its efficiency
+    is a lower bound. Without a noise estimate (one --reference FILE): the raw MSE."""
+    if noise is None:
+        return None, raw, False
+    corrected = raw - noise["mse"]
+    floor = 2 * noise["se"]
+    return corrected, max(corrected, floor), corrected < floor
 
 
 @dataclass
@@ -750,8 +798,8 @@ class Result:
     def mse(self) -> float:
         return statistics.fmean(self.mses)
 
-    def efficiency(self) -> float:
-        return 1.0 / (self.mse() * self.med())
+    def efficiency(self, noise: Optional[dict]) -> float:
+        return 1.0 / (corrected_mse(self.mse(), noise)[1] * self.med())
 
 
 def emitter_count(scene: Scene, grouping: str) -> int:
@@ -825,6 +873,38 @@ def fmt(x: float) -> str:
     return f"{x:.3g}"
 
 
+def noise_text(ref: dict) -> str:
+    """What the reference's noise adds to every raw MSE, for the tables' headings."""
+    noise = ref.get("noise")
+    if noise:
+        return (f"its noise, MSE(r1, r2) / 4 = {fmt(noise['mse'])} ± {fmt(noise['se'])}, "
+                f"adds to every raw MSE and is subtracted in the corrected MSE")
+    if ref.get("noise_floor"):  # a results JSON from before the two-seed reference
+        return f"its noise at most {fmt(ref['noise_floor'])} by --variance-out, not subtracted"
+    return "its noise unknown with one reference file, not subtracted"
+
+
+def fmt_corrected(row: dict) -> str:
+    """The corrected MSE, '< 2 SE' where it is lost in the reference's noise."""
+    if row.get("mse_corrected") is None:
+        return "n/a"
+    if row["mse_in_reference_noise"]:
+        return f"< {fmt(2 * row['reference_noise_se'])}"
+    return fmt(row["mse_corrected"])
+
+
+def fmt_efficiency(row: dict) -> str:
+    return (">= " if row.get("efficiency_is_lower_bound") else "") + fmt(row["efficiency"])
+
+
+def fmt_ratio(row: dict) -> str:
+    bound = row.get("ratio_to_best_mitsuba_bound")
+    if bound == "unknown":
+        return "? (both in noise)"
+    prefix = {"lower": ">= ", "upper": "<= "}.get(bound or "", "")
+    return f"{prefix}{row['ratio_to_best_mitsuba']:.2f}"
+
+
 def bench_scene(args: argparse.Namespace, path: Path, mi: Any, dr: Any, help_text: str,
                 work: Path) -> dict:
     print(f"\n=== {path}")
@@ -853,12 +933,12 @@ def bench_scene(args: argparse.Namespace, path: Path, mi: Any, dr: Any, help_tex
                                "far disk area emitter subtending the sun's %.2f deg cone" % scene.sun.angular_diameter)
         print(f"  sun: {record['sun_model']}")
 
-    ref, ref_meta = reference_image(args, scene, work, mi)
+    ref, ref_meta = reference_image(args, scene, mi)
     record["reference"] = ref_meta
-    floor = ref_meta.get("noise_floor")
+    noise = ref_meta["noise"]
     ref_mean = ref.reshape(-1, 3).mean(axis=0)
     print(f"  reference: {ref_meta['source']}, mean {ref_mean.round(5).tolist()}, "
-          f"noise floor {fmt(floor) if floor else 'unknown'}")
+          f"{noise_text(ref_meta)}")
 
     builder = MitsubaBuilder(mi, dr, scene, args.width, args.height, args.sun)
     configs = mitsuba_configs(args, scene)
@@ -993,11 +1073,20 @@ def bench_scene(args: argparse.Namespace, path: Path, mi: Any, dr: Any, help_tex
         print(f"  repeat {rep + 1}/{args.repeats} done (load {os.getloadavg()[0]:.2f})")
     results += dls
 
-    best_mi = max((r for r in results if r.engine == "mitsuba"), key=Result.efficiency)
-    best_eff = best_mi.efficiency()
+    def efficiency(r: Result) -> float:
+        return r.efficiency(noise)
+
+    best_mi = max((r for r in results if r.engine == "mitsuba"), key=efficiency)
+    best_eff = best_mi.efficiency(noise)
+    best_bounded = corrected_mse(best_mi.mse(), noise)[2]
     n_pix = args.width * args.height
     rows = []
-    for r in sorted(results, key=Result.efficiency, reverse=True):
+    for r in sorted(results, key=efficiency, reverse=True):
+        corrected, _, bounded = corrected_mse(r.mse(), noise)
+        # A bounded efficiency is a lower bound, so is its ratio to an unbounded best, and the
+        # best's being bounded makes the ratio an upper bound; both bounded: unknown.
+        ratio_bound = (None if r is best_mi or not (bounded or best_bounded) else
+                       "unknown" if bounded and best_bounded else "lower" if bounded else "upper")
         mean = np.mean(np.asarray(r.means), axis=0)
         rel = float(np.mean(mean) / np.mean(ref_mean) - 1.0)
         # standard error of the image mean: pixels taken as independent, a pixel's three
@@ -1010,11 +1099,15 @@ def bench_scene(args: argparse.Namespace, path: Path, mi: Any, dr: Any, help_tex
             "process_wall_seconds": r.wall_seconds or None,
             "first_or_process_seconds": (r.first_seconds if r.engine == "mitsuba"
                                          else statistics.median(r.wall_seconds)),
-            "mse_per_repeat": r.mses, "mse": r.mse(),
-            "mse_minus_reference_noise": r.mse() - floor if floor else None,
+            "mse_per_repeat": r.mses, "mse": r.mse(), "mse_corrected": corrected,
+            "reference_noise": noise["mse"] if noise else None,
+            "reference_noise_se": noise["se"] if noise else None,
+            "mse_in_reference_noise": bounded,
             "mse_outside_directly_seen_emitters": statistics.fmean(r.mse_unlit_mask) if r.mse_unlit_mask else None,
             "mean_rgb": mean.tolist(), "mean_rel_diff": rel, "mean_rel_se": se,
-            "efficiency": r.efficiency(), "ratio_to_best_mitsuba": r.efficiency() / best_eff,
+            "efficiency": r.efficiency(noise), "efficiency_is_lower_bound": bounded,
+            "ratio_to_best_mitsuba": r.efficiency(noise) / best_eff,
+            "ratio_to_best_mitsuba_bound": ratio_bound,
             **({"extra": r.extra} if r.extra else {}),
         })
     record["results"] = rows
@@ -1027,7 +1120,7 @@ def bench_scene(args: argparse.Namespace, path: Path, mi: Any, dr: Any, help_tex
 def print_table(record: dict, args: argparse.Namespace) -> None:
     print(f"\n{record['scene']}: {args.width}x{args.height}, {args.threads} threads, "
           f"{args.repeats} repeats, reference {record['reference']['source']} "
-          f"(its noise adds {fmt(record['reference']['noise_floor'] or float('nan'))} to every MSE); "
+          f"({noise_text(record['reference'])}); "
           f"load {record['load_average_start'][0]:.2f} -> {record['load_average_end'][0]:.2f}")
     orient = next((r["extra"]["orientation_mse"] for r in record["results"]
                    if "orientation_mse" in r.get("extra", {})), None)
@@ -1036,14 +1129,14 @@ def print_table(record: dict, args: argparse.Namespace) -> None:
               + ", ".join(f"{k} {fmt(v)}" for k, v in orient.items()))
     print("  first/proc s: Mitsuba's first render (tracing + LLVM compile or kernel cache); "
           "dlrender's whole process (load + render + write), median")
-    head = ("configuration", "spp", "s min", "s median", "s max", "first/proc s", "MSE", "mean diff",
-            "efficiency", "vs best Mitsuba")
+    head = ("configuration", "spp", "s min", "s median", "s max", "first/proc s", "raw MSE",
+            "corrected MSE", "mean diff", "efficiency", "vs best Mitsuba")
     lines = [head]
     for r in record["results"]:
         lines.append((r["config"], str(r["spp"]), f"{r['seconds_min']:.3f}", f"{r['seconds_median']:.3f}",
                       f"{r['seconds_max']:.3f}", f"{r['first_or_process_seconds']:.3f}", fmt(r["mse"]),
-                      f"{100 * r['mean_rel_diff']:+.2f}% ±{200 * r['mean_rel_se']:.2f}",
-                      fmt(r["efficiency"]), f"{r['ratio_to_best_mitsuba']:.2f}"))
+                      fmt_corrected(r), f"{100 * r['mean_rel_diff']:+.2f}% ±{200 * r['mean_rel_se']:.2f}",
+                      fmt_efficiency(r), fmt_ratio(r)))
     widths = [max(len(l[i]) for l in lines) for i in range(len(head))]
     for k, l in enumerate(lines):
         print("  " + " | ".join(c.ljust(w) if i == 0 else c.rjust(w) for i, (c, w) in enumerate(zip(l, widths))))
@@ -1071,8 +1164,7 @@ def markdown_summary(out: dict) -> str:
         ref = rec["reference"]
         text.append(f"**{rec['scene']}** ({rec['luminaires']} luminaires; {st['resolution']}, "
                     f"{st['threads']} threads, {st['repeats']} repeats; reference "
-                    f"`{ref['source']}`, whose noise adds {fmt(ref['noise_floor'] or float('nan'))} "
-                    f"to every MSE; load average {rec['load_average_start'][0]:.1f} at the start, "
+                    f"`{ref['source']}`: {noise_text(ref)}; load average {rec['load_average_start'][0]:.1f} at the start, "
                     f"{rec['load_average_end'][0]:.1f} at the end)\n")
         rows = rec["results"]
         keep = []
@@ -1086,17 +1178,22 @@ def markdown_summary(out: dict) -> str:
         keep += [r for r in default if r not in keep]
         keep += [r for r in rows if r["engine"] == "dlrender"]
         keep.sort(key=lambda r: r["efficiency"], reverse=True)
-        text.append("| configuration | spp | s (min / median / max) | first / process s | MSE | "
-                    "mean vs ref | 1/(MSE s) | vs best Mitsuba |")
-        text.append("|---|---|---|---|---|---|---|---|")
+        text.append("| configuration | spp | s (min / median / max) | first / process s | raw MSE | "
+                    "corrected MSE | mean vs ref | 1/(MSE s) | vs best Mitsuba |")
+        text.append("|---|---|---|---|---|---|---|---|---|")
         for r in keep:
             name = r["config"]
             if r in default:
                 name += " (Mitsuba's defaults)"
             text.append(f"| {name} | {r['spp']} | {r['seconds_min']:.3f} / {r['seconds_median']:.3f} / "
                         f"{r['seconds_max']:.3f} | {r['first_or_process_seconds']:.2f} | {fmt(r['mse'])} | "
-                        f"{100 * r['mean_rel_diff']:+.2f} % ± {200 * r['mean_rel_se']:.2f} | "
-                        f"{fmt(r['efficiency'])} | {r['ratio_to_best_mitsuba']:.2f} |")
+                        f"{fmt_corrected(r)} | {100 * r['mean_rel_diff']:+.2f} % ± {200 * r['mean_rel_se']:.2f} | "
+                        f"{fmt_efficiency(r)} | {fmt_ratio(r)} |")
+        if ref.get("noise"):
+            text.append(f"\n1/(MSE s) and the ratio use the corrected MSE; `< {fmt(2 * ref['noise']['se'])}` "
+                        "(2 standard errors of the noise estimate) stands in for one lost in the "
+                        "reference's noise, making the efficiency a lower bound (`>=`) and the "
+                        "ratio a bound (`>=`, `<=`).")
         for msg in rec.get("dlrender_skipped", []):
             text.append(f"\n- {msg}")
         text.append("")
@@ -1152,7 +1249,9 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
     p.add_argument("--dl-budget", type=float, default=60.0,
                    help="leave out dlrender configurations projected to take longer than this "
                         "many seconds per render")
-    p.add_argument("--reference", help="reference EXR (one scene only) instead of rendering it")
+    p.add_argument("--reference",
+                   help="reference EXR (one scene only) instead of rendering it; FILE1,FILE2: two "
+                        "independent renders, averaged, their noise estimated and subtracted")
     p.add_argument("--ref-mode", choices=("auto", "per-light", "union"), default="auto",
                    help="auto: per-light up to 128 luminaires, else union (--alpha power, "
                         "O(log N) per sample) at 4x --ref-spp")
@@ -1179,6 +1278,13 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
         p.error("scenes and -o are required (unless --from-json)")
     if args.reference and len(args.scenes) != 1:
         p.error("--reference needs exactly one scene")
+    if args.reference:
+        refs = args.reference.split(",")
+        if len(refs) > 2:
+            p.error("--reference: one EXR, or two independent renders as FILE1,FILE2")
+        for f in refs:
+            if not Path(f).is_file():
+                p.error(f"--reference: no file {f}")
 
     cold_cache = tempfile.mkdtemp(prefix="drjit_cache_") if args.jit_cache == "cold" else None
     mi, dr = import_mitsuba(args.variant, args.threads, cold_cache)
