@@ -1505,4 +1505,22 @@ TEST(SamplingMath, PolynomialAtan2AndSincosKeepTheirBounds) {
   EXPECT_LT(worst_cos, 1.5e-7);
 }
 
+// The azimuth of every sampler (sincos_turn: a quadrant, then sincos_quadrant) against the double
+// library's cos and sin of 2 pi u, over [0, 1) and at each quadrant's edges.
+TEST(SamplingMath, SincosOfATurnKeepsItsBound) {
+  double worst = 0;
+  auto check = [&](float u) {
+    float c, s;
+    dl::detail::sincos_turn(u, c, s);
+    const double phi = 2.0 * std::numbers::pi * double(u);
+    worst = std::max({worst, std::abs(double(c) - std::cos(phi)), std::abs(double(s) - std::sin(phi))});
+  };
+  for (int i = 0; i < 40000; ++i) check(static_cast<float>(i / 40000.0));
+  for (float edge : {0.25f, 0.5f, 0.75f, 1.0f})
+    for (float u : {std::nextafter(edge, 0.0f), edge})
+      if (u < 1.0f) check(u);
+  check(0x1.fffffep-1f);
+  EXPECT_LT(worst, 1e-6);  // float's phi = 2 pi u itself is only within 4e-7 of the exact angle
+}
+
 }  // namespace

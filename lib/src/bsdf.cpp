@@ -16,11 +16,12 @@ glm::vec3 mirror(const glm::vec3& n, const glm::vec3& wo) { return 2.0f * glm::d
 // The cosine-weighted hemisphere about n (Malley's method: a uniform disc point lifted).
 glm::vec3 sample_cosine(const glm::vec3& n, glm::vec2 u) {
   const float r = std::sqrt(u.x);
-  const float phi = 2.0f * kPi * u.y;
+  float cos_phi, sin_phi;
+  detail::sincos_turn(u.y, cos_phi, sin_phi);
   glm::vec3 t, b;
   detail::orthonormal_basis(n, t, b);
   const float z = std::sqrt(std::max(0.0f, 1.0f - u.x));
-  return glm::normalize(t * (r * std::cos(phi)) + b * (r * std::sin(phi)) + n * z);
+  return glm::normalize(t * (r * cos_phi) + b * (r * sin_phi) + n * z);
 }
 
 float pdf_cosine(const glm::vec3& n, const glm::vec3& wi) {
@@ -31,10 +32,11 @@ float pdf_cosine(const glm::vec3& n, const glm::vec3& wi) {
 glm::vec3 sample_lobe(const glm::vec3& axis, float m, glm::vec2 u) {
   const float cos_t = std::pow(u.x, 1.0f / (m + 1.0f));
   const float sin_t = std::sqrt(std::max(0.0f, 1.0f - cos_t * cos_t));
-  const float phi = 2.0f * kPi * u.y;
+  float cos_phi, sin_phi;
+  detail::sincos_turn(u.y, cos_phi, sin_phi);
   glm::vec3 t, b;
   detail::orthonormal_basis(axis, t, b);
-  return glm::normalize(t * (sin_t * std::cos(phi)) + b * (sin_t * std::sin(phi)) + axis * cos_t);
+  return glm::normalize(t * (sin_t * cos_phi) + b * (sin_t * sin_phi) + axis * cos_t);
 }
 
 float pdf_lobe(const glm::vec3& axis, float m, const glm::vec3& wi) {
@@ -59,6 +61,11 @@ float Bsdf::pdf(const glm::vec3& n, const glm::vec3& wi, const glm::vec3& /*wo*/
 PhongBsdf::PhongBsdf(const Material& m) : m_(&m) {
   const float d = detail::luminance(m.albedo), s = detail::luminance(m.specular);
   specular_share_ = s > 0.0f ? s / (d + s) : 0.0f;
+  bound_.diffuse = d / kPi;
+  if (m.specular != glm::vec3(0.0f)) {
+    bound_.exponent = m.exponent;
+    bound_.specular = s * (m.exponent + 2.0f) / (2.0f * kPi);
+  }
 }
 
 glm::vec3 PhongBsdf::eval(const glm::vec3& n, const glm::vec3& wi, const glm::vec3& wo) const {
@@ -94,14 +101,6 @@ float PhongBsdf::pdf(const glm::vec3& n, const glm::vec3& wi, const glm::vec3& w
   return p;
 }
 
-std::optional<ReflectionBound> PhongBsdf::bound() const {
-  ReflectionBound b;
-  b.diffuse = detail::luminance(m_->albedo) / kPi;
-  if (m_->specular != glm::vec3(0.0f)) {
-    b.exponent = m_->exponent;
-    b.specular = detail::luminance(m_->specular) * (m_->exponent + 2.0f) / (2.0f * kPi);
-  }
-  return b;
-}
+std::optional<ReflectionBound> PhongBsdf::bound() const { return bound_; }
 
 }  // namespace dl

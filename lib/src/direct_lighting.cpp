@@ -204,24 +204,31 @@ glm::vec3 DirectLighting::generate(const ShadingPoint& sp, Sampler& sampler, std
   }
 
   // Eq. 7 and 8: K luminaires from the sampler, each with a point of its own density, weighed
-  // by 1 / (K alpha_i). Asked in batches, so that a table strategy builds its table once.
-  constexpr int kBatch = 16;
-  float u_select[kBatch];
-  glm::vec2 u_point[kBatch];
-  SampledLight chosen[kBatch];
-  for (int j0 = 0; j0 < k; j0 += kBatch) {
-    const int m = std::min(kBatch, k - j0);
-    for (int j = 0; j < m; ++j) {
-      // One 3D dimension: the choice and the point on the chosen luminaire stratified together.
-      const glm::vec3 u = sampler.get3d();
-      u_select[j] = u.x;
-      u_point[j] = {u.y, u.z};
+  // by 1 / (K alpha_i). One 3D dimension per sample: the choice and the point on the chosen
+  // luminaire stratified together.
+  const auto light_sample = [&](const SampledLight& c, glm::vec2 u) {
+    if (c.p > 0.0f && shadow_ray(c.index, ctx, u, inv_k / c.p, q, light_count * c.p)) emit(q);
+  };
+  if (k == 1) {
+    // The common case on its own: the batch's arrays below cost more to clear than one choice.
+    const glm::vec3 u = sampler.get3d();
+    if (const std::optional<SampledLight> c = sampler_->sample(ctx, u.x)) light_sample(*c, {u.y, u.z});
+  } else {
+    // Asked in batches, so that a table strategy builds its table once.
+    constexpr int kBatch = 16;
+    float u_select[kBatch];
+    glm::vec2 u_point[kBatch];
+    SampledLight chosen[kBatch];
+    for (int j0 = 0; j0 < k; j0 += kBatch) {
+      const int m = std::min(kBatch, k - j0);
+      for (int j = 0; j < m; ++j) {
+        const glm::vec3 u = sampler.get3d();
+        u_select[j] = u.x;
+        u_point[j] = {u.y, u.z};
+      }
+      sampler_->sample_many(ctx, std::span<const float>(u_select, m), std::span<SampledLight>(chosen, m));
+      for (int j = 0; j < m; ++j) light_sample(chosen[j], u_point[j]);
     }
-    sampler_->sample_many(ctx, std::span<const float>(u_select, m), std::span<SampledLight>(chosen, m));
-    for (int j = 0; j < m; ++j)
-      if (chosen[j].p > 0.0f && shadow_ray(chosen[j].index, ctx, u_point[j], inv_k / chosen[j].p, q,
-                                           light_count * chosen[j].p))
-        emit(q);
   }
   return mis ? bsdf_samples(ctx, sampler, traced) : glm::vec3(0.0f);
 }

@@ -58,9 +58,8 @@ class Batch {
       if (!hits_[j]) continue;
       const glm::vec3 dir = camera_rays[j].direction;
       if (emitted) resolved_[j] += scene.emitted(*hits_[j], dir);
-      const PhongBsdf bsdf(*hits_[j]->material);
-      resolved_[j] += direct.shadow_rays(shading_point(*hits_[j], dir, bsdf), samplers_[j], queries_,
-                                        traced);
+      resolved_[j] += direct.shadow_rays(shading_point(*hits_[j], dir, *hits_[j]->bsdf), samplers_[j],
+                                        queries_, traced);
       owners_.resize(queries_.size(), static_cast<std::uint32_t>(j));
     }
     shadow_.resize(queries_.size());

@@ -3,6 +3,7 @@
 
 #include <glm/glm.hpp>
 
+#include <algorithm>
 #include <cmath>
 #include <cstdint>
 #include <numbers>
@@ -28,20 +29,6 @@ inline void orthonormal_basis(const glm::vec3& n, glm::vec3& t, glm::vec3& b) {
   const float c = n.x * n.y * a;
   t = {1.0f + sign * n.x * n.x * a, sign * c, -sign * n.x};
   b = {c, sign + n.y * n.y * a, -n.y};
-}
-
-// A direction of the cone about unit `axis` whose half angle has 1 - cos = `one_minus_cos`,
-// uniform in solid angle. (1 - cos is passed, not cos: for the sun's 0.27 degrees it is 1e-5,
-// which 1 - cos in float would get wrong by a percent. For the same reason sin is computed from
-// 1 - cos: from cos_t in float it would take some 180 values, the first 0 for u.x < 0.003.)
-inline glm::vec3 sample_cone(const glm::vec3& axis, float one_minus_cos, glm::vec2 u) {
-  const float omc_t = u.x * one_minus_cos;
-  const float cos_t = 1.0f - omc_t;
-  const float sin_t = std::sqrt(std::max(0.0f, omc_t * (2.0f - omc_t)));
-  const float phi = 2.0f * kPi * u.y;
-  glm::vec3 t, b;
-  orthonormal_basis(axis, t, b);
-  return glm::normalize(t * (sin_t * std::cos(phi)) + b * (sin_t * std::sin(phi)) + axis * cos_t);
 }
 
 // atan2(y, x) for y >= 0 in float, within 2.1e-7 relative: atan(a) = a P(a^2) on [0, 1], a
@@ -81,6 +68,34 @@ inline void sincos_quadrant(float t, float& sin_t, float& cos_t) {
   q = q * s + 0.0416666679084301f;
   q = q * s - 0.5f;
   cos_t = q * s + 1.0f;
+}
+
+// cos and sin of 2 pi u for u in [0, 1), to the accuracy of sincos_quadrant: the quarter turn
+// of u, then that quadrant's angle. Twice as fast as std::cos and std::sin together, and what
+// every azimuth of the samplers needs.
+inline void sincos_turn(float u, float& cos_phi, float& sin_phi) {
+  const float quarters = 4.0f * u;
+  const int q = std::min(3, static_cast<int>(quarters));
+  float s, c;
+  sincos_quadrant((quarters - static_cast<float>(q)) * (0.5f * kPi), s, c);
+  // A quarter turn maps (c, s) to (-s, c).
+  cos_phi = q == 0 ? c : q == 1 ? -s : q == 2 ? -c : s;
+  sin_phi = q == 0 ? s : q == 1 ? c : q == 2 ? -s : -c;
+}
+
+// A direction of the cone about unit `axis` whose half angle has 1 - cos = `one_minus_cos`,
+// uniform in solid angle. (1 - cos is passed, not cos: for the sun's 0.27 degrees it is 1e-5,
+// which 1 - cos in float would get wrong by a percent. For the same reason sin is computed from
+// 1 - cos: from cos_t in float it would take some 180 values, the first 0 for u.x < 0.003.)
+inline glm::vec3 sample_cone(const glm::vec3& axis, float one_minus_cos, glm::vec2 u) {
+  const float omc_t = u.x * one_minus_cos;
+  const float cos_t = 1.0f - omc_t;
+  const float sin_t = std::sqrt(std::max(0.0f, omc_t * (2.0f - omc_t)));
+  float cos_phi, sin_phi;
+  sincos_turn(u.y, cos_phi, sin_phi);
+  glm::vec3 t, b;
+  orthonormal_basis(axis, t, b);
+  return glm::normalize(t * (sin_t * cos_phi) + b * (sin_t * sin_phi) + axis * cos_t);
 }
 
 // Ray-triangle intersection (Moller-Trumbore); returns t > 0 or a negative value on a miss.

@@ -22,9 +22,11 @@ namespace {
 struct GeometryInfo {
   bool is_sphere = false;
   const Material* material = nullptr;
+  const PhongBsdf* bsdf = nullptr;   // the material's
   Emission emission;
   std::vector<glm::vec3> positions;  // world space (triangles)
   std::vector<glm::uvec3> indices;
+  std::vector<glm::vec3> normals;    // per triangle, unit (computed once, not at every hit)
   glm::vec3 center{0.0f};            // world space (spheres)
   float radius = 0.0f;
   // The luminaire of each triangle (-1 for a degenerate one), or the sphere's; empty if it does
@@ -57,6 +59,10 @@ struct Scene::Impl {
   std::vector<GeometryInfo> geometries;  // indexed by Embree geometry id
   std::vector<Material> materials;
   Material default_material;             // albedo 0.5 grey
+  // Each material's reflection, built once: a hit hands it out rather than every sample making
+  // its own (PhongBsdf precomputes its lobe choice and its bound).
+  std::vector<PhongBsdf> bsdfs;
+  PhongBsdf default_bsdf{default_material};
   std::mutex error_mutex;
   std::string error;                     // the first error Embree reported
 
@@ -104,8 +110,13 @@ Scene::Scene(const SceneDescription& description)
   rtcSetSceneFlags(s.scene, RTC_SCENE_FLAG_ROBUST);  // watertight: no leaks between triangles
   rtcSetSceneBuildQuality(s.scene, RTC_BUILD_QUALITY_HIGH);
   s.materials = description.materials;
+  s.bsdfs.reserve(s.materials.size());
+  for (const Material& m : s.materials) s.bsdfs.emplace_back(m);
   auto material = [&](int index) {
     return index >= 0 ? &s.materials[static_cast<std::size_t>(index)] : &s.default_material;
+  };
+  auto bsdf = [&](int index) {
+    return index >= 0 ? &s.bsdfs[static_cast<std::size_t>(index)] : &s.default_bsdf;
   };
 
   std::vector<LuminaireShape> luminaires;
@@ -116,11 +127,17 @@ Scene::Scene(const SceneDescription& description)
     if (mesh.indices.empty()) continue;
     GeometryInfo info;
     info.material = material(mesh.material);
+    info.bsdf = bsdf(mesh.material);
     info.emission = mesh.emission;
     const glm::mat4 m = mesh.transform.matrix();
     const bool mirrored = glm::determinant(glm::mat3(m)) < 0;  // keep the front the front
     for (const glm::vec3& p : mesh.positions) info.positions.push_back(glm::vec3(m * glm::vec4(p, 1)));
     for (glm::uvec3 t : mesh.indices) info.indices.push_back(mirrored ? glm::uvec3(t.x, t.z, t.y) : t);
+    info.normals.reserve(info.indices.size());
+    for (const glm::uvec3 t : info.indices) {
+      const glm::vec3 p0 = info.positions[t.x];
+      info.normals.push_back(glm::normalize(glm::cross(info.positions[t.y] - p0, info.positions[t.z] - p0)));
+    }
     if (std::string p = detail::placement_problem(info.positions); !p.empty())
       throw Error(source + shape(mesh.name, "meshes", mesh_index) + ": " + p);
     if (std::string p = detail::radiance_problem(mesh.emission.radiance); !p.empty())
@@ -169,6 +186,7 @@ Scene::Scene(const SceneDescription& description)
     GeometryInfo info;
     info.is_sphere = true;
     info.material = material(sphere.material);
+    info.bsdf = bsdf(sphere.material);
     info.emission = sphere.emission;
     info.center = glm::vec3(sphere.transform.matrix() * glm::vec4(sphere.center, 1));
     info.radius = sphere.radius * std::abs(sphere.transform.scale.x);
@@ -285,6 +303,7 @@ void surface_hit(const std::vector<GeometryInfo>& geometries, const Ray& ray, co
   hit.geometry = rh.hit.geomID;
   hit.primitive = rh.hit.primID;
   hit.material = g.material;
+  hit.bsdf = g.bsdf;
   hit.emission = &g.emission;
   if (!g.luminaires.empty()) hit.luminaire = g.luminaires[g.is_sphere ? 0 : rh.hit.primID];
   if (g.is_sphere) {
@@ -297,7 +316,7 @@ void surface_hit(const std::vector<GeometryInfo>& geometries, const Ray& ray, co
     const glm::uvec3 t = g.indices[rh.hit.primID];
     const glm::vec3 p0 = g.positions[t.x], e1 = g.positions[t.y] - p0, e2 = g.positions[t.z] - p0;
     hit.point = p0 + rh.hit.u * e1 + rh.hit.v * e2;
-    hit.normal = glm::normalize(glm::cross(e1, e2));
+    hit.normal = g.normals[rh.hit.primID];
   }
 }
 

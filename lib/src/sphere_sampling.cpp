@@ -74,10 +74,11 @@ Cone cone(const SphereLuminaire& s, float D2) {
   return {D, sin_max, cos2_max, sin_max * sin_max / (1.0f + std::sqrt(cos2_max))};
 }
 
-// cos and sin of the angle 2 pi u about an axis, written together so that they become one sincos.
+// cos and sin of the angle 2 pi u about an axis.
 std::pair<float, float> turn(float u) {
-  const float phi = 2.0f * kPi * u;
-  return {std::cos(phi), std::sin(phi)};
+  std::pair<float, float> r;
+  sincos_turn(u, r.first, r.second);
+  return r;
 }
 
 float cone_pdf(const Cone& k) {

@@ -66,6 +66,7 @@ class DL_API PhongBsdf final : public Bsdf {
  private:
   const Material* m_;
   float specular_share_;  // the probability of sampling the Phong lobe
+  ReflectionBound bound_;  // computed once: the light samplers ask for it at every sample
 };
 
 }  // namespace dl

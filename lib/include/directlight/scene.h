@@ -2,6 +2,7 @@
 // The ray-traceable scene: every triangle mesh and sphere of a SceneDescription (at one frame) in
 // world space, in one Embree BVH, with the luminaires collected into a LightSet.
 
+#include <directlight/bsdf.h>
 #include <directlight/export.h>
 #include <directlight/luminaire.h>
 #include <directlight/scene_description.h>
@@ -30,6 +31,7 @@ struct DL_API SurfaceHit {
   std::uint32_t geometry = 0;         // Embree geometry id: one per mesh or sphere
   std::uint32_t primitive = 0;        // triangle index within the mesh (0 for spheres)
   const Material* material = nullptr; // never null
+  const PhongBsdf* bsdf = nullptr;    // never null: the material's reflection, owned by the Scene
   const Emission* emission = nullptr; // never null; radiance 0 for non-emitters
   std::int32_t luminaire = -1;        // the luminaire hit (an index into lights()), -1 if none
 };
