@@ -61,10 +61,11 @@ float Bsdf::pdf(const glm::vec3& n, const glm::vec3& wi, const glm::vec3& /*wo*/
 PhongBsdf::PhongBsdf(const Material& m) : m_(&m) {
   const float d = detail::luminance(m.albedo), s = detail::luminance(m.specular);
   specular_share_ = s > 0.0f ? s / (d + s) : 0.0f;
-  bound_.diffuse = d / kPi;
+  ReflectionBound& b = bound_.emplace();
+  b.diffuse = d / kPi;
   if (m.specular != glm::vec3(0.0f)) {
-    bound_.exponent = m.exponent;
-    bound_.specular = s * (m.exponent + 2.0f) / (2.0f * kPi);
+    b.exponent = m.exponent;
+    b.specular = s * (m.exponent + 2.0f) / (2.0f * kPi);
   }
 }
 

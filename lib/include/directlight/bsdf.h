@@ -66,7 +66,9 @@ class DL_API PhongBsdf final : public Bsdf {
  private:
   const Material* m_;
   float specular_share_;  // the probability of sampling the Phong lobe
-  ReflectionBound bound_;  // computed once: the light samplers ask for it at every sample
+  // Computed once, and kept as the optional it is returned as: assembled at each call, its pieces
+  // went through the stack and were read back whole (a store-forwarding stall per sample).
+  std::optional<ReflectionBound> bound_;
 };
 
 }  // namespace dl
