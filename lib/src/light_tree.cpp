@@ -130,9 +130,16 @@ double surface_area(const glm::vec3& lo, const glm::vec3& hi) {
   return 2 * (d.x * d.y + d.y * d.z + d.z * d.x);
 }
 
-// The bounds of prims[b, e) into node (all but the links).
-void bound(const std::vector<Prim>& prims, std::size_t b, std::size_t e, Node& node) {
+// A box: of the luminaires' points, or of their centroids.
+struct Box {
+  glm::vec3 lo{kInf}, hi{-kInf};
+};
+
+// The bounds of prims[b, e) into node (all but the links); returns the box of their centroids,
+// which partition() bins (one pass over the prims for both).
+Box bound(const std::vector<Prim>& prims, std::size_t b, std::size_t e, Node& node) {
   glm::vec3 lo(kInf), hi(-kInf), sum(0.0f), reference(0.0f);
+  Box centroids;
   double intensity = 0;
   float exponent = kInf;
   bool omni = false, two_sided = false;
@@ -140,6 +147,8 @@ void bound(const std::vector<Prim>& prims, std::size_t b, std::size_t e, Node& n
     const Prim& p = prims[k];
     lo = glm::min(lo, p.lo);
     hi = glm::max(hi, p.hi);
+    centroids.lo = glm::min(centroids.lo, p.centroid);
+    centroids.hi = glm::max(centroids.hi, p.centroid);
     intensity += double(p.intensity);
     exponent = std::min(exponent, p.exponent);
     if (p.kind == Prim::Sphere) {
@@ -172,6 +181,7 @@ void bound(const std::vector<Prim>& prims, std::size_t b, std::size_t e, Node& n
   }
   node.cos_spread = cos_spread;
   node.sin_spread = std::sqrt(std::max(0.0f, 1.0f - cos_spread * cos_spread));
+  return centroids;
 }
 
 // A bucket of the binned build.
@@ -637,7 +647,7 @@ class TreeSampler final : public LightSampler {
   void build(std::vector<Prim>& prims, std::size_t b, std::size_t e, std::uint32_t index,
              int depth) {
     Node node{};
-    bound(prims, b, e, node);
+    const Box centroids = bound(prims, b, e, node);
     const std::size_t n = e - b;
     if (n <= static_cast<std::size_t>(options_.tree_leaf_size)) {
       node.index = static_cast<std::uint32_t>(b);
@@ -645,7 +655,7 @@ class TreeSampler final : public LightSampler {
       binary_[index] = node;
       return;
     }
-    const std::size_t mid = partition(prims, b, e, node, depth);
+    const std::size_t mid = partition(prims, b, e, node, centroids, depth);
     const auto children = static_cast<std::uint32_t>(binary_.size());
     node.index = children;
     binary_[index] = node;
@@ -657,39 +667,48 @@ class TreeSampler final : public LightSampler {
   // Splits prims[b, e) where the binned surface-area-orientation cost is least; returns the
   // first index of the second part (strictly inside the range).
   static std::size_t partition(std::vector<Prim>& prims, std::size_t b, std::size_t e,
-                               const Node& node, int depth) {
-    glm::vec3 lo(kInf), hi(-kInf);
-    for (std::size_t k = b; k < e; ++k) {
-      lo = glm::min(lo, prims[k].centroid);
-      hi = glm::max(hi, prims[k].centroid);
-    }
-    const glm::vec3 extent = hi - lo, box = 2.0f * node.half;
+                               const Node& node, const Box& centroids, int depth) {
+    const glm::vec3 lo = centroids.lo, extent = centroids.hi - centroids.lo, box = 2.0f * node.half;
     const float widest = std::max(box.x, std::max(box.y, box.z));
+    // The three axes' bins in one pass over the prims (each bin still adds its prims in their
+    // order: the sums are those of one pass per axis).
+    std::array<bool, 3> binned{};
+    glm::vec3 scale(0.0f);
+    for (int axis = 0; axis < 3; ++axis) {
+      binned[axis] = depth < kMaxSahDepth && extent[axis] > 0.0f;
+      if (binned[axis]) scale[axis] = kBins / extent[axis];
+    }
+    std::array<std::array<Bin, kBins>, 3> bins;
+    if (binned[0] || binned[1] || binned[2])
+      for (std::size_t k = b; k < e; ++k)
+        for (int axis = 0; axis < 3; ++axis)
+          if (binned[axis]) bins[axis][bin_of(prims[k].centroid[axis], lo[axis], scale[axis])].add(prims[k]);
     int best_axis = -1, best_split = 0;
     double best_cost = std::numeric_limits<double>::infinity();
-    for (int axis = 0; axis < 3 && depth < kMaxSahDepth; ++axis) {
-      if (!(extent[axis] > 0.0f)) continue;
-      std::array<Bin, kBins> bins;
-      const float scale = kBins / extent[axis];
-      for (std::size_t k = b; k < e; ++k)
-        bins[bin_of(prims[k].centroid[axis], lo[axis], scale)].add(prims[k]);
+    for (int axis = 0; axis < 3; ++axis) {
+      if (!binned[axis]) continue;
       // Costs of the splits after bin s, from both ends; a thin box is penalized by its
-      // widest extent over this axis's (so that splits do not make slivers).
+      // widest extent over this axis's (so that splits do not make slivers). An empty bin
+      // leaves the sum as it was, and its cost: only the others' are computed.
       std::array<double, kBins - 1> below{};
       Bin acc;
-      for (int s = 0; s < kBins - 1; ++s) acc.add(bins[s]), below[s] = acc.cost();
+      double cost_acc = 0;  // acc's cost (0 while empty)
+      for (int s = 0; s < kBins - 1; ++s) {
+        if (bins[axis][s].count > 0) acc.add(bins[axis][s]), cost_acc = acc.cost();
+        below[s] = cost_acc;
+      }
       acc = Bin{};
+      cost_acc = 0;
       const double thin = box[axis] > 0.0f ? double(widest / box[axis]) : 1.0;
       for (int s = kBins - 1; s > 0; --s) {
-        acc.add(bins[s]);
-        const double cost = (below[s - 1] + acc.cost()) * thin;
+        if (bins[axis][s].count > 0) acc.add(bins[axis][s]), cost_acc = acc.cost();
+        const double cost = (below[s - 1] + cost_acc) * thin;
         if (cost < best_cost) best_cost = cost, best_axis = axis, best_split = s;
       }
     }
     if (best_axis >= 0) {
-      const float scale = kBins / extent[best_axis];
       const auto middle = std::partition(prims.begin() + b, prims.begin() + e, [&](const Prim& p) {
-        return bin_of(p.centroid[best_axis], lo[best_axis], scale) < best_split;
+        return bin_of(p.centroid[best_axis], lo[best_axis], scale[best_axis]) < best_split;
       });
       const auto mid = static_cast<std::size_t>(middle - prims.begin());
       if (mid > b && mid < e) return mid;
