@@ -27,4 +27,5 @@ target_compile_definitions(alpha_bench PRIVATE DL_SOURCE_DIR="${PROJECT_SOURCE_D
 # light_sampler_bench: Google Benchmark of LightSampler::sample per strategy from 64 to 65,536
 # luminaires (ns per choice), and of the light tree's build up to 2^20 triangles.
 add_executable(light_sampler_bench light_sampler_bench.cpp)
-target_link_libraries(light_sampler_bench PRIVATE directlight::directlight benchmark::benchmark dl_warnings)
+target_link_libraries(light_sampler_bench PRIVATE directlight::directlight benchmark::benchmark TBB::tbb
+                      dl_warnings)

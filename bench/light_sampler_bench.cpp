@@ -1,7 +1,7 @@
 // The cost of choosing a luminaire, per strategy and luminaire count: LightSampler::sample at
 // 4096 points of a room under a ceiling grid of N triangles (a quarter of them facing away), and
 // the light tree's build. One iteration of BM_Sample is one choice (ns per sample); one of
-// BM_TreeBuild is one build of the tree over N triangles.
+// BM_TreeBuild/N/T is one build of the tree over N triangles on T threads (a task arena of T).
 //
 //   build/release/bench/light_sampler_bench [--benchmark_filter=TreeBuild ...]
 
@@ -10,6 +10,7 @@
 #include <directlight/rng.h>
 
 #include <benchmark/benchmark.h>
+#include <tbb/task_arena.h>
 
 #include <cmath>
 #include <map>
@@ -86,8 +87,9 @@ void BM_TreeBuild(benchmark::State& state) {
   const dl::LightSet& set = lights(static_cast<int>(state.range(0)));
   dl::LightSamplerOptions o;
   o.strategy = dl::AlphaStrategy::Tree;
+  tbb::task_arena arena(static_cast<int>(state.range(1)));
   for (auto _ : state) {
-    auto tree = dl::create_light_sampler(set, o);
+    auto tree = arena.execute([&] { return dl::create_light_sampler(set, o); });
     benchmark::DoNotOptimize(tree);
   }
 }
@@ -98,6 +100,6 @@ BENCHMARK_CAPTURE(BM_Sample, uniform, dl::AlphaStrategy::Uniform)->RangeMultipli
 BENCHMARK_CAPTURE(BM_Sample, power, dl::AlphaStrategy::Power)->RangeMultiplier(4)->Range(64, 65536);
 BENCHMARK_CAPTURE(BM_Sample, estimate, dl::AlphaStrategy::Estimate)->RangeMultiplier(4)->Range(64, 65536);
 BENCHMARK_CAPTURE(BM_Sample, tree, dl::AlphaStrategy::Tree)->RangeMultiplier(4)->Range(64, 65536);
-BENCHMARK(BM_TreeBuild)->RangeMultiplier(16)->Range(64, 1 << 20)->Unit(benchmark::kMillisecond);
+BENCHMARK(BM_TreeBuild)->ArgsProduct({benchmark::CreateRange(64, 1 << 20, 16), {1, 2}})->Unit(benchmark::kMillisecond);
 
 BENCHMARK_MAIN();

@@ -18,6 +18,8 @@ foreach(name IN LISTS DL_TESTS)
     gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 300)
   endif()
 endforeach()
+# The parallel light tree's build against the serial one: arenas of 1 and 2 threads.
+target_link_libraries(light_sampler_test PRIVATE TBB::tbb)
 # The library's defaults against dlrender's: needs the tool.
 if(TARGET dlrender)
   add_executable(defaults_test defaults_test.cpp)

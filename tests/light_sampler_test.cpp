@@ -7,16 +7,19 @@
 //   4. the tree with one cluster is the paper's estimate, luminaire for luminaire;
 //   5. the tree's union estimate on 65,536 luminaires against per-light at points, within
 //      confidence bounds from the samples' own variance;
-//   6. refusals (leaf sizes) and `auto` mode.
+//   6. refusals (leaf sizes) and `auto` mode;
+//   7. the tree's parallel build is the serial one: the same choices, bit for bit.
 
 #include <directlight/direct_lighting.h>
 #include <directlight/error.h>
 #include <directlight/light_sampler.h>
 #include <directlight/scene.h>
 
+#include "light_tree.h"
 #include "test_support.h"
 
 #include <gtest/gtest.h>
+#include <tbb/task_arena.h>
 
 #include <algorithm>
 #include <cmath>
@@ -369,6 +372,74 @@ TEST(EstimatorMode, AutoIsSunPlusUnionWithASunElsePerLightUpTo32Luminaires) {
   EXPECT_EQ(dl::parse_estimator_mode("auto"), EstimatorMode::Auto);
   EXPECT_EQ(dl::parse_alpha_strategy("tree"), AlphaStrategy::Tree);
   EXPECT_THROW(dl::parse_alpha_strategy("trees"), dl::Error);
+}
+
+// --- 7. The parallel build ------------------------------------------------------------------
+
+// n random small triangles in [-2, 2]^3 of every kind (one- and two-sided, cos^4) and random
+// powers over three decades, every 97th luminaire a sphere: no two nodes' sums alike.
+dl::LightSet random_luminaires(int n, std::uint64_t seed) {
+  dl::Rng rng(seed, 0);
+  const auto point = [&] { return vec3(rng.uniform(), rng.uniform(), rng.uniform()) * 4.0f - 2.0f; };
+  std::vector<dl::LuminaireShape> shapes;
+  for (int i = 0; i < n; ++i) {
+    if (i % 97 == 0) {
+      dl::SphereLuminaire s{point(), 0.01f + 0.02f * rng.uniform(), {}};
+      s.emission.radiance = vec3(10.0f * rng.uniform());
+      shapes.emplace_back(s);
+      continue;
+    }
+    dl::TriangleLuminaire t{};
+    t.p0 = point();
+    t.e1 = 0.025f * point();
+    t.e2 = 0.025f * point();
+    const vec3 c = glm::cross(t.e1, t.e2);
+    t.area = 0.5f * glm::length(c);
+    t.normal = glm::normalize(c);
+    t.emission.radiance = vec3(rng.uniform(), rng.uniform(), rng.uniform()) * std::pow(10.0f, 3.0f * rng.uniform());
+    t.emission.two_sided = i % 5 == 0;
+    t.emission.exponent = i % 7 == 0 ? 4.0f : 0.0f;
+    shapes.emplace_back(t);
+  }
+  return dl::LightSet(std::move(shapes), dl::SamplingOptions{});
+}
+
+// Built in an arena of one thread the tree is the serial build; in one of two, its parallel top
+// (above 4096 luminaires) with the subtrees spliced in. Both must give the same lanes, pmfs and
+// choices, bit for bit, at random points: else renders would depend on the thread count.
+TEST(LightTree, ParallelBuildIsTheSerialOne) {
+  const dl::LightSet lights = random_luminaires(20000, 5);
+  for (int leaf : {1, 8}) {
+    const dl::LightSamplerOptions o = sampler_options(AlphaStrategy::Tree, false, leaf);
+    tbb::task_arena one(1), two(2);
+    const auto serial = one.execute([&] { return dl::create_light_sampler(lights, o); });
+    const auto parallel = two.execute([&] { return dl::create_light_sampler(lights, o); });
+    const dl::detail::TreeLanes a = dl::detail::tree_lanes(*serial), b = dl::detail::tree_lanes(*parallel);
+    EXPECT_EQ(a.parent, b.parent) << "leaf " << leaf;
+    EXPECT_EQ(a.lane_of, b.lane_of) << "leaf " << leaf;
+    dl::Rng rng(9, static_cast<std::uint64_t>(leaf));
+    std::vector<float> pa(lights.size()), pb(lights.size());
+    int chosen = 0;
+    for (int k = 0; k < 8; ++k) {
+      const vec3 x = vec3(rng.uniform(), rng.uniform(), rng.uniform()) * 4.0f - 2.0f;
+      const vec3 n = glm::normalize(vec3(rng.uniform(), rng.uniform(), rng.uniform()) - 0.5f);
+      const dl::LightSampleContext ctx = context(x, n, nullptr);
+      serial->pmfs(ctx, pa);
+      parallel->pmfs(ctx, pb);
+      for (std::size_t i = 0; i < lights.size(); ++i)
+        ASSERT_EQ(pa[i], pb[i]) << "leaf " << leaf << ", point " << k << ", luminaire " << i;
+      for (int j = 0; j < 500; ++j) {
+        const float u = rng.uniform();
+        const auto sa = serial->sample(ctx, u), sb = parallel->sample(ctx, u);
+        ASSERT_EQ(sa.has_value(), sb.has_value());
+        if (!sa) continue;
+        ++chosen;
+        ASSERT_EQ(sa->index, sb->index) << "leaf " << leaf << ", point " << k << ", u " << u;
+        ASSERT_EQ(sa->p, sb->p);
+      }
+    }
+    EXPECT_GT(chosen, 2000) << "leaf " << leaf;  // the points are lit: the choices were compared
+  }
 }
 
 }  // namespace

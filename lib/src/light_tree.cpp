@@ -35,11 +35,15 @@
 #include <array>
 #include <cmath>
 #include <limits>
+#include <memory>
 #include <numeric>
 #include <span>
 #include <string>
 #include <utility>
 #include <vector>
+
+#include <tbb/parallel_invoke.h>
+#include <tbb/task_arena.h>
 
 #if defined(__SSE__)
 #include <immintrin.h>
@@ -53,6 +57,9 @@ namespace {
 constexpr double kDescentFloor = kTreeDescentFloor;  // visibility_grid.h's, which the fit uses
 constexpr int kBins = 12;
 constexpr int kMaxSahDepth = 48;  // below it, median splits: the depth stays below 128
+// The build's parallel top splits ranges of more luminaires than this; a smaller range is one
+// task's (milliseconds of work: far more than a task's overhead).
+constexpr std::size_t kSerialPrims = 4096;
 constexpr float kInf = std::numeric_limits<float>::infinity();
 
 // One luminaire as the build sees it.
@@ -251,9 +258,14 @@ class TreeSampler final : public LightSampler {
       prims.push_back(p);
     }
     if (!prims.empty()) {
-      binary_.reserve(2 * prims.size() / std::max(1, options.tree_leaf_size) + 1);
+      binary_.reserve(node_count(prims.size()));
       binary_.emplace_back();
-      build(prims, 0, prims.size(), 0, 0);
+      // On one thread (the caller's arena's concurrency: dlrender's --threads), the serial
+      // build; else the parallel top, which lays out the same nodes.
+      if (prims.size() > kSerialPrims && tbb::this_task_arena::max_concurrency() > 1)
+        splice(*split(prims, 0, prims.size(), 0), 0);
+      else
+        build(binary_, prims, 0, prims.size(), 0, 0);
       order_.resize(prims.size());
       for (std::size_t k = 0; k < prims.size(); ++k) order_[k] = prims[k].index;
       wide_.reserve(binary_.size() / 2 + 1);
@@ -642,26 +654,79 @@ class TreeSampler final : public LightSampler {
     }
   }
 
-  // Fills the node at `index` (already allocated) with prims[b, e) and, if they are more than a
-  // cluster, allocates its two children side by side and builds them.
-  void build(std::vector<Prim>& prims, std::size_t b, std::size_t e, std::uint32_t index,
-             int depth) {
+  // The most binary nodes a tree of n luminaires can have.
+  std::size_t node_count(std::size_t n) const {
+    return 2 * n / static_cast<std::size_t>(std::max(1, options_.tree_leaf_size)) + 1;
+  }
+
+  // Fills nodes[index] (already allocated) with prims[b, e) and, if they are more than a
+  // cluster, allocates its two children side by side at the end of `nodes` and builds them.
+  void build(std::vector<Node>& nodes, std::vector<Prim>& prims, std::size_t b, std::size_t e,
+             std::uint32_t index, int depth) const {
     Node node{};
     const Box centroids = bound(prims, b, e, node);
     const std::size_t n = e - b;
     if (n <= static_cast<std::size_t>(options_.tree_leaf_size)) {
       node.index = static_cast<std::uint32_t>(b);
       node.count = static_cast<std::uint16_t>(n);
-      binary_[index] = node;
+      nodes[index] = node;
       return;
     }
     const std::size_t mid = partition(prims, b, e, node, centroids, depth);
-    const auto children = static_cast<std::uint32_t>(binary_.size());
+    const auto children = static_cast<std::uint32_t>(nodes.size());
     node.index = children;
+    nodes[index] = node;
+    nodes.resize(nodes.size() + 2);
+    build(nodes, prims, b, mid, children, depth + 1);
+    build(nodes, prims, mid, e, children + 1, depth + 1);
+  }
+
+  // The parallel build. Its top is the nodes of more than kSerialPrims luminaires, each split as
+  // build() splits it, its two parts then made at once (in disjoint ranges of prims); a smaller
+  // part is a subtree that build() makes into its own vector. splice() then lays the nodes out in
+  // binary_ where the serial build() puts them: the same tree, node for node, on any threads.
+  struct Part {
+    Node node{};                          // a node of the top (its children's index unset)
+    std::unique_ptr<Part> first, second;  // its two parts; none: a subtree, in `nodes`
+    std::vector<Node> nodes;              // the subtree: nodes[0] its root, the indices into it
+  };
+  std::unique_ptr<Part> split(std::vector<Prim>& prims, std::size_t b, std::size_t e, int depth) const {
+    auto part = std::make_unique<Part>();
+    if (e - b <= kSerialPrims) {
+      part->nodes.reserve(node_count(e - b));
+      part->nodes.emplace_back();
+      build(part->nodes, prims, b, e, 0, depth);
+      return part;
+    }
+    // More luminaires than kSerialPrims >= kMaxTreeLeafSize: an interior node.
+    const Box centroids = bound(prims, b, e, part->node);
+    const std::size_t mid = partition(prims, b, e, part->node, centroids, depth);
+    tbb::parallel_invoke([&] { part->first = split(prims, b, mid, depth + 1); },
+                         [&] { part->second = split(prims, mid, e, depth + 1); });
+    return part;
+  }
+  // Puts the part at binary_[index] (allocated) and its descendants at the end, in build()'s
+  // order: a top node's two children side by side, then the first's descendants, then the
+  // second's.
+  void splice(Part& part, std::uint32_t index) {
+    if (!part.first) {
+      // The subtree's nodes[k], k > 0, goes to base + k; a cluster's index (into prims) stays.
+      const auto base = static_cast<std::uint32_t>(binary_.size() - 1);
+      const auto placed = [base](Node node) {
+        if (node.count == 0) node.index += base;
+        return node;
+      };
+      binary_[index] = placed(part.nodes[0]);
+      for (std::size_t k = 1; k < part.nodes.size(); ++k) binary_.push_back(placed(part.nodes[k]));
+      part.nodes = {};
+      return;
+    }
+    Node node = part.node;
+    node.index = static_cast<std::uint32_t>(binary_.size());
     binary_[index] = node;
     binary_.resize(binary_.size() + 2);
-    build(prims, b, mid, children, depth + 1);
-    build(prims, mid, e, children + 1, depth + 1);
+    splice(*part.first, node.index);
+    splice(*part.second, node.index + 1);
   }
 
   // Splits prims[b, e) where the binned surface-area-orientation cost is least; returns the

@@ -18,6 +18,7 @@ namespace dl {
 
 using detail::luminance;
 using detail::parallel_range;
+using detail::with_threads;
 using detail::Progress;
 using detail::shading_point;
 
@@ -31,7 +32,9 @@ ReferenceData gather_reference(const Scene& scene, const ReferenceOptions& optio
   // with `--alpha fitted` would pick, not for per-light.
   EstimatorOptions estimator = options.estimator;
   estimator.mode = resolve_mode(estimator.mode, scene.lights(), AlphaStrategy::Fitted);
-  const DirectLighting direct(scene, estimator);
+  // The light trees' builds are parallel: on the gathering's threads.
+  const DirectLighting direct =
+      with_threads(options.threads, [&] { return DirectLighting(scene, estimator); });
   // The light tree a `fitted` visibility grid weighs (visibility_grid.h): its unweighted terms at
   // each point, and each luminaire's probability below its weighted lane, for dlfit.
   LightSamplerOptions tree_options;
@@ -40,7 +43,8 @@ ReferenceData gather_reference(const Scene& scene, const ReferenceOptions& optio
   tree_options.false_zero_guard = estimator.false_zero_guard;
   tree_options.floor = std::clamp(estimator.alpha_floor, 1e-6f, 1.0f);
   tree_options.tree_leaf_size = estimator.tree_leaf_size;
-  const auto tree = create_light_sampler(direct.lights(), tree_options);
+  const auto tree =
+      with_threads(options.threads, [&] { return create_light_sampler(direct.lights(), tree_options); });
   const detail::TreeLanes lanes = detail::tree_lanes(*tree);
   const std::size_t terms_per_record = 1 + lanes.parent.size();
 

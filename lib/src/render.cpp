@@ -17,6 +17,7 @@ namespace dl {
 namespace {
 
 using detail::parallel_range;
+using detail::with_threads;
 using detail::Progress;
 using detail::shading_point;
 
@@ -107,7 +108,9 @@ Film render(const Scene& scene, const RenderOptions& options, RenderStats* stats
   film.mean.assign(std::size_t(w) * h, glm::vec3(0.0f));
   film.mean_variance.assign(std::size_t(w) * h, glm::vec3(0.0f));
 
-  const DirectLighting direct(scene, options.estimator);
+  // Its light tree's build is parallel: on the render's threads.
+  const DirectLighting direct =
+      with_threads(options.threads, [&] { return DirectLighting(scene, options.estimator); });
   tbb::enumerable_thread_specific<std::uint64_t> shadow_rays(0);
   Progress progress(options.progress, h);
 

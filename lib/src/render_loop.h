@@ -32,9 +32,10 @@ inline ShadingPoint shading_point(const SurfaceHit& hit, const glm::vec3& dir, c
   return sp;
 }
 
-// Runs body(begin, end) over [0, n) on `threads` threads (0: all cores).
-template <typename Body>
-void parallel_range(int threads, int n, int grain, const Body& body) {
+// Returns f() run on `threads` threads (0: all cores): TBB's work inside it, a parallel loop or
+// the light tree's parallel build, uses no more.
+template <typename F>
+auto with_threads(int threads, const F& f) -> decltype(f()) {
   if (threads <= 0) threads = tbb::this_task_arena::max_concurrency();
   // More threads than cores is the caller's wish: lift TBB's cap for this call (else it warns
   // and silently runs fewer).
@@ -42,7 +43,13 @@ void parallel_range(int threads, int n, int grain, const Body& body) {
                             std::max<std::size_t>(threads, tbb::global_control::active_value(
                                                                tbb::global_control::max_allowed_parallelism)));
   tbb::task_arena arena(threads);
-  arena.execute([&] {
+  return arena.execute(f);
+}
+
+// Runs body(begin, end) over [0, n) on `threads` threads (0: all cores).
+template <typename Body>
+void parallel_range(int threads, int n, int grain, const Body& body) {
+  with_threads(threads, [&] {
     tbb::parallel_for(tbb::blocked_range<int>(0, n, grain),
                       [&](const tbb::blocked_range<int>& r) { body(r.begin(), r.end()); });
   });

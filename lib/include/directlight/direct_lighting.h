@@ -80,6 +80,7 @@ struct DL_API EstimatorOptions {
 class DL_API DirectLighting {
  public:
   // Throws dl::Error for options out of range (a tree leaf size outside [1, 64]).
+  // Builds the light sampler, in parallel over the caller's TBB task arena (create_light_sampler).
   DirectLighting(const Scene& scene, EstimatorOptions options);
 
   // Estimated direct radiance (W sr^-1 m^-2) leaving sp along sp.wo. Every random number is the

@@ -91,6 +91,9 @@ class DL_API LightSampler {
 // The strategy `options.strategy` over `lights`, which must outlive it (it is read, not copied).
 // Throws dl::Error for `tree` options out of range, and for a visibility grid that is not of
 // this scene's light tree.
+// The tree's build (`tree`, and `fitted` with a grid) is parallel over the caller's TBB task
+// arena (all cores by default; run it in a tbb::task_arena of one for one thread), and makes the
+// same tree on any number of threads.
 DL_API std::unique_ptr<LightSampler> create_light_sampler(const LightSet& lights,
                                                    const LightSamplerOptions& options);
 
