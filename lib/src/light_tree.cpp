@@ -31,7 +31,9 @@
 #include "sampling_math.h"
 
 #include <algorithm>
+#include <cstddef>
 #include <cstdint>
+#include <cstring>
 #include <array>
 #include <cmath>
 #include <limits>
@@ -137,6 +139,18 @@ double surface_area(const glm::vec3& lo, const glm::vec3& hi) {
   return 2 * (d.x * d.y + d.y * d.z + d.z * d.x);
 }
 
+// The build adds and bounds prims' vectors in SIMD lanes: x, y, z and a fourth that is never
+// read (the prim's next float). The lanes' operations are glm's, so the results are the same.
+f4 lanes(const Prim& p, std::size_t offset) {
+  f4 v;
+  std::memcpy(&v, reinterpret_cast<const unsigned char*>(&p) + offset, sizeof v);
+  return v;
+}
+glm::vec3 xyz(f4 v) { return {v[0], v[1], v[2]}; }
+f4 min_of(f4 x, f4 y) { return y < x ? y : x; }  // glm::min, lane-wise
+f4 max_of(f4 x, f4 y) { return x < y ? y : x; }  // glm::max
+constexpr f4 kInf4{kInf, kInf, kInf, kInf};
+
 // A box: of the luminaires' points, or of their centroids.
 struct Box {
   glm::vec3 lo{kInf}, hi{-kInf};
@@ -145,17 +159,18 @@ struct Box {
 // The bounds of prims[b, e) into node (all but the links); returns the box of their centroids,
 // which partition() bins (one pass over the prims for both).
 Box bound(const std::vector<Prim>& prims, std::size_t b, std::size_t e, Node& node) {
-  glm::vec3 lo(kInf), hi(-kInf), sum(0.0f), reference(0.0f);
-  Box centroids;
+  f4 lo = kInf4, hi = -kInf4, centroid_lo = kInf4, centroid_hi = -kInf4, sum{};
+  glm::vec3 reference(0.0f);
   double intensity = 0;
   float exponent = kInf;
   bool omni = false, two_sided = false;
   for (std::size_t k = b; k < e; ++k) {
     const Prim& p = prims[k];
-    lo = glm::min(lo, p.lo);
-    hi = glm::max(hi, p.hi);
-    centroids.lo = glm::min(centroids.lo, p.centroid);
-    centroids.hi = glm::max(centroids.hi, p.centroid);
+    lo = min_of(lo, lanes(p, offsetof(Prim, lo)));
+    hi = max_of(hi, lanes(p, offsetof(Prim, hi)));
+    const f4 centroid = lanes(p, offsetof(Prim, centroid));
+    centroid_lo = min_of(centroid_lo, centroid);
+    centroid_hi = max_of(centroid_hi, centroid);
     intensity += double(p.intensity);
     exponent = std::min(exponent, p.exponent);
     if (p.kind == Prim::Sphere) {
@@ -165,16 +180,17 @@ Box bound(const std::vector<Prim>& prims, std::size_t b, std::size_t e, Node& no
     two_sided |= p.kind == Prim::TwoSided;
     if (reference == glm::vec3(0.0f)) reference = p.normal;
     // A two-sided normal counts on the side of the first normal (the cone is tested with |cos|).
-    sum += p.kind == Prim::TwoSided && glm::dot(p.normal, reference) < 0 ? -p.normal : p.normal;
+    const f4 normal = lanes(p, offsetof(Prim, normal));
+    sum += p.kind == Prim::TwoSided && glm::dot(p.normal, reference) < 0 ? -normal : normal;
   }
-  node.half = 0.5f * (hi - lo);
-  node.centre = lo + node.half;
+  node.half = 0.5f * (xyz(hi) - xyz(lo));
+  node.centre = xyz(lo) + node.half;
   node.radius = glm::length(node.half);
   node.intensity = static_cast<float>(std::min<double>(intensity, std::numeric_limits<float>::max()));
   node.exponent = exponent;
   node.two_sided = two_sided ? 1 : 0;
-  const float length = glm::length(sum);
-  node.axis = length > 1e-6f ? sum / length : glm::vec3(0, 0, 1);
+  const float length = glm::length(xyz(sum));
+  node.axis = length > 1e-6f ? xyz(sum) / length : glm::vec3(0, 0, 1);
   float cos_spread = 1.0f;
   if (omni) {
     cos_spread = -1.0f;
@@ -188,27 +204,27 @@ Box bound(const std::vector<Prim>& prims, std::size_t b, std::size_t e, Node& no
   }
   node.cos_spread = cos_spread;
   node.sin_spread = std::sqrt(std::max(0.0f, 1.0f - cos_spread * cos_spread));
-  return centroids;
+  return Box{xyz(centroid_lo), xyz(centroid_hi)};
 }
 
 // A bucket of the binned build.
 struct Bin {
-  glm::vec3 lo{kInf}, hi{-kInf}, normals{0.0f};
+  f4 lo = kInf4, hi = -kInf4, normals{};
   double intensity = 0;
   int count = 0;
   bool omni = false;
 
   void add(const Prim& p) {
-    lo = glm::min(lo, p.lo);
-    hi = glm::max(hi, p.hi);
+    lo = min_of(lo, lanes(p, offsetof(Prim, lo)));
+    hi = max_of(hi, lanes(p, offsetof(Prim, hi)));
     intensity += double(p.intensity);
     ++count;
     omni |= p.kind != Prim::OneSided;
-    normals += p.normal;
+    normals += lanes(p, offsetof(Prim, normal));
   }
   void add(const Bin& o) {
-    lo = glm::min(lo, o.lo);
-    hi = glm::max(hi, o.hi);
+    lo = min_of(lo, o.lo);
+    hi = max_of(hi, o.hi);
     intensity += o.intensity;
     count += o.count;
     omni |= o.omni;
@@ -219,9 +235,9 @@ struct Bin {
   double cost() const {
     if (count == 0) return 0;
     constexpr double pi = 3.14159265358979323846;
-    const double agreement = glm::length(normals) / count;  // 1: all alike
+    const double agreement = glm::length(xyz(normals)) / count;  // 1: all alike
     const double theta_o = omni ? pi : std::acos(std::clamp(2 * agreement - 1, -1.0, 1.0));
-    return intensity * orientation_measure(theta_o) * surface_area(lo, hi);
+    return intensity * orientation_measure(theta_o) * surface_area(xyz(lo), xyz(hi));
   }
 };
 
