@@ -8,7 +8,8 @@
 // Estevez & Kulla 2018 and pbrt-v4's BVHLightSampler. The descent picks a child by importance,
 // and below `tree_leaf_size` luminaires the cluster's luminaire by the paper's estimate (Eq. 3
 // with V = 1), with the false-zero guard. The build is top-down over 12 bins per axis with the
-// surface-area-orientation cost, O(N log N), into a binary tree that is then collapsed into a
+// surface-area-orientation cost, O(N log N), its top levels in parallel on the caller's arena's
+// threads (the same tree on any number), into a binary tree that is then collapsed into a
 // 4-wide one: a descent evaluates the four children of a node at once in SIMD lanes (the scalar
 // importance is a chain of dependent square roots and divisions, latency-bound), and there are
 // half as many levels.
@@ -141,6 +142,7 @@ double surface_area(const glm::vec3& lo, const glm::vec3& hi) {
 
 // The build adds and bounds prims' vectors in SIMD lanes: x, y, z and a fourth that is never
 // read (the prim's next float). The lanes' operations are glm's, so the results are the same.
+static_assert(offsetof(Prim, normal) + sizeof(f4) <= sizeof(Prim), "a vector's fourth lane is the prim's");
 f4 lanes(const Prim& p, std::size_t offset) {
   f4 v;
   std::memcpy(&v, reinterpret_cast<const unsigned char*>(&p) + offset, sizeof v);
