@@ -8,7 +8,8 @@
 // Estevez & Kulla 2018 and pbrt-v4's BVHLightSampler. The descent picks a child by importance,
 // and below `tree_leaf_size` luminaires the cluster's luminaire by the paper's estimate (Eq. 3
 // with V = 1), with the false-zero guard. The build is top-down over 12 bins per axis with the
-// surface-area-orientation cost, O(N log N), into a binary tree that is then collapsed into a
+// surface-area-orientation cost, O(N log N), its top levels in parallel on the caller's arena's
+// threads (the same tree on any number), into a binary tree that is then collapsed into a
 // 4-wide one: a descent evaluates the four children of a node at once in SIMD lanes (the scalar
 // importance is a chain of dependent square roots and divisions, latency-bound), and there are
 // half as many levels.
@@ -31,15 +32,21 @@
 #include "sampling_math.h"
 
 #include <algorithm>
+#include <cstddef>
 #include <cstdint>
+#include <cstring>
 #include <array>
 #include <cmath>
 #include <limits>
+#include <memory>
 #include <numeric>
 #include <span>
 #include <string>
 #include <utility>
 #include <vector>
+
+#include <tbb/parallel_invoke.h>
+#include <tbb/task_arena.h>
 
 #if defined(__SSE__)
 #include <immintrin.h>
@@ -53,6 +60,9 @@ namespace {
 constexpr double kDescentFloor = kTreeDescentFloor;  // visibility_grid.h's, which the fit uses
 constexpr int kBins = 12;
 constexpr int kMaxSahDepth = 48;  // below it, median splits: the depth stays below 128
+// The build's parallel top splits ranges of more luminaires than this; a smaller range is one
+// task's (milliseconds of work: far more than a task's overhead).
+constexpr std::size_t kSerialPrims = 4096;
 constexpr float kInf = std::numeric_limits<float>::infinity();
 
 // One luminaire as the build sees it.
@@ -130,16 +140,39 @@ double surface_area(const glm::vec3& lo, const glm::vec3& hi) {
   return 2 * (d.x * d.y + d.y * d.z + d.z * d.x);
 }
 
-// The bounds of prims[b, e) into node (all but the links).
-void bound(const std::vector<Prim>& prims, std::size_t b, std::size_t e, Node& node) {
-  glm::vec3 lo(kInf), hi(-kInf), sum(0.0f), reference(0.0f);
+// The build adds and bounds prims' vectors in SIMD lanes: x, y, z and a fourth that is never
+// read (the prim's next float). The lanes' operations are glm's, so the results are the same.
+static_assert(offsetof(Prim, normal) + sizeof(f4) <= sizeof(Prim), "a vector's fourth lane is the prim's");
+f4 lanes(const Prim& p, std::size_t offset) {
+  f4 v;
+  std::memcpy(&v, reinterpret_cast<const unsigned char*>(&p) + offset, sizeof v);
+  return v;
+}
+glm::vec3 xyz(f4 v) { return {v[0], v[1], v[2]}; }
+f4 min_of(f4 x, f4 y) { return y < x ? y : x; }  // glm::min, lane-wise
+f4 max_of(f4 x, f4 y) { return x < y ? y : x; }  // glm::max
+constexpr f4 kInf4{kInf, kInf, kInf, kInf};
+
+// A box: of the luminaires' points, or of their centroids.
+struct Box {
+  glm::vec3 lo{kInf}, hi{-kInf};
+};
+
+// The bounds of prims[b, e) into node (all but the links); returns the box of their centroids,
+// which partition() bins (one pass over the prims for both).
+Box bound(const std::vector<Prim>& prims, std::size_t b, std::size_t e, Node& node) {
+  f4 lo = kInf4, hi = -kInf4, centroid_lo = kInf4, centroid_hi = -kInf4, sum{};
+  glm::vec3 reference(0.0f);
   double intensity = 0;
   float exponent = kInf;
   bool omni = false, two_sided = false;
   for (std::size_t k = b; k < e; ++k) {
     const Prim& p = prims[k];
-    lo = glm::min(lo, p.lo);
-    hi = glm::max(hi, p.hi);
+    lo = min_of(lo, lanes(p, offsetof(Prim, lo)));
+    hi = max_of(hi, lanes(p, offsetof(Prim, hi)));
+    const f4 centroid = lanes(p, offsetof(Prim, centroid));
+    centroid_lo = min_of(centroid_lo, centroid);
+    centroid_hi = max_of(centroid_hi, centroid);
     intensity += double(p.intensity);
     exponent = std::min(exponent, p.exponent);
     if (p.kind == Prim::Sphere) {
@@ -149,16 +182,17 @@ void bound(const std::vector<Prim>& prims, std::size_t b, std::size_t e, Node& n
     two_sided |= p.kind == Prim::TwoSided;
     if (reference == glm::vec3(0.0f)) reference = p.normal;
     // A two-sided normal counts on the side of the first normal (the cone is tested with |cos|).
-    sum += p.kind == Prim::TwoSided && glm::dot(p.normal, reference) < 0 ? -p.normal : p.normal;
+    const f4 normal = lanes(p, offsetof(Prim, normal));
+    sum += p.kind == Prim::TwoSided && glm::dot(p.normal, reference) < 0 ? -normal : normal;
   }
-  node.half = 0.5f * (hi - lo);
-  node.centre = lo + node.half;
+  node.half = 0.5f * (xyz(hi) - xyz(lo));
+  node.centre = xyz(lo) + node.half;
   node.radius = glm::length(node.half);
   node.intensity = static_cast<float>(std::min<double>(intensity, std::numeric_limits<float>::max()));
   node.exponent = exponent;
   node.two_sided = two_sided ? 1 : 0;
-  const float length = glm::length(sum);
-  node.axis = length > 1e-6f ? sum / length : glm::vec3(0, 0, 1);
+  const float length = glm::length(xyz(sum));
+  node.axis = length > 1e-6f ? xyz(sum) / length : glm::vec3(0, 0, 1);
   float cos_spread = 1.0f;
   if (omni) {
     cos_spread = -1.0f;
@@ -172,26 +206,27 @@ void bound(const std::vector<Prim>& prims, std::size_t b, std::size_t e, Node& n
   }
   node.cos_spread = cos_spread;
   node.sin_spread = std::sqrt(std::max(0.0f, 1.0f - cos_spread * cos_spread));
+  return Box{xyz(centroid_lo), xyz(centroid_hi)};
 }
 
 // A bucket of the binned build.
 struct Bin {
-  glm::vec3 lo{kInf}, hi{-kInf}, normals{0.0f};
+  f4 lo = kInf4, hi = -kInf4, normals{};
   double intensity = 0;
   int count = 0;
   bool omni = false;
 
   void add(const Prim& p) {
-    lo = glm::min(lo, p.lo);
-    hi = glm::max(hi, p.hi);
+    lo = min_of(lo, lanes(p, offsetof(Prim, lo)));
+    hi = max_of(hi, lanes(p, offsetof(Prim, hi)));
     intensity += double(p.intensity);
     ++count;
     omni |= p.kind != Prim::OneSided;
-    normals += p.normal;
+    normals += lanes(p, offsetof(Prim, normal));
   }
   void add(const Bin& o) {
-    lo = glm::min(lo, o.lo);
-    hi = glm::max(hi, o.hi);
+    lo = min_of(lo, o.lo);
+    hi = max_of(hi, o.hi);
     intensity += o.intensity;
     count += o.count;
     omni |= o.omni;
@@ -202,9 +237,9 @@ struct Bin {
   double cost() const {
     if (count == 0) return 0;
     constexpr double pi = 3.14159265358979323846;
-    const double agreement = glm::length(normals) / count;  // 1: all alike
+    const double agreement = glm::length(xyz(normals)) / count;  // 1: all alike
     const double theta_o = omni ? pi : std::acos(std::clamp(2 * agreement - 1, -1.0, 1.0));
-    return intensity * orientation_measure(theta_o) * surface_area(lo, hi);
+    return intensity * orientation_measure(theta_o) * surface_area(xyz(lo), xyz(hi));
   }
 };
 
@@ -241,9 +276,14 @@ class TreeSampler final : public LightSampler {
       prims.push_back(p);
     }
     if (!prims.empty()) {
-      binary_.reserve(2 * prims.size() / std::max(1, options.tree_leaf_size) + 1);
+      binary_.reserve(node_count(prims.size()));
       binary_.emplace_back();
-      build(prims, 0, prims.size(), 0, 0);
+      // On one thread (the caller's arena's concurrency: dlrender's --threads), the serial
+      // build; else the parallel top, which lays out the same nodes.
+      if (prims.size() > kSerialPrims && tbb::this_task_arena::max_concurrency() > 1)
+        splice(*split(prims, 0, prims.size(), 0), 0);
+      else
+        build(binary_, prims, 0, prims.size(), 0, 0);
       order_.resize(prims.size());
       for (std::size_t k = 0; k < prims.size(); ++k) order_[k] = prims[k].index;
       wide_.reserve(binary_.size() / 2 + 1);
@@ -632,64 +672,126 @@ class TreeSampler final : public LightSampler {
     }
   }
 
-  // Fills the node at `index` (already allocated) with prims[b, e) and, if they are more than a
-  // cluster, allocates its two children side by side and builds them.
-  void build(std::vector<Prim>& prims, std::size_t b, std::size_t e, std::uint32_t index,
-             int depth) {
+  // The most binary nodes a tree of n luminaires can have.
+  std::size_t node_count(std::size_t n) const {
+    return 2 * n / static_cast<std::size_t>(std::max(1, options_.tree_leaf_size)) + 1;
+  }
+
+  // Fills nodes[index] (already allocated) with prims[b, e) and, if they are more than a
+  // cluster, allocates its two children side by side at the end of `nodes` and builds them.
+  void build(std::vector<Node>& nodes, std::vector<Prim>& prims, std::size_t b, std::size_t e,
+             std::uint32_t index, int depth) const {
     Node node{};
-    bound(prims, b, e, node);
+    const Box centroids = bound(prims, b, e, node);
     const std::size_t n = e - b;
     if (n <= static_cast<std::size_t>(options_.tree_leaf_size)) {
       node.index = static_cast<std::uint32_t>(b);
       node.count = static_cast<std::uint16_t>(n);
-      binary_[index] = node;
+      nodes[index] = node;
       return;
     }
-    const std::size_t mid = partition(prims, b, e, node, depth);
-    const auto children = static_cast<std::uint32_t>(binary_.size());
+    const std::size_t mid = partition(prims, b, e, node, centroids, depth);
+    const auto children = static_cast<std::uint32_t>(nodes.size());
     node.index = children;
+    nodes[index] = node;
+    nodes.resize(nodes.size() + 2);
+    build(nodes, prims, b, mid, children, depth + 1);
+    build(nodes, prims, mid, e, children + 1, depth + 1);
+  }
+
+  // The parallel build. Its top is the nodes of more than kSerialPrims luminaires, each split as
+  // build() splits it, its two parts then made at once (in disjoint ranges of prims); a smaller
+  // part is a subtree that build() makes into its own vector. splice() then lays the nodes out in
+  // binary_ where the serial build() puts them: the same tree, node for node, on any threads.
+  struct Part {
+    Node node{};                          // a node of the top (its children's index unset)
+    std::unique_ptr<Part> first, second;  // its two parts; none: a subtree, in `nodes`
+    std::vector<Node> nodes;              // the subtree: nodes[0] its root, the indices into it
+  };
+  std::unique_ptr<Part> split(std::vector<Prim>& prims, std::size_t b, std::size_t e, int depth) const {
+    auto part = std::make_unique<Part>();
+    if (e - b <= kSerialPrims) {
+      part->nodes.reserve(node_count(e - b));
+      part->nodes.emplace_back();
+      build(part->nodes, prims, b, e, 0, depth);
+      return part;
+    }
+    // More luminaires than kSerialPrims >= kMaxTreeLeafSize: an interior node.
+    const Box centroids = bound(prims, b, e, part->node);
+    const std::size_t mid = partition(prims, b, e, part->node, centroids, depth);
+    tbb::parallel_invoke([&] { part->first = split(prims, b, mid, depth + 1); },
+                         [&] { part->second = split(prims, mid, e, depth + 1); });
+    return part;
+  }
+  // Puts the part at binary_[index] (allocated) and its descendants at the end, in build()'s
+  // order: a top node's two children side by side, then the first's descendants, then the
+  // second's.
+  void splice(Part& part, std::uint32_t index) {
+    if (!part.first) {
+      // The subtree's nodes[k], k > 0, goes to base + k; a cluster's index (into prims) stays.
+      const auto base = static_cast<std::uint32_t>(binary_.size() - 1);
+      const auto placed = [base](Node node) {
+        if (node.count == 0) node.index += base;
+        return node;
+      };
+      binary_[index] = placed(part.nodes[0]);
+      for (std::size_t k = 1; k < part.nodes.size(); ++k) binary_.push_back(placed(part.nodes[k]));
+      part.nodes = {};
+      return;
+    }
+    Node node = part.node;
+    node.index = static_cast<std::uint32_t>(binary_.size());
     binary_[index] = node;
     binary_.resize(binary_.size() + 2);
-    build(prims, b, mid, children, depth + 1);
-    build(prims, mid, e, children + 1, depth + 1);
+    splice(*part.first, node.index);
+    splice(*part.second, node.index + 1);
   }
 
   // Splits prims[b, e) where the binned surface-area-orientation cost is least; returns the
   // first index of the second part (strictly inside the range).
   static std::size_t partition(std::vector<Prim>& prims, std::size_t b, std::size_t e,
-                               const Node& node, int depth) {
-    glm::vec3 lo(kInf), hi(-kInf);
-    for (std::size_t k = b; k < e; ++k) {
-      lo = glm::min(lo, prims[k].centroid);
-      hi = glm::max(hi, prims[k].centroid);
-    }
-    const glm::vec3 extent = hi - lo, box = 2.0f * node.half;
+                               const Node& node, const Box& centroids, int depth) {
+    const glm::vec3 lo = centroids.lo, extent = centroids.hi - centroids.lo, box = 2.0f * node.half;
     const float widest = std::max(box.x, std::max(box.y, box.z));
+    // The three axes' bins in one pass over the prims (each bin still adds its prims in their
+    // order: the sums are those of one pass per axis).
+    std::array<bool, 3> binned{};
+    glm::vec3 scale(0.0f);
+    for (int axis = 0; axis < 3; ++axis) {
+      binned[axis] = depth < kMaxSahDepth && extent[axis] > 0.0f;
+      if (binned[axis]) scale[axis] = kBins / extent[axis];
+    }
+    std::array<std::array<Bin, kBins>, 3> bins;
+    if (binned[0] || binned[1] || binned[2])
+      for (std::size_t k = b; k < e; ++k)
+        for (int axis = 0; axis < 3; ++axis)
+          if (binned[axis]) bins[axis][bin_of(prims[k].centroid[axis], lo[axis], scale[axis])].add(prims[k]);
     int best_axis = -1, best_split = 0;
     double best_cost = std::numeric_limits<double>::infinity();
-    for (int axis = 0; axis < 3 && depth < kMaxSahDepth; ++axis) {
-      if (!(extent[axis] > 0.0f)) continue;
-      std::array<Bin, kBins> bins;
-      const float scale = kBins / extent[axis];
-      for (std::size_t k = b; k < e; ++k)
-        bins[bin_of(prims[k].centroid[axis], lo[axis], scale)].add(prims[k]);
+    for (int axis = 0; axis < 3; ++axis) {
+      if (!binned[axis]) continue;
       // Costs of the splits after bin s, from both ends; a thin box is penalized by its
-      // widest extent over this axis's (so that splits do not make slivers).
+      // widest extent over this axis's (so that splits do not make slivers). An empty bin
+      // leaves the sum as it was, and its cost: only the others' are computed.
       std::array<double, kBins - 1> below{};
       Bin acc;
-      for (int s = 0; s < kBins - 1; ++s) acc.add(bins[s]), below[s] = acc.cost();
+      double cost_acc = 0;  // acc's cost (0 while empty)
+      for (int s = 0; s < kBins - 1; ++s) {
+        if (bins[axis][s].count > 0) acc.add(bins[axis][s]), cost_acc = acc.cost();
+        below[s] = cost_acc;
+      }
       acc = Bin{};
+      cost_acc = 0;
       const double thin = box[axis] > 0.0f ? double(widest / box[axis]) : 1.0;
       for (int s = kBins - 1; s > 0; --s) {
-        acc.add(bins[s]);
-        const double cost = (below[s - 1] + acc.cost()) * thin;
+        if (bins[axis][s].count > 0) acc.add(bins[axis][s]), cost_acc = acc.cost();
+        const double cost = (below[s - 1] + cost_acc) * thin;
         if (cost < best_cost) best_cost = cost, best_axis = axis, best_split = s;
       }
     }
     if (best_axis >= 0) {
-      const float scale = kBins / extent[best_axis];
       const auto middle = std::partition(prims.begin() + b, prims.begin() + e, [&](const Prim& p) {
-        return bin_of(p.centroid[best_axis], lo[best_axis], scale) < best_split;
+        return bin_of(p.centroid[best_axis], lo[best_axis], scale[best_axis]) < best_split;
       });
       const auto mid = static_cast<std::size_t>(middle - prims.begin());
       if (mid > b && mid < e) return mid;
