@@ -78,6 +78,38 @@ TEST(Scene, ClosestHitAndOcclusion) {
   EXPECT_FALSE(scene.intersect(dl::Ray{{0.0f, 0.0f, 5.0f}, {0.0f, 0.0f, 1.0f}}));
 }
 
+// A hit hands out its material's reflection, built once by the Scene: the same BSDF as one made
+// from the material, and the default material's for a shape without one.
+TEST(Scene, HitsCarryTheirMaterialsBsdf) {
+  dl::SceneDescription d;
+  dl::Material glossy;
+  glossy.albedo = glm::vec3(0.2f, 0.4f, 0.6f);
+  glossy.specular = glm::vec3(0.3f);
+  glossy.exponent = 20.0f;
+  d.materials.push_back(glossy);
+  d.meshes.push_back(cube(glm::vec3(0), 2.0f));
+  d.meshes.back().material = 0;
+  dl::Sphere s;
+  s.center = glm::vec3(0.0f);
+  s.radius = 0.25f;  // no material: the default
+  d.spheres.push_back(s);
+  const Scene scene(d);
+  const glm::vec3 n(0.0f, 0.0f, 1.0f), wo = glm::normalize(glm::vec3(0.3f, 0.0f, 1.0f));
+  const glm::vec3 wi = glm::normalize(glm::vec3(-0.3f, 0.1f, 1.0f));
+  for (const dl::Ray& ray : {dl::Ray{{0.5f, 0.5f, 0.0f}, {1.0f, 0.0f, 0.0f}},
+                             dl::Ray{{0.0f, 0.0f, 0.9f}, {0.0f, 0.0f, -1.0f}}}) {
+    const auto hit = scene.intersect(ray);
+    ASSERT_TRUE(hit);
+    ASSERT_NE(hit->bsdf, nullptr);
+    const dl::PhongBsdf own(*hit->material);
+    EXPECT_EQ(hit->bsdf->eval(n, wi, wo), own.eval(n, wi, wo));
+    EXPECT_EQ(hit->bsdf->pdf(n, wi, wo), own.pdf(n, wi, wo));
+    EXPECT_EQ(hit->bsdf->bound()->specular, own.bound()->specular);
+  }
+  EXPECT_GT(scene.intersect(dl::Ray{{0.5f, 0.5f, 0.0f}, {1.0f, 0.0f, 0.0f}})->bsdf->bound()->specular, 0.0f);
+  EXPECT_EQ(scene.intersect(dl::Ray{{0.0f, 0.0f, 0.9f}, {0.0f, 0.0f, -1.0f}})->bsdf->bound()->specular, 0.0f);
+}
+
 TEST(Scene, MirroredTransformKeepsTheFront) {
   dl::SceneDescription d;
   dl::TriangleMesh m;
