@@ -85,6 +85,46 @@ float cone_pdf(const Cone& k) {
   return 1.0f / (2.0f * kPi * k.one_minus_cos);
 }
 
+// Uniform in the cone of directions from x (outside) to the sphere. Its own function, so that
+// `out` is built in the caller's return slot: returned from a branch of sample_sphere's switch
+// it was copied there, and the copy read back in 16-byte pieces what had just been stored as
+// floats (a store-forwarding stall per sample).
+LightSample sample_solid_angle(const SphereLuminaire& s, const glm::vec3& x, glm::vec2 u, float D2) {
+  const Cone k = cone(s, D2);
+  const glm::vec3 axis = (x - s.center) / k.D;  // from the centre towards x
+  const float omc_t = u.x * k.one_minus_cos;    // 1 - cos theta of the sampled direction
+  const float cos_t = 1.0f - omc_t;
+  const float sin_t = std::sqrt(std::max(0.0f, omc_t * (2.0f - omc_t)));
+  // The sphere point hit by that direction, found by its angle alpha at the centre (pbrt-v4's
+  // construction: no ray-sphere intersection that fails at grazing directions). By the sine
+  // rule the point sees x at theta' = asin(ratio) from its normal, ratio = sin_t / sin_max,
+  // and alpha = theta' - theta, evaluated without cancellation: the law of cosines loses the
+  // digits of a small alpha when x is close to the sphere or far from it (at D = 1.001 r it
+  // put a tenth of the samples on the axis and others a fifth of the cone's radius off; at
+  // D = 1e4 r, a hundredth). Rationalized, sin alpha = ratio q and the distance D q with
+  // q = cos^2_max / (cos_t + sin_max cos theta') (no cancellation: both terms >= 0).
+  const float ratio = std::min(1.0f, sin_t / k.sin_max);
+  const float cos_l = std::sqrt(std::max(0.0f, 1.0f - ratio * ratio));  // cos theta'
+  const float q = k.cos2_max / (cos_t + k.sin_max * cos_l);
+  const float cos_a = std::min(1.0f, ratio * sin_t + cos_t * cos_l);
+  const float sin_a = ratio * q;
+  const auto [cos_phi, sin_phi] = turn(u.y);
+  glm::vec3 t, b;
+  orthonormal_basis(axis, t, b);
+  const glm::vec3 e = t * cos_phi + b * sin_phi;  // towards the point, across the axis
+  LightSample out;
+  // Unit to float rounding (cos_a^2 + sin_a^2, cos_t^2 + sin_t^2 = 1): no normalization.
+  out.normal = axis * cos_a + e * sin_a;
+  out.point = s.center + s.radius * out.normal;
+  // The sampled direction itself: re-derived from the rounded point, it was 2e-4 rad off at
+  // 1e-4 r from the sphere.
+  out.wi = e * sin_t - axis * cos_t;
+  out.distance = k.D * q;
+  out.Le = emitted_radiance(s.emission, cos_l);
+  out.pdf = cone_pdf(k);
+  return out;
+}
+
 }  // namespace
 
 SphereSampling effective_sampling(const SphereLuminaire& s, SphereSampling strategy,
@@ -119,41 +159,8 @@ LightSample sample_sphere(const SphereLuminaire& s, SphereSampling strategy, con
       const glm::vec3 nrm = glm::normalize(axis * z + t * (r * cos_phi) + b * (r * sin_phi));
       return area_record(s, x, nrm, 1.0f / (2.0f * kPi * s.radius * s.radius * cap));
     }
-    case SphereSampling::SolidAngle: {
-      const Cone k = cone(s, D2);
-      const glm::vec3 axis = (x - s.center) / k.D;  // from the centre towards x
-      const float omc_t = u.x * k.one_minus_cos;    // 1 - cos theta of the sampled direction
-      const float cos_t = 1.0f - omc_t;
-      const float sin_t = std::sqrt(std::max(0.0f, omc_t * (2.0f - omc_t)));
-      // The sphere point hit by that direction, found by its angle alpha at the centre (pbrt-v4's
-      // construction: no ray-sphere intersection that fails at grazing directions). By the sine
-      // rule the point sees x at theta' = asin(ratio) from its normal, ratio = sin_t / sin_max,
-      // and alpha = theta' - theta, evaluated without cancellation: the law of cosines loses the
-      // digits of a small alpha when x is close to the sphere or far from it (at D = 1.001 r it
-      // put a tenth of the samples on the axis and others a fifth of the cone's radius off; at
-      // D = 1e4 r, a hundredth). Rationalized, sin alpha = ratio q and the distance D q with
-      // q = cos^2_max / (cos_t + sin_max cos theta') (no cancellation: both terms >= 0).
-      const float ratio = std::min(1.0f, sin_t / k.sin_max);
-      const float cos_l = std::sqrt(std::max(0.0f, 1.0f - ratio * ratio));  // cos theta'
-      const float q = k.cos2_max / (cos_t + k.sin_max * cos_l);
-      const float cos_a = std::min(1.0f, ratio * sin_t + cos_t * cos_l);
-      const float sin_a = ratio * q;
-      const auto [cos_phi, sin_phi] = turn(u.y);
-      glm::vec3 t, b;
-      orthonormal_basis(axis, t, b);
-      const glm::vec3 e = t * cos_phi + b * sin_phi;  // towards the point, across the axis
-      LightSample out;
-      // Unit to float rounding (cos_a^2 + sin_a^2, cos_t^2 + sin_t^2 = 1): no normalization.
-      out.normal = axis * cos_a + e * sin_a;
-      out.point = s.center + s.radius * out.normal;
-      // The sampled direction itself: re-derived from the rounded point, it was 2e-4 rad off at
-      // 1e-4 r from the sphere.
-      out.wi = e * sin_t - axis * cos_t;
-      out.distance = k.D * q;
-      out.Le = emitted_radiance(s.emission, cos_l);
-      out.pdf = cone_pdf(k);
-      return out;
-    }
+    case SphereSampling::SolidAngle:
+      return sample_solid_angle(s, x, u, D2);
   }
   return {};
 }
