@@ -15,13 +15,7 @@ glm::vec3 mirror(const glm::vec3& n, const glm::vec3& wo) { return 2.0f * glm::d
 
 // The cosine-weighted hemisphere about n (Malley's method: a uniform disc point lifted).
 glm::vec3 sample_cosine(const glm::vec3& n, glm::vec2 u) {
-  const float r = std::sqrt(u.x);
-  float cos_phi, sin_phi;
-  detail::sincos_turn(u.y, cos_phi, sin_phi);
-  glm::vec3 t, b;
-  detail::orthonormal_basis(n, t, b);
-  const float z = std::sqrt(std::max(0.0f, 1.0f - u.x));
-  return glm::normalize(t * (r * cos_phi) + b * (r * sin_phi) + n * z);
+  return detail::about_axis(n, std::sqrt(u.x), std::sqrt(std::max(0.0f, 1.0f - u.x)), u.y);
 }
 
 float pdf_cosine(const glm::vec3& n, const glm::vec3& wi) {
@@ -32,11 +26,7 @@ float pdf_cosine(const glm::vec3& n, const glm::vec3& wi) {
 glm::vec3 sample_lobe(const glm::vec3& axis, float m, glm::vec2 u) {
   const float cos_t = std::pow(u.x, 1.0f / (m + 1.0f));
   const float sin_t = std::sqrt(std::max(0.0f, 1.0f - cos_t * cos_t));
-  float cos_phi, sin_phi;
-  detail::sincos_turn(u.y, cos_phi, sin_phi);
-  glm::vec3 t, b;
-  detail::orthonormal_basis(axis, t, b);
-  return glm::normalize(t * (sin_t * cos_phi) + b * (sin_t * sin_phi) + axis * cos_t);
+  return detail::about_axis(axis, sin_t, cos_t, u.y);
 }
 
 float pdf_lobe(const glm::vec3& axis, float m, const glm::vec3& wi) {

@@ -83,6 +83,16 @@ inline void sincos_turn(float u, float& cos_phi, float& sin_phi) {
   sin_phi = q == 0 ? s : q == 1 ? c : q == 2 ? -s : -c;
 }
 
+// The unit direction at polar angle theta (given as its sin and cos) from unit `axis`, at azimuth
+// 2 pi u about it: what every sampler of a cone, lobe or hemisphere ends with.
+inline glm::vec3 about_axis(const glm::vec3& axis, float sin_t, float cos_t, float u) {
+  float cos_phi, sin_phi;
+  sincos_turn(u, cos_phi, sin_phi);
+  glm::vec3 t, b;
+  orthonormal_basis(axis, t, b);
+  return glm::normalize(t * (sin_t * cos_phi) + b * (sin_t * sin_phi) + axis * cos_t);
+}
+
 // A direction of the cone about unit `axis` whose half angle has 1 - cos = `one_minus_cos`,
 // uniform in solid angle. (1 - cos is passed, not cos: for the sun's 0.27 degrees it is 1e-5,
 // which 1 - cos in float would get wrong by a percent. For the same reason sin is computed from
@@ -91,11 +101,7 @@ inline glm::vec3 sample_cone(const glm::vec3& axis, float one_minus_cos, glm::ve
   const float omc_t = u.x * one_minus_cos;
   const float cos_t = 1.0f - omc_t;
   const float sin_t = std::sqrt(std::max(0.0f, omc_t * (2.0f - omc_t)));
-  float cos_phi, sin_phi;
-  sincos_turn(u.y, cos_phi, sin_phi);
-  glm::vec3 t, b;
-  orthonormal_basis(axis, t, b);
-  return glm::normalize(t * (sin_t * cos_phi) + b * (sin_t * sin_phi) + axis * cos_t);
+  return about_axis(axis, sin_t, cos_t, u.y);
 }
 
 // Ray-triangle intersection (Moller-Trumbore); returns t > 0 or a negative value on a miss.

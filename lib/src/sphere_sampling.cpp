@@ -153,11 +153,7 @@ LightSample sample_sphere(const SphereLuminaire& s, SphereSampling strategy, con
       const float omz = u.x * cap;  // 1 - z, kept apart: sqrt(1 - z^2) from a float z loses it
       const float z = 1.0f - omz;
       const float r = std::sqrt(std::max(0.0f, omz * (2.0f - omz)));
-      const auto [cos_phi, sin_phi] = turn(u.y);
-      glm::vec3 t, b;
-      orthonormal_basis(axis, t, b);
-      const glm::vec3 nrm = glm::normalize(axis * z + t * (r * cos_phi) + b * (r * sin_phi));
-      return area_record(s, x, nrm, 1.0f / (2.0f * kPi * s.radius * s.radius * cap));
+      return area_record(s, x, about_axis(axis, r, z, u.y), 1.0f / (2.0f * kPi * s.radius * s.radius * cap));
     }
     case SphereSampling::SolidAngle:
       return sample_solid_angle(s, x, u, D2);
