@@ -131,7 +131,7 @@ TEST(DirectLighting, DensitiesAreTheEstimatorsOwn) {
   const double expected = 0.5 / kPi * lambert_irradiance(polygon, {0.2, 0, 0.1}, {0, 1, 0}, 2.0);
   std::vector<float> first;  // each density's first estimate, from the same numbers
   for (dl::TriangleSampling t : {dl::TriangleSampling::Area, dl::TriangleSampling::UnitTriangle,
-                                 dl::TriangleSampling::Spherical}) {
+                                 dl::TriangleSampling::Spherical, dl::TriangleSampling::Auto}) {
     dl::EstimatorOptions o;
     o.mode = dl::EstimatorMode::PerLight;
     o.densities.triangles = t;

@@ -566,7 +566,8 @@ vec3 sun_normal(double tilt) {
 
 constexpr dl::TriangleSampling kTriangleDensities[] = {dl::TriangleSampling::Area,
                                                        dl::TriangleSampling::UnitTriangle,
-                                                       dl::TriangleSampling::Spherical};
+                                                       dl::TriangleSampling::Spherical,
+                                                       dl::TriangleSampling::Auto};
 constexpr dl::SphereSampling kSphereDensities[] = {
     dl::SphereSampling::Area, dl::SphereSampling::Visible, dl::SphereSampling::SolidAngle};
 
@@ -652,6 +653,7 @@ Allowance triangle_allowance(const dl::TriangleLuminaire& t, dl::TriangleSamplin
       return from_conditioning(3.0 * sigma / (d * c), miss);
     }
     case dl::TriangleSampling::Spherical:
+    case dl::TriangleSampling::Auto:  // never effective: resolved to area or spherical
       break;
   }
   return {miss, 1e-3};  // constant
@@ -808,6 +810,35 @@ TEST(TriangleConfigurations, CoverBothSidesOfTheFallback) {
   EXPECT_LT(omega, 3e-5);
 }
 
+
+// `auto` is spherical within 3 longest edges of the centroid and area beyond, on both sides of
+// that distance along several directions, and sample and pdf() follow the same choice.
+TEST(TriangleAuto, IsSphericalCloseAndAreaFar) {
+  const dl::TriangleLuminaire tri = placed_triangle();
+  const dvec3 c = d3(tri.p0) + (d3(tri.e1) + d3(tri.e2)) / 3.0;
+  const double edge = std::max({glm::length(d3(tri.e1)), glm::length(d3(tri.e2)),
+                                glm::length(d3(tri.e2 - tri.e1))});
+  const LightSet lights({tri}, {dl::TriangleSampling::Auto, dl::SphereSampling::SolidAngle});
+  const LightSet spherical({tri}, {dl::TriangleSampling::Spherical, dl::SphereSampling::SolidAngle});
+  const LightSet area({tri}, {dl::TriangleSampling::Area, dl::SphereSampling::SolidAngle});
+  for (const dvec3& dir : {dvec3(0, 0, 1), glm::normalize(dvec3(1, 1, 0.3)),
+                           glm::normalize(dvec3(-0.2, 0.5, -1))}) {
+    for (const double reach : {0.3, 2.9, 3.1, 30.0}) {
+      const vec3 x(c + dir * (reach * edge));
+      const auto expected = reach < 3 ? dl::TriangleSampling::Spherical : dl::TriangleSampling::Area;
+      EXPECT_EQ(dl::detail::effective_sampling(tri, dl::TriangleSampling::Auto, x), expected)
+          << "at " << reach << " edges";
+      const LightSet& same = reach < 3 ? spherical : area;
+      const dl::LightSample s = lights.sample(0, x, vec3(0, 0, 1), {0.3f, 0.6f});
+      const dl::LightSample t = same.sample(0, x, vec3(0, 0, 1), {0.3f, 0.6f});
+      EXPECT_EQ(s.wi, t.wi) << "at " << reach << " edges";
+      EXPECT_EQ(s.pdf, t.pdf) << "at " << reach << " edges";
+      if (s.pdf > 0) {
+        EXPECT_EQ(lights.pdf(0, x, vec3(0, 0, 1), s.wi), same.pdf(0, x, vec3(0, 0, 1), s.wi));
+      }
+    }
+  }
+}
 // The fallback is decided without the arctangent (from tan(Omega / 2) against the tangents of the
 // thresholds); it agrees with the solid angle effective_sampling reports, on both sides of each
 // threshold: x moved along a line until Omega crosses it (by bisection), then 1e-7 either way.

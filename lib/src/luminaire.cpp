@@ -18,7 +18,8 @@ namespace {
 constexpr std::pair<TriangleSampling, std::string_view> kTriangleNames[] = {
     {TriangleSampling::Area, "area"},
     {TriangleSampling::UnitTriangle, "unit-triangle"},
-    {TriangleSampling::Spherical, "spherical"}};
+    {TriangleSampling::Spherical, "spherical"},
+    {TriangleSampling::Auto, "auto"}};
 constexpr std::pair<SphereSampling, std::string_view> kSphereNames[] = {
     {SphereSampling::Area, "area"},
     {SphereSampling::Visible, "visible"},

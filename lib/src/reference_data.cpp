@@ -68,7 +68,7 @@ std::string decode_hash(std::uint64_t v) {
 
 // The settings word at offset 20: bytes 0-2 the mode, triangle and sphere density, each its
 // enumerator + 1; all 0: not recorded.
-constexpr int kModes = 3, kTriangleDensities = 3, kSphereDensities = 3;
+constexpr int kModes = 3, kTriangleDensities = 4, kSphereDensities = 3;
 
 std::uint32_t encode(const std::optional<ReferenceSettings>& s) {
   if (!s) return 0;

@@ -3,7 +3,8 @@
 //   unit-triangle  the paper's "imaginary triangle": the vertices projected to unit distance from
 //                  x span a planar triangle Q, sampled uniformly and mapped along its rays onto the
 //                  real triangle; close to uniform in solid angle, at a fraction of the cost;
-//   spherical      exactly uniform in the solid angle of the spherical triangle (Arvo 1995).
+//   spherical      exactly uniform in the solid angle of the spherical triangle (Arvo 1995);
+//   auto           spherical close to the triangle, area far from it (resolve, below).
 // The directional densities work in float where the triangle subtends a fair solid angle and in
 // double elsewhere: the unit directions to the vertices of a small or distant triangle differ
 // only in their last float digits.
@@ -202,6 +203,22 @@ LightSample sample_spherical(const TriangleLuminaire& t, const glm::vec3& x, con
   return directional_record(t, x, v, w, T(1) / omega);
 }
 
+// `auto`: spherical where x is within kAutoSphericalReach longest edges of the triangle's
+// centroid, area beyond. Far off, the two densities differ only by the few percent that 1 / d^2
+// and cos(theta') vary over the triangle, which is lost in an image's other noise (visibility,
+// the pixel's footprint), while the spherical sample costs twice an area one (bench/README.md,
+// "The automatic density"); close up, area sampling's variance grows without bound.
+constexpr float kAutoSphericalReach = 3.0f;
+
+TriangleSampling resolve(const TriangleLuminaire& t, TriangleSampling s, const glm::vec3& x) {
+  if (s != TriangleSampling::Auto) return s;
+  const glm::vec3 e3 = t.e2 - t.e1;
+  const float edge2 = std::max({glm::dot(t.e1, t.e1), glm::dot(t.e2, t.e2), glm::dot(e3, e3)});
+  const glm::vec3 d = x - (t.p0 + (t.e1 + t.e2) * (1.0f / 3.0f));
+  return glm::dot(d, d) > kAutoSphericalReach * kAutoSphericalReach * edge2 ? TriangleSampling::Area
+                                                                              : TriangleSampling::Spherical;
+}
+
 }  // namespace
 
 double triangle_solid_angle(const TriangleLuminaire& t, const glm::vec3& x) {
@@ -210,6 +227,7 @@ double triangle_solid_angle(const TriangleLuminaire& t, const glm::vec3& x) {
 
 TriangleSampling effective_sampling(const TriangleLuminaire& t, TriangleSampling s,
                                     const glm::vec3& x, double* omega) {
+  s = resolve(t, s, x);
   if (s == TriangleSampling::Area) return s;
   return with_view(t, x, [&](const auto& v) {
     if (omega) *omega = double(solid_angle(v));
@@ -219,6 +237,7 @@ TriangleSampling effective_sampling(const TriangleLuminaire& t, TriangleSampling
 
 LightSample sample_triangle(const TriangleLuminaire& t, TriangleSampling strategy,
                             const glm::vec3& x, glm::vec2 u) {
+  strategy = resolve(t, strategy, x);
   if (strategy == TriangleSampling::Area) return sample_area(t, x, u);
   return with_view(t, x, [&](const auto& v) {
     if (!kDirectional.holds(v)) return sample_area(t, x, u);
@@ -235,6 +254,7 @@ float pdf_triangle(const TriangleLuminaire& t, TriangleSampling strategy, const 
     const float cos_l = std::abs(glm::dot(t.normal, wi));
     return cos_l > 0.0f ? dist * dist / (t.area * cos_l) : 0.0f;
   };
+  strategy = resolve(t, strategy, x);
   if (strategy == TriangleSampling::Area) return area();
   return with_view(t, x, [&](const auto& v) {
     if (!kDirectional.holds(v)) return area();

@@ -13,7 +13,7 @@ namespace dl::detail {
 inline constexpr double kMinTriangleSolidAngle = 1e-8;
 inline constexpr double kMaxTriangleSolidAngle = 6.22;
 
-// The density actually used at x (the fallback applied); `omega` receives the solid angle.
+// The density actually used at x (`auto` resolved, the fallback applied); `omega` receives the solid angle.
 TriangleSampling effective_sampling(const TriangleLuminaire& t, TriangleSampling s,
                                     const glm::vec3& x, double* omega = nullptr);
 double triangle_solid_angle(const TriangleLuminaire& t, const glm::vec3& x);

@@ -560,7 +560,7 @@ def _sphere_scene(folder: Path) -> Path:
 
 
 @pytest.mark.parametrize("flag,names", [
-    ("--triangle-sampling", ["area", "unit-triangle", "spherical"]),
+    ("--triangle-sampling", ["area", "unit-triangle", "spherical", "auto"]),
     ("--sphere-sampling", ["area", "visible", "solid-angle"])])
 def test_every_density_renders_the_same_light(dlrender, tiny_scene, tmp_path, flag, names):
     scene = tiny_scene if flag == "--triangle-sampling" else _sphere_scene(tmp_path)

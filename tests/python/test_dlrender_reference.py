@@ -55,9 +55,9 @@ def ok(result: subprocess.CompletedProcess) -> subprocess.CompletedProcess:
 # magic, version, features, lights, settings, samples, scene hash, tree leaf size, lanes
 # (version 3); then the lanes' parents and each luminaire's lane (int32 each)
 HEADER = struct.Struct("<8sIIIIQQII")
-# The settings word of dlrender's default densities (spherical, solid-angle), by mode: each byte
-# is the enumerator + 1 (docs/alpha_fitting.md).
-DEFAULT_SETTINGS = {"union": 0x030302, "sun+union": 0x030303}
+# The settings word of dlrender's default densities (auto, solid-angle), by mode: each byte is the
+# enumerator + 1 (docs/alpha_fitting.md).
+DEFAULT_SETTINGS = {"union": 0x030402, "sun+union": 0x030403}
 RECORD = struct.Struct("<iiiI3f")  # frame, x, y, reserved, position; then 1 + lanes tree terms
 ENTRY = struct.Struct("<I6ffdd")  # flags, features, tree_below, m1, m2
 assert (HEADER.size, RECORD.size, ENTRY.size) == (48, 28, 48)
@@ -529,7 +529,7 @@ def test_settings_word_and_the_warning_on_a_mismatch(dlrender, dlfit, tmp_path):
                    f"fitted:{params}", "-o", tmp_path / "other.exr"))
     warnings = [line for line in other.stderr.splitlines() if "warning" in line]
     assert len(warnings) == 1 and "union, area, visible" in warnings[0] and \
-        "union, spherical, solid-angle" in warnings[0], other.stderr
+        "union, auto, solid-angle" in warnings[0], other.stderr
 
 
 def test_a_fit_knows_its_scene(dlrender, dlfit, tiny_scene, tmp_path):

@@ -67,7 +67,7 @@ int run(int argc, char** argv) {
   std::string scene_file, output;
   std::string spp_text = "16", seed_text = "0", threads_text = "0", frame_text, frames_text;
   std::string fps_text = "24", resolution_text, exposure_text = "0";
-  std::string triangle_sampling = "spherical", sphere_sampling = "solid-angle";
+  std::string triangle_sampling = "auto", sphere_sampling = "solid-angle";
   std::string sampler = "sobol", mode = "auto", alpha = "tree", shadow_rays_text = "1", tree_leaf_size_text = "1";
   std::string variance_out, stats_json, ocio_config, display, view;
   std::string reference_out, reference_pixels_text = "4096", reference_samples_text = "64";
@@ -129,7 +129,8 @@ int run(int argc, char** argv) {
       ->capture_default_str()
       ->type_name("INT");
   app.add_option("--triangle-sampling", triangle_sampling,
-                 "Density on triangular luminaires: area, unit-triangle, spherical")
+                 "Density on triangular luminaires: area, unit-triangle, spherical, or auto (spherical "
+                 "within 3 edge lengths of the triangle, area beyond)")
       ->capture_default_str()
       ->type_name("NAME");
   app.add_option("--sphere-sampling", sphere_sampling,

@@ -33,9 +33,12 @@ struct DL_API LightSample {
 //   triangles: "area" (p = 1/A), "unit-triangle" (the paper's imaginary triangle), "spherical"
 //              (uniform in solid angle, Arvo 1995); the last two fall back to "area" where the
 //              triangle subtends less than 1e-8 sr or more than 6.22 sr (x almost on it).
+//              "auto": "spherical" where x is within 3 of the triangle's longest edges of its
+//              centroid, "area" farther off, where the exact density's gain is lost in the image's
+//              other noise but its cost (twice an area sample's) is not.
 //   spheres:   "area" (uniform over the sphere), "visible" (uniform over the cap seen from x),
 //              "solid-angle" (uniform in the cone towards it); x on or inside: "area".
-enum class TriangleSampling { Area, UnitTriangle, Spherical };
+enum class TriangleSampling { Area, UnitTriangle, Spherical, Auto };
 enum class SphereSampling { Area, Visible, SolidAngle };
 
 DL_API TriangleSampling parse_triangle_sampling(std::string_view name);  // throws dl::Error listing names
@@ -45,7 +48,7 @@ DL_API std::string_view to_string(SphereSampling s);
 
 // The defaults are dlrender's, so that a Scene built with them renders what dlrender does.
 struct DL_API SamplingOptions {
-  TriangleSampling triangles = TriangleSampling::Spherical;
+  TriangleSampling triangles = TriangleSampling::Auto;
   SphereSampling spheres = SphereSampling::SolidAngle;
 };
 

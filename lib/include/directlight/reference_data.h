@@ -43,7 +43,7 @@ struct DL_API ReferencePoint {
 // densities behind the moments. A fit is only right for renders with the same.
 struct DL_API ReferenceSettings {
   EstimatorMode mode = EstimatorMode::Union;
-  TriangleSampling triangles = TriangleSampling::Spherical;
+  TriangleSampling triangles = TriangleSampling::Auto;
   SphereSampling spheres = SphereSampling::SolidAngle;
   bool operator==(const ReferenceSettings&) const = default;
 };
