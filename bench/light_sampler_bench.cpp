@@ -99,7 +99,7 @@ void BM_TreeBuild(benchmark::State& state) {
 BENCHMARK_CAPTURE(BM_Sample, uniform, dl::AlphaStrategy::Uniform)->RangeMultiplier(4)->Range(64, 65536);
 BENCHMARK_CAPTURE(BM_Sample, power, dl::AlphaStrategy::Power)->RangeMultiplier(4)->Range(64, 65536);
 BENCHMARK_CAPTURE(BM_Sample, estimate, dl::AlphaStrategy::Estimate)->RangeMultiplier(4)->Range(64, 65536);
-BENCHMARK_CAPTURE(BM_Sample, tree, dl::AlphaStrategy::Tree)->RangeMultiplier(4)->Range(64, 65536);
+BENCHMARK_CAPTURE(BM_Sample, tree, dl::AlphaStrategy::Tree)->Arg(16)->RangeMultiplier(4)->Range(64, 65536);
 BENCHMARK(BM_TreeBuild)->ArgsProduct({benchmark::CreateRange(64, 1 << 20, 16), {1, 2}})->Unit(benchmark::kMillisecond);
 
 BENCHMARK_MAIN();

@@ -851,6 +851,8 @@ def dl_configs(args: argparse.Namespace, scene: Scene, help_text: str) -> list[l
                 cfgs.append(["--mode", mode])
     if "area" in args.dl_extras and any(m.emissive for m in scene.meshes):
         cfgs.append(["--alpha", "power", "--triangle-sampling", "area"])
+    if "spherical" in args.dl_extras and any(m.emissive for m in scene.meshes):
+        cfgs.append(["--triangle-sampling", "spherical"])  # the default before 'auto'
     if "independent" in args.dl_extras and "--sampler" in help_text:
         cfgs.append(["--sampler", "independent"])  # the default with PCG32 instead of Sobol
     return cfgs
@@ -1243,8 +1245,9 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
     p.add_argument("--dl-modes", type=lambda s: s.split(","), default=["per-light", "union", "sun+union"],
                    help="dlrender --mode values besides the default (union and sun+union only "
                         "for scenes with a sun)")
-    p.add_argument("--dl-extras", type=lambda s: s.split(","), default=["area", "independent"],
+    p.add_argument("--dl-extras", type=lambda s: s.split(","), default=["area", "spherical", "independent"],
                    help="'area': also dlrender --alpha power --triangle-sampling area; "
+                        "'spherical': also the default with --triangle-sampling spherical; "
                         "'independent': also the default with --sampler independent")
     p.add_argument("--dl-budget", type=float, default=60.0,
                    help="leave out dlrender configurations projected to take longer than this "
