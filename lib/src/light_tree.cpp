@@ -96,6 +96,7 @@ struct Node {
 // a comparison gives a mask of -1/0 lanes).
 using f4 = float __attribute__((vector_size(16)));
 using m4 = std::int32_t __attribute__((vector_size(16)));
+using v2d = double __attribute__((vector_size(16)));
 constexpr int kWidth = 4;
 
 inline f4 sqrt4(f4 x) {
@@ -105,8 +106,11 @@ inline f4 sqrt4(f4 x) {
   return f4{std::sqrt(x[0]), std::sqrt(x[1]), std::sqrt(x[2]), std::sqrt(x[3])};
 #endif
 }
-inline f4 max4(f4 a, f4 b) { return a > b ? a : b; }
-inline f4 abs4(f4 x) { return x < 0.0f ? -x : x; }
+// a > b ? a : b (b where either is NaN), as one instruction: GCC does not always see it.
+inline f4 max4(f4 a, f4 b) { return _mm_max_ps(a, b); }
+// |x| as x without its sign bit (x < 0 ? -x : x is five SSE2 instructions).
+inline f4 abs4(f4 x) { return f4(m4(x) & 0x7fffffff); }
+inline int lanes_set(m4 mask) { return _mm_movemask_ps(_mm_castsi128_ps(__m128i(mask))); }
 
 // A node of the 4-wide tree: the bounds of up to four children (Node's fields, one lane each),
 // read by one SIMD evaluation. An empty lane has child kNoChild.
@@ -292,6 +296,7 @@ class TreeSampler final : public LightSampler {
       collapse(0, 0);
       binary_ = {};
       number_lanes();
+      prefetch_ = wide_.size() * sizeof(WideNode) > (std::size_t(256) << 10);
     }
     if (lane_of_.empty()) lane_of_.assign(lights.size(), -1);  // no triangle or sphere: the sun alone
     if (options.strategy == AlphaStrategy::Fitted && options.model.visibility) set_grid(*options.model.visibility);
@@ -312,26 +317,31 @@ class TreeSampler final : public LightSampler {
     f4 importances = top.root;
     for (;;) {
       const WideNode& node = wide_[w];
-      // The next level is one of these children: fetch them all while this one is weighed (a
-      // large tree's deep levels are not in the cache).
-      for (int j = 0; j < node.width; ++j)
-        if (node.count[j] == 0) prefetch(wide_[node.child[j]]);
-      std::array<double, kWidth> share;
-      choose(importances, node.width, share);
-      int k = -1;
-      double before = 0, cdf = 0;
-      for (int j = 0; j < node.width; ++j) {
-        if (share[j] <= 0) continue;
-        k = j;  // the last with a share: rounding of the sum cannot leave u past the end
-        before = cdf;
-        if (u < lo + p * (cdf += share[j])) break;
-      }
-      lo += p * before;
-      p *= share[k];
+      // The next level is one of these children: fetch them all while this one is weighed, in a
+      // tree too large for the cache.
+      if (prefetch_)
+        for (int j = 0; j < node.width; ++j)
+          if (node.count[j] == 0) prefetch(wide_[node.child[j]]);
+      // Child k takes [lo + p cdf[k - 1], lo + p cdf[k]) (cdf: the shares' running sum): the
+      // first lane with a share whose end is past u, else (rounding of the sum) the last lane
+      // with a share. Without branches (the choice is a coin toss that no predictor learns), and
+      // compared as u - lo < p sum[k] / total without the division, which is left to the
+      // probability, off the path to the next node.
+      const Weights c = weights(importances, node.width);
+      const f4 sum = prefix_sum(c.w);
+      const v2d sum01 = __builtin_convertvector(__builtin_shufflevector(sum, sum, 0, 1), v2d);
+      const v2d sum23 = __builtin_convertvector(__builtin_shufflevector(sum, sum, 2, 3), v2d);
+      const double rt = (u - lo) * double(c.total);
+      const int shared = lanes_set(c.w > 0.0f);
+      const int past = shared & (_mm_movemask_pd(_mm_castsi128_pd(__m128i(rt < p * sum01))) |
+                                 _mm_movemask_pd(_mm_castsi128_pd(__m128i(rt < p * sum23))) << 2);
+      const int k = past ? __builtin_ctz(unsigned(past)) : 31 - __builtin_clz(unsigned(shared));
+      lo += p * (k > 0 ? double(sum[k - 1] / c.total) : 0.0);
+      p *= double(c.share(k));
       if (node.count[k] > 0)
         return from_cluster(node.child[k], node.count[k], ctx, std::clamp((u - lo) / p, 0.0, kOneBelow), p);
       w = node.child[k];
-      importances = weigh(importance(wide_[w], ctx, sh), wide_[w], f);
+      importances = weigh(importance(wide_[w], sh), wide_[w], f);
     }
   }
 
@@ -346,10 +356,8 @@ class TreeSampler final : public LightSampler {
     std::array<double, 128> path;
     int depth = 0;
     for (Slot s = leaf; s.node != kNone; s = up_[s.node]) {
-      std::array<double, kWidth> share;
-      choose(s.node == 0 ? top.root : weigh(importance(wide_[s.node], ctx, sh), wide_[s.node], f),
-             wide_[s.node].width, share);
-      path[depth++] = share[s.slot];
+      const WideNode& node = wide_[s.node];
+      path[depth++] = double(weights(s.node == 0 ? top.root : weigh(importance(node, sh), node, f), node.width).share(int(s.slot)));
     }
     double p = 1.0 - top.p_sun;
     while (depth > 0) p *= path[--depth];
@@ -373,7 +381,7 @@ class TreeSampler final : public LightSampler {
     for (std::uint32_t w = 0; w < wide_.size(); ++w) {
       const WideNode& node = wide_[w];
       if (node.weights < 0) continue;
-      const f4 v = importance(node, ctx, sh);
+      const f4 v = importance(node, sh);
       for (int k = 0; k < node.width; ++k) out[1 + static_cast<std::size_t>(node.weights + k)] = v[k];
     }
   }
@@ -394,7 +402,11 @@ class TreeSampler final : public LightSampler {
     float specular = 0.0f;  // the lobe's peak; 0: no lobe
     float exponent = 0.0f;
     glm::vec3 mirror{0.0f};  // wo mirrored about n
-    explicit Shading(const LightSampleContext& ctx) {
+    // The point, its normal and the normal's absolute value, splat once for every level.
+    f4 px, py, pz, nx, ny, nz, abs_nx, abs_ny, abs_nz;
+    explicit Shading(const LightSampleContext& ctx)
+        : px(splat(ctx.p.x)), py(splat(ctx.p.y)), pz(splat(ctx.p.z)), nx(splat(ctx.n.x)),
+          ny(splat(ctx.n.y)), nz(splat(ctx.n.z)), abs_nx(abs4(nx)), abs_ny(abs4(ny)), abs_nz(abs4(nz)) {
       const std::optional<ReflectionBound> b = ctx.bsdf ? ctx.bsdf->bound() : std::nullopt;
       if (!b) return;
       diffuse = b->diffuse;
@@ -421,26 +433,28 @@ class TreeSampler final : public LightSampler {
 
   // The importances at ctx of the node's children, lane by lane: >= 0, or -1 where the child's
   // bounds prove that none of its luminaires can contribute. Lanes past node.width are garbage.
-  static f4 importance(const WideNode& node, const LightSampleContext& ctx, const Shading& sh) {
-    const f4 dx = node.cx - ctx.p.x, dy = node.cy - ctx.p.y, dz = node.cz - ctx.p.z;
+  static f4 importance(const WideNode& node, const Shading& sh) {
+    const f4 dx = node.cx - sh.px, dy = node.cy - sh.py, dz = node.cz - sh.pz;
     const f4 d2 = dx * dx + dy * dy + dz * dz, r2 = node.radius * node.radius;
     // Receiver: the highest point of the box over the tangent plane (exact for a box). The margin
     // keeps rounding from ever refusing what can_contribute() would accept.
-    const f4 highest = dx * ctx.n.x + dy * ctx.n.y + dz * ctx.n.z + node.hx * std::abs(ctx.n.x) +
-                       node.hy * std::abs(ctx.n.y) + node.hz * std::abs(ctx.n.z);
+    const f4 highest = dx * sh.nx + dy * sh.ny + dz * sh.nz + node.hx * sh.abs_nx + node.hy * sh.abs_ny +
+                       node.hz * sh.abs_nz;
     m4 impossible = highest < -1e-5f * (abs4(dx) + abs4(dy) + abs4(dz) + node.radius);
     // x inside the child's bounding sphere: no angle bounds (the lobe's peak, over r^2).
     const m4 inside = d2 <= r2;
-    const f4 near = node.intensity * (sh.diffuse + sh.specular) / max4(d2, r2);
-    // Angles as (cos, sin) pairs: theta_b bounds the child as seen from x.
+    const f4 near = lanes_set(inside) ? node.intensity * (sh.diffuse + sh.specular) / max4(d2, r2) : splat(0.0f);
+    // Angles as (cos, sin) pairs, each side taken from d (d2 = |d|^2) and scaled by 1 / |d| at
+    // the end: the square roots then wait only for d2 and one dot product each, not for
+    // 1 / |d| (a square root and a division before them). theta_b bounds the child seen from x.
     const f4 inv_distance = 1.0f / sqrt4(d2);  // inf in an inside lane at the centre: unused
-    const f4 sin_b = node.radius * inv_distance, cos_b = sqrt4(max4(1.0f - sin_b * sin_b, splat(0.0f)));
-    const f4 wx = dx * inv_distance, wy = dy * inv_distance, wz = dz * inv_distance;
+    const f4 zero = splat(0.0f);
+    const f4 sin_b = node.radius * inv_distance, cos_b = sqrt4(max4(d2 - r2, zero)) * inv_distance;
     // Emitter: the smallest angle between a normal of the cone and a direction from the child to
     // x, theta' = max(0, theta_w - theta_o - theta_b).
-    f4 cos_w = -(node.ax * wx + node.ay * wy + node.az * wz);
-    cos_w = node.two_sided ? abs4(cos_w) : cos_w;
-    const f4 sin_w = sqrt4(max4(1.0f - cos_w * cos_w, splat(0.0f)));
+    f4 ad = -(node.ax * dx + node.ay * dy + node.az * dz);
+    ad = node.two_sided ? abs4(ad) : ad;
+    const f4 cos_w = ad * inv_distance, sin_w = sqrt4(max4(d2 - ad * ad, zero)) * inv_distance;
     const f4 cos_x = cos_w * node.cos_spread + sin_w * node.sin_spread;
     const f4 sin_x = sin_w * node.cos_spread - cos_w * node.sin_spread;
     const m4 bent = (cos_w < node.cos_spread) & (cos_x < cos_b);
@@ -451,43 +465,53 @@ class TreeSampler final : public LightSampler {
       for (int k = 0; k < node.width; ++k)
         if (node.exponent[k] != 0.0f) falloff[k] = std::pow(falloff[k], node.exponent[k] + 1.0f);
     // Receiver cosine at the most favourable direction of the child.
-    const f4 cos_i = ctx.n.x * wx + ctx.n.y * wy + ctx.n.z * wz;
-    const f4 sin_i = sqrt4(max4(1.0f - cos_i * cos_i, splat(0.0f)));
+    const f4 nd = sh.nx * dx + sh.ny * dy + sh.nz * dz;
+    const f4 cos_i = nd * inv_distance, sin_i = sqrt4(max4(d2 - nd * nd, zero)) * inv_distance;
     const f4 receive = cos_i < cos_b ? max4(cos_i * cos_b + sin_i * sin_b, splat(0.0f)) : splat(1.0f);
     f4 lobe = splat(sh.diffuse);
     if (sh.specular > 0.0f)
       for (int k = 0; k < node.width; ++k)
-        lobe[k] = sh.bound(glm::vec3(wx[k], wy[k], wz[k]), cos_b[k], sin_b[k]);
+        lobe[k] = sh.bound(glm::vec3(dx[k], dy[k], dz[k]) * inv_distance[k], cos_b[k], sin_b[k]);
     f4 value = inside ? near : node.intensity * falloff * receive * lobe * (inv_distance * inv_distance);
     // Overflow or 0/0 (a child of no extent at x) weighs as much as anything can.
     constexpr float kMax = std::numeric_limits<float>::max();
-    value = value == value && value <= kMax ? max4(value, splat(0.0f)) : splat(kMax);
+    value = max4(_mm_min_ps(value, splat(kMax)), splat(0.0f));  // _mm_min_ps: kMax for NaN
     return impossible ? splat(-1.0f) : value;
   }
   static float bounded(float v) {
     return std::isfinite(v) ? std::max(v, 0.0f) : std::numeric_limits<float>::max();
   }
 
-  // The probabilities of the first `width` choices of the given importances (-1: impossible).
-  // One division per level, not one per lane: a descent step is a chain of dependent latencies
-  // (its choice picks the next node), and a division is the longest link.
-  static void choose(const f4& importances, int width, std::array<double, kWidth>& share) {
-    static constexpr std::array<double, kWidth + 1> kEven{0.0, 1.0, 1.0 / 2, 1.0 / 3, 1.0 / 4};  // 1/m
-    int possible = 0;
-    double total = 0;
-    for (int k = 0; k < width; ++k)
-      if (importances[k] >= 0) ++possible, total += double(importances[k]);
-    const double floor = kDescentFloor * kEven[possible], scale = (1.0 - kDescentFloor) / total;
-    for (int k = 0; k < width; ++k) {
-      if (possible == 0)
-        share[k] = kEven[width];  // mass that reached here still needs a place to go
-      else if (importances[k] < 0)
-        share[k] = 0.0;
-      else if (!(total > 0))
-        share[k] = kEven[possible];
-      else
-        share[k] = floor + scale * double(importances[k]);
-    }
+  // The choice among the first `width` lanes of the given importances (-1: impossible): lane k
+  // has the probability w[k] / total (0 past `width`). A floor of kDescentFloor / m of the total
+  // for each of the m possible lanes, the rest by importance; even shares where every
+  // importance is 0 (or all are below float's normal range), and among all `width` lanes where
+  // none is possible (the mass that reached here needs a place to go).
+  struct Weights {
+    f4 w;
+    float total;
+    float share(int k) const { return std::min(1.0f, w[k] / total); }  // a lone lane's: 1 + ulp
+  };
+  static Weights weights(const f4& importances, int width) {
+    static constexpr float kEven[kWidth + 1] = {0.0f, 1.0f, 1.0f / 2, 1.0f / 3, 1.0f / 4};  // 1/m
+    static constexpr int kBits[16] = {0, 1, 1, 2, 1, 2, 2, 3, 1, 2, 2, 3, 2, 3, 3, 4};  // no popcnt in x86-64
+    const m4 used = m4{0, 1, 2, 3} < width;
+    const m4 possible = used & (importances >= 0.0f);
+    const int count = kBits[lanes_set(possible)];
+    const f4 one = splat(1.0f), zero = splat(0.0f);
+    if (count == 0) return {used ? one : zero, float(width)};
+    // Scaled by 1/16, so that four lanes of up to FLT_MAX (bounded importances) sum finitely.
+    const f4 v = possible ? importances * 0.0625f : zero;
+    const float total = (v[0] + v[1]) + (v[2] + v[3]);
+    if (!(total >= std::numeric_limits<float>::min())) return {possible ? one : zero, float(count)};
+    const float floor = float(kDescentFloor) * kEven[count] * total;
+    return {possible ? floor + float(1.0 - kDescentFloor) * v : zero, total};
+  }
+  // {a0, a0 + a1, a0 + a1 + a2, a0 + a1 + a2 + a3}.
+  static f4 prefix_sum(f4 a) {
+    const f4 zero = splat(0.0f);
+    a += __builtin_shufflevector(zero, a, 0, 4, 5, 6);
+    return a + __builtin_shufflevector(zero, a, 0, 1, 4, 5);
   }
 
   // The root's children's importances, whether any of them can contribute, and the sun's share.
@@ -500,17 +524,19 @@ class TreeSampler final : public LightSampler {
     Top t{splat(-1.0f)};
     float tree = -1.0f;  // the tree's importance for the sun's share: its children's sum
     if (!wide_.empty()) {
-      t.root = weigh(importance(wide_[0], ctx, sh), wide_[0], f);
-      for (int k = 0; k < wide_[0].width; ++k)
-        if (t.root[k] >= 0) tree = std::max(tree, 0.0f) + t.root[k];
+      t.root = weigh(importance(wide_[0], sh), wide_[0], f);
+      const f4 r = t.root;
+      const m4 possible = (m4{0, 1, 2, 3} < int(wide_[0].width)) & (r >= 0.0f);
+      if (lanes_set(possible)) {
+        const f4 v = possible ? r : splat(0.0f);
+        tree = ((v[0] + v[1]) + v[2]) + v[3];
+      }
       t.tree_can_contribute = tree >= 0;
     }
     float sun = sun_value(ctx, sh);
     if (f && sun >= 0.0f) sun = std::min(sun * f[lane_parent_.size()], std::numeric_limits<float>::max());
     if (sun >= 0.0f) {
-      std::array<double, kWidth> share;
-      choose(f4{sun, tree < 0 ? tree : bounded(tree), -1.0f, -1.0f}, 2, share);
-      t.p_sun = share[0];
+      t.p_sun = double(weights(f4{sun, tree < 0 ? tree : bounded(tree), -1.0f, -1.0f}, 2).share(0));
     }
     return t;
   }
@@ -814,6 +840,7 @@ class TreeSampler final : public LightSampler {
   LightSamplerOptions options_;
   std::vector<Node> binary_;              // the binary tree, during construction only
   std::vector<WideNode> wide_;            // wide_[0] is the root
+  bool prefetch_ = false;                 // the tree is larger than a core's share of the cache
   std::vector<Slot> up_;                  // per wide node: its parent's lane (pmf's walk up)
   std::vector<std::uint32_t> order_;      // luminaire indices, cluster by cluster
   std::vector<Slot> leaf_of_;             // per luminaire: its cluster's lane; kNone: the sun

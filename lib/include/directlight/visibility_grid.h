@@ -93,7 +93,8 @@ void visibility_reach(std::span<const std::int32_t> parent, std::span<const floa
       tree_possible = true;
     }
   }
-  // Shares within each group of siblings (the tree's choose()), in place of the importances.
+  // Shares within each group of siblings (the tree's weights(), in double; it takes even shares
+  // below float's normal range too), in place of the importances.
   auto shares = [&](std::int32_t group) {
     int possible = 0, width = 0;
     T total(0.0);
