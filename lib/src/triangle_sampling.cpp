@@ -207,7 +207,7 @@ LightSample sample_spherical(const TriangleLuminaire& t, const glm::vec3& x, con
 // centroid, area beyond. Far off, the two densities differ only by the few percent that 1 / d^2
 // and cos(theta') vary over the triangle, which is lost in an image's other noise (visibility,
 // the pixel's footprint), while the spherical sample costs twice an area one (bench/README.md,
-// "The automatic density"); close up, area sampling's variance grows without bound.
+// "The automatic triangle density"); close up, area sampling's variance grows without bound.
 constexpr float kAutoSphericalReach = 3.0f;
 
 TriangleSampling resolve(const TriangleLuminaire& t, TriangleSampling s, const glm::vec3& x) {
