@@ -110,7 +110,12 @@ inline f4 sqrt4(f4 x) {
 inline f4 max4(f4 a, f4 b) { return _mm_max_ps(a, b); }
 // |x| as x without its sign bit (x < 0 ? -x : x is five SSE2 instructions).
 inline f4 abs4(f4 x) { return f4(m4(x) & 0x7fffffff); }
+// The lanes of a comparison's mask as bits, lane 0 the lowest.
 inline int lanes_set(m4 mask) { return _mm_movemask_ps(_mm_castsi128_ps(__m128i(mask))); }
+inline int lanes_set(v2d a, v2d b) {  // two lanes of doubles each: a's are bits 0-1, b's 2-3
+  const auto bits = [](v2d m) { return _mm_movemask_pd(m); };
+  return bits(a) | bits(b) << 2;
+}
 
 // A node of the 4-wide tree: the bounds of up to four children (Node's fields, one lane each),
 // read by one SIMD evaluation. An empty lane has child kNoChild.
@@ -296,7 +301,6 @@ class TreeSampler final : public LightSampler {
       collapse(0, 0);
       binary_ = {};
       number_lanes();
-      prefetch_ = wide_.size() * sizeof(WideNode) > (std::size_t(256) << 10);
     }
     if (lane_of_.empty()) lane_of_.assign(lights.size(), -1);  // no triangle or sphere: the sun alone
     if (options.strategy == AlphaStrategy::Fitted && options.model.visibility) set_grid(*options.model.visibility);
@@ -319,7 +323,7 @@ class TreeSampler final : public LightSampler {
       const WideNode& node = wide_[w];
       // The next level is one of these children: fetch them all while this one is weighed, in a
       // tree too large for the cache.
-      if (prefetch_)
+      if (beyond_cache())
         for (int j = 0; j < node.width; ++j)
           if (node.count[j] == 0) prefetch(wide_[node.child[j]]);
       // Child k takes [lo + p cdf[k - 1], lo + p cdf[k]) (cdf: the shares' running sum): the
@@ -333,8 +337,7 @@ class TreeSampler final : public LightSampler {
       const v2d sum23 = __builtin_convertvector(__builtin_shufflevector(sum, sum, 2, 3), v2d);
       const double rt = (u - lo) * double(c.total);
       const int shared = lanes_set(c.w > 0.0f);
-      const int past = shared & (_mm_movemask_pd(_mm_castsi128_pd(__m128i(rt < p * sum01))) |
-                                 _mm_movemask_pd(_mm_castsi128_pd(__m128i(rt < p * sum23))) << 2);
+      const int past = shared & lanes_set(v2d(rt < p * sum01), v2d(rt < p * sum23));
       const int k = past ? __builtin_ctz(unsigned(past)) : 31 - __builtin_clz(unsigned(shared));
       lo += p * (k > 0 ? double(sum[k - 1] / c.total) : 0.0);
       p *= double(c.share(k));
@@ -426,6 +429,8 @@ class TreeSampler final : public LightSampler {
   };
 
   static f4 splat(float x) { return f4{x, x, x, x}; }
+  // Whether the tree is larger than a core's share of the cache (where prefetching pays).
+  bool beyond_cache() const { return wide_.size() * sizeof(WideNode) > (std::size_t(256) << 10); }
   static void prefetch(const WideNode& node) {
     const char* bytes = reinterpret_cast<const char*>(&node);
     for (std::size_t line = 0; line < sizeof(WideNode); line += 64) __builtin_prefetch(bytes + line);
@@ -492,11 +497,15 @@ class TreeSampler final : public LightSampler {
     float total;
     float share(int k) const { return std::min(1.0f, w[k] / total); }  // a lone lane's: 1 + ulp
   };
+  // The lanes among the first `width` whose importance is not -1.
+  static m4 possible_lanes(const f4& importances, int width) {
+    return (m4{0, 1, 2, 3} < width) & (importances >= 0.0f);
+  }
   static Weights weights(const f4& importances, int width) {
     static constexpr float kEven[kWidth + 1] = {0.0f, 1.0f, 1.0f / 2, 1.0f / 3, 1.0f / 4};  // 1/m
     static constexpr int kBits[16] = {0, 1, 1, 2, 1, 2, 2, 3, 1, 2, 2, 3, 2, 3, 3, 4};  // no popcnt in x86-64
     const m4 used = m4{0, 1, 2, 3} < width;
-    const m4 possible = used & (importances >= 0.0f);
+    const m4 possible = possible_lanes(importances, width);
     const int count = kBits[lanes_set(possible)];
     const f4 one = splat(1.0f), zero = splat(0.0f);
     if (count == 0) return {used ? one : zero, float(width)};
@@ -526,7 +535,7 @@ class TreeSampler final : public LightSampler {
     if (!wide_.empty()) {
       t.root = weigh(importance(wide_[0], sh), wide_[0], f);
       const f4 r = t.root;
-      const m4 possible = (m4{0, 1, 2, 3} < int(wide_[0].width)) & (r >= 0.0f);
+      const m4 possible = possible_lanes(r, wide_[0].width);
       if (lanes_set(possible)) {
         const f4 v = possible ? r : splat(0.0f);
         tree = ((v[0] + v[1]) + v[2]) + v[3];
@@ -840,7 +849,6 @@ class TreeSampler final : public LightSampler {
   LightSamplerOptions options_;
   std::vector<Node> binary_;              // the binary tree, during construction only
   std::vector<WideNode> wide_;            // wide_[0] is the root
-  bool prefetch_ = false;                 // the tree is larger than a core's share of the cache
   std::vector<Slot> up_;                  // per wide node: its parent's lane (pmf's walk up)
   std::vector<std::uint32_t> order_;      // luminaire indices, cluster by cluster
   std::vector<Slot> leaf_of_;             // per luminaire: its cluster's lane; kNone: the sun
