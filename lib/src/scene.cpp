@@ -10,7 +10,6 @@
 #include <embree3/rtcore.h>
 
 #include <algorithm>
-#include <bit>
 #include <cmath>
 #include <mutex>
 #include <string>
@@ -41,14 +40,18 @@ glm::vec3 offset_point(const glm::vec3& p, const glm::vec3& n) {
   constexpr float kOrigin = 1.0f / 32.0f;
   constexpr float kFloatScale = 1.0f / 65536.0f;
   constexpr float kIntScale = 256.0f;
-  glm::vec3 out;
-  for (int i = 0; i < 3; ++i) {
-    const auto of = static_cast<std::int32_t>(kIntScale * n[i]);
-    const auto bits = std::bit_cast<std::int32_t>(p[i]);
-    const float pi = std::bit_cast<float>(bits + (p[i] < 0 ? -of : of));
-    out[i] = std::abs(p[i]) < kOrigin ? p[i] + kFloatScale * n[i] : pi;
-  }
-  return out;
+  // The three coordinates in the lanes of one SIMD register (two of these run for every shadow
+  // ray; one lane at a time they were 48 instructions). The same operations as per coordinate:
+  // the same bits.
+  using f4 = float __attribute__((vector_size(16)));
+  using i4 = std::int32_t __attribute__((vector_size(16)));
+  const f4 x{p.x, p.y, p.z, 0.0f}, d{n.x, n.y, n.z, 0.0f};
+  const i4 of = __builtin_convertvector(kIntScale * d, i4);  // truncated, as static_cast does
+  const i4 negative = x < 0.0f;                             // -1 where p < 0: then -of
+  const f4 stepped = f4(i4(x) + ((of ^ negative) - negative));
+  const f4 magnitude = f4(i4(x) & 0x7fffffff);
+  const f4 out = magnitude < kOrigin ? x + kFloatScale * d : stepped;
+  return {out[0], out[1], out[2]};
 }
 
 }  // namespace
