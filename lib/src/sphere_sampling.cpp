@@ -62,16 +62,19 @@ LightSample area_record(const SphereLuminaire& s, const glm::vec3& x, const glm:
 
 // The cone of directions from x (outside) towards the sphere: sin and cos^2 of its half angle,
 // cos^2 as (D - r)(D + r) / D^2 (1 - sin^2 loses a small cos^2 when x is close to the sphere), and
-// 1 - cos without cancellation as sin^2 / (1 + cos).
+// 1 - cos without cancellation as sin^2 / (1 + cos). 1 / D^2 is taken at once, beside the square
+// root D, so that no quantity waits for both a square root and a division after it.
 struct Cone {
-  float D, sin_max, cos2_max, one_minus_cos;
+  float D, inv_D, sin_max, cos2_max, one_minus_cos;
 };
 
 Cone cone(const SphereLuminaire& s, float D2) {
+  const float inv_D2 = 1.0f / D2;
   const float D = std::sqrt(D2);
-  const float sin_max = s.radius / D;
-  const float cos2_max = (D - s.radius) * (D + s.radius) / D2;
-  return {D, sin_max, cos2_max, sin_max * sin_max / (1.0f + std::sqrt(cos2_max))};
+  const float inv_D = D * inv_D2;
+  const float sin_max = s.radius * inv_D;
+  const float cos2_max = (D - s.radius) * (D + s.radius) * inv_D2;
+  return {D, inv_D, sin_max, cos2_max, sin_max * sin_max / (1.0f + std::sqrt(cos2_max))};
 }
 
 // cos and sin of the angle 2 pi u about an axis.
@@ -91,10 +94,12 @@ float cone_pdf(const Cone& k) {
 // floats (a store-forwarding stall per sample).
 LightSample sample_solid_angle(const SphereLuminaire& s, const glm::vec3& x, glm::vec2 u, float D2) {
   const Cone k = cone(s, D2);
-  const glm::vec3 axis = (x - s.center) / k.D;  // from the centre towards x
+  const float inv_r = 1.0f / s.radius;          // beside the cone's division: off the chain
+  const glm::vec3 axis = (x - s.center) * k.inv_D;  // from the centre towards x
   const float omc_t = u.x * k.one_minus_cos;    // 1 - cos theta of the sampled direction
   const float cos_t = 1.0f - omc_t;
-  const float sin_t = std::sqrt(std::max(0.0f, omc_t * (2.0f - omc_t)));
+  const float sin2_t = std::max(0.0f, omc_t * (2.0f - omc_t));
+  const float sin_t = std::sqrt(sin2_t);
   // The sphere point hit by that direction, found by its angle alpha at the centre (pbrt-v4's
   // construction: no ray-sphere intersection that fails at grazing directions). By the sine
   // rule the point sees x at theta' = asin(ratio) from its normal, ratio = sin_t / sin_max,
@@ -103,8 +108,12 @@ LightSample sample_solid_angle(const SphereLuminaire& s, const glm::vec3& x, glm
   // put a tenth of the samples on the axis and others a fifth of the cone's radius off; at
   // D = 1e4 r, a hundredth). Rationalized, sin alpha = ratio q and the distance D q with
   // q = cos^2_max / (cos_t + sin_max cos theta') (no cancellation: both terms >= 0).
-  const float ratio = std::min(1.0f, sin_t / k.sin_max);
-  const float cos_l = std::sqrt(std::max(0.0f, 1.0f - ratio * ratio));  // cos theta'
+  // ratio^2 is taken from sin^2 theta, so that cos theta' does not wait for sin_t's square root
+  // and a division (1 / sin_max = D / r).
+  const float inv_sin_max = k.D * inv_r;
+  const float ratio = std::min(1.0f, sin_t * inv_sin_max);
+  const float ratio2 = std::min(1.0f, sin2_t * (inv_sin_max * inv_sin_max));
+  const float cos_l = std::sqrt(1.0f - ratio2);  // cos theta'
   const float q = k.cos2_max / (cos_t + k.sin_max * cos_l);
   const float cos_a = std::min(1.0f, ratio * sin_t + cos_t * cos_l);
   const float sin_a = ratio * q;
