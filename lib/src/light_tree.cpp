@@ -313,10 +313,15 @@ class TreeSampler final : public LightSampler {
     const Top top = this->top(ctx, sh, f);
     if (u < top.p_sun) return SampledLight{static_cast<std::uint32_t>(sun_), static_cast<float>(top.p_sun)};
     if (!top.tree_can_contribute || top.p_sun >= 1.0) return std::nullopt;
-    // The descent narrows [lo, lo + p) around u, p being the path's probability: a child's part
-    // of it starts at lo + p x (its siblings' shares before it). u is rescaled into the chosen
-    // part once, for the cluster, rather than at every level (a division per level).
-    double lo = top.p_sun, p = 1.0 - top.p_sun;
+    // The descent narrows [lo, lo + width) around u, a = u - lo: a child's part of it starts at
+    // lo + width x (its siblings' shares before it). Kept as a and width in double, so that u
+    // keeps its digits over any depth, and rescaled into the chosen part once, for the cluster.
+    // The path's probability p is the product of the shares, as pmf() takes it; width is the
+    // same up to rounding, but computed as r w[k], r = width / total: the division waits for
+    // the total alone, beside the prefix sums, not for the choice, and a level's choice then
+    // waits for no division (the descent is as fast as the chain from one level's importances
+    // to the next node).
+    double a = u - top.p_sun, width = 1.0 - top.p_sun, p = width;
     std::uint32_t w = 0;
     f4 importances = top.root;
     for (;;) {
@@ -326,23 +331,22 @@ class TreeSampler final : public LightSampler {
       if (beyond_cache())
         for (int j = 0; j < node.width; ++j)
           if (node.count[j] == 0) prefetch(wide_[node.child[j]]);
-      // Child k takes [lo + p cdf[k - 1], lo + p cdf[k]) (cdf: the shares' running sum): the
-      // first lane with a share whose end is past u, else (rounding of the sum) the last lane
-      // with a share. Without branches (the choice is a coin toss that no predictor learns), and
-      // compared as u - lo < p sum[k] / total without the division, which is left to the
-      // probability, off the path to the next node.
+      // Child k takes [r cdf[k - 1], r cdf[k]) of a (cdf: the running sum of the weights): the
+      // first lane with a share whose end is past a, else (rounding of the sum) the last lane
+      // with a share. Without branches: the choice is a coin toss that no predictor learns.
       const Weights c = weights(importances, node.width);
       const f4 sum = prefix_sum(c.w);
+      const double r = width / double(c.total);
       const v2d sum01 = __builtin_convertvector(__builtin_shufflevector(sum, sum, 0, 1), v2d);
       const v2d sum23 = __builtin_convertvector(__builtin_shufflevector(sum, sum, 2, 3), v2d);
-      const double rt = (u - lo) * double(c.total);
       const int shared = lanes_set(c.w > 0.0f);
-      const int past = shared & lanes_set(v2d(rt < p * sum01), v2d(rt < p * sum23));
+      const int past = shared & lanes_set(v2d(a < r * sum01), v2d(a < r * sum23));
       const int k = past ? __builtin_ctz(unsigned(past)) : 31 - __builtin_clz(unsigned(shared));
-      lo += p * (k > 0 ? double(sum[k - 1] / c.total) : 0.0);
+      a -= k > 0 ? r * double(sum[k - 1]) : 0.0;
+      width = r * double(c.w[k]);
       p *= double(c.share(k));
       if (node.count[k] > 0)
-        return from_cluster(node.child[k], node.count[k], ctx, std::clamp((u - lo) / p, 0.0, kOneBelow), p);
+        return from_cluster(node.child[k], node.count[k], ctx, std::clamp(a / width, 0.0, kOneBelow), p);
       w = node.child[k];
       importances = weigh(importance(wide_[w], sh), wide_[w], f);
     }
