@@ -219,6 +219,90 @@ TEST(Sampler, WithFirstFallsBackToGet2d) {
   EXPECT_EQ(a.get2d_with_first(), b.get2d());
 }
 
+// get2d_paired: Sobol's dimensions 0 and 1 at the index of a get2d_paired_first() jitter (on 2
+// and 3). Every such dimension is a (0, m, 2)-net of its own for every m (each luminaire's points
+// keep their stratification), and with the jitter it is 4D Sobol: the new point's x with the
+// jitter's x is a (0, m, 2)-net for 2^m = 4 and 16 samples.
+TEST(Sobol, PairedIsANetOfItsOwnAndStratifiedWithTheJitter) {
+  Sampler s(SamplerType::Sobol, 23);
+  for (int m = 0; m <= 10; ++m) {
+    const int n = 1 << m;
+    for (std::uint64_t pixel : {0ull, 5ull, 123457ull}) {
+      std::vector<glm::vec2> jitter(n), u(n), later(n), cross(n);
+      for (int i = 0; i < n; ++i) {
+        s.start_pixel_sample(pixel, static_cast<std::uint32_t>(i));
+        jitter[i] = s.get2d_paired_first();
+        u[i] = s.get2d_paired();
+        (void)s.get3d();
+        later[i] = s.get2d_paired();  // the same 4D points, scrambled anew
+        cross[i] = {u[i].x, jitter[i].x};
+      }
+      EXPECT_TRUE(is_net(u, m, 0)) << n << " samples, pixel " << pixel;
+      EXPECT_TRUE(is_net(later, m, 0)) << n << " samples, pixel " << pixel << ", a later dimension";
+      for (int axis = 0; axis < 2; ++axis) {
+        std::vector<int> count(n, 0);
+        for (const glm::vec2& v : jitter) {
+          ASSERT_TRUE(v.x >= 0 && v.x < 1 && v.y >= 0 && v.y < 1);
+          ++count[static_cast<int>(v[axis] * float(n))];
+        }
+        for (int c : count) ASSERT_EQ(c, 1) << "the jitter's axis " << axis << ", " << n << " samples";
+      }
+      if (m == 2 || m == 4) {
+        EXPECT_TRUE(is_net(cross, m, 0)) << n << " samples, pixel " << pixel;
+      }
+    }
+  }
+}
+
+// What it is for, as WithFirstLowersTheVarianceOfAShadowEdge: a shadow's edge across the pixel
+// and the luminaire has a lower variance of its pixel mean at 64 samples than with a get2d
+// jitter and get2d points; both are unbiased.
+TEST(Sobol, PairedLowersTheVarianceOfAShadowEdge) {
+  Sampler s(SamplerType::Sobol, 8);
+  const int n = 64, pixels = 4000;
+  double mean[2] = {0, 0}, var[2] = {0, 0};
+  for (int paired = 0; paired < 2; ++paired) {
+    std::vector<double> means(pixels);
+    for (int q = 0; q < pixels; ++q) {
+      double sum = 0;
+      for (int i = 0; i < n; ++i) {
+        s.start_pixel_sample(static_cast<std::uint64_t>(q), static_cast<std::uint32_t>(i));
+        const glm::vec2 j = paired ? s.get2d_paired_first() : s.get2d();
+        const glm::vec2 u = paired ? s.get2d_paired() : s.get2d();
+        sum += (j.x + u.x < 1.0f && j.y > u.y) ? 1.0 : 0.0;
+      }
+      means[q] = sum / n;
+      mean[paired] += means[q] / pixels;
+    }
+    for (double m : means) var[paired] += (m - mean[paired]) * (m - mean[paired]) / (pixels - 1);
+  }
+  for (int k = 0; k < 2; ++k)
+    EXPECT_NEAR(mean[k], 0.25, 4.0 * std::sqrt(var[k] / pixels)) << (k ? "get2d_paired" : "get2d");
+  std::printf("  shadow edge at 64 samples: variance paired / get2d = %.3f\n", var[1] / var[0]);
+  EXPECT_LT(var[1], 0.6 * var[0]) << "variance " << var[1] << " against get2d's " << var[0];
+}
+
+// Without a get2d_paired_first() first dimension, or with independent numbers: get2d. After
+// one, get2d_with_first() is get2d_paired().
+TEST(Sampler, PairedFallsBackToGet2d) {
+  for (SamplerType type : {SamplerType::Independent, SamplerType::Sobol}) {
+    Sampler a(type, 4), b(type, 4);
+    a.start_pixel_sample(6, 5);
+    b.start_pixel_sample(6, 5);
+    EXPECT_EQ(a.get2d(), b.get2d());
+    EXPECT_EQ(a.get2d_paired(), b.get2d());
+  }
+  Sampler a(SamplerType::Independent, 4), b(SamplerType::Independent, 4);
+  a.start_pixel_sample(6, 5);
+  b.start_pixel_sample(6, 5);
+  EXPECT_EQ(a.get2d_paired_first(), b.get2d());
+  Sampler c(SamplerType::Sobol, 4), d(SamplerType::Sobol, 4);
+  c.start_pixel_sample(6, 5);
+  d.start_pixel_sample(6, 5);
+  EXPECT_EQ(c.get2d_paired_first(), d.get2d_paired_first());
+  EXPECT_EQ(c.get2d_with_first(), d.get2d_paired());
+}
+
 TEST(Sampler, NamesParseAndUnknownOnesAreRefused) {
   EXPECT_EQ(dl::parse_sampler_type("sobol"), SamplerType::Sobol);
   EXPECT_EQ(dl::parse_sampler_type("independent"), SamplerType::Independent);
@@ -263,6 +347,38 @@ TEST(Sobol, LowerErrorThanIndependentNumbersAtEqualSamples) {
       std::printf("  %s at %d spp: MSE sobol / independent = %.3f\n",
                   std::string(dl::to_string(mode)).c_str(), spp, mse[1] / mse[0]);
       EXPECT_LT(mse[1], 0.5 * mse[0]) << dl::to_string(mode) << " at " << spp << " spp";
+    }
+  }
+}
+
+// dlrender's per-light from 32 spp pairs every luminaire's point with the jitter: its image is
+// unbiased (its mean over the pixels against an independent 4096 spp film's, within 4 standard
+// errors from both films' own variances) and still nearer the reference than independent
+// numbers at 64 spp (LowerErrorThanIndependentNumbersAtEqualSamples).
+TEST(Sobol, PairedPerLightRenderIsUnbiased) {
+  const dl::Scene scene(dltest::paper_scene("cornell2.json", {24, 24}));
+  dl::RenderOptions o;
+  o.emitted = false;
+  o.threads = 2;
+  o.estimator.mode = dl::EstimatorMode::PerLight;
+  o.spp = 4096;
+  o.seed = 99;
+  o.sampler = SamplerType::Independent;
+  const dl::Film reference = dl::render(scene, o);
+  for (int spp : {32, 64, 100}) {
+    o.spp = spp;
+    o.seed = 3;
+    o.sampler = SamplerType::Sobol;
+    const dl::Film paired = dl::render(scene, o);
+    const double pixels = double(paired.mean.size());
+    for (int c = 0; c < 3; ++c) {
+      double difference = 0, variance = 0;
+      for (std::size_t p = 0; p < paired.mean.size(); ++p) {
+        difference += (double(paired.mean[p][c]) - double(reference.mean[p][c])) / pixels;
+        variance += (double(paired.mean_variance[p][c]) + double(reference.mean_variance[p][c])) / (pixels * pixels);
+      }
+      ASSERT_GT(variance, 0.0);
+      EXPECT_LT(std::abs(difference), 4.0 * std::sqrt(variance)) << spp << " spp, channel " << c;
     }
   }
 }

@@ -181,7 +181,9 @@ glm::vec3 DirectLighting::generate(const ShadingPoint& sp, Sampler& sampler, std
     for (std::size_t i = 0; i < lights.size(); ++i) {
       const bool contributes = lights.can_contribute(i, sp.point, sp.normal);
       for (int j = 0; j < k; ++j) {
-        const glm::vec2 u = sampler.get2d();  // drawn even when skipped: dimensions stay put
+        // Drawn even when skipped: dimensions stay put. Paired with the pixel jitter at a
+        // Lambertian point where the render loop drew it for that (Sampler::get2d_paired).
+        const glm::vec2 u = glossy_point ? sampler.get2d() : sampler.get2d_paired();
         if (contributes && shadow_ray(i, ctx, u, inv_k, q, light_count)) emit(q);
       }
     }

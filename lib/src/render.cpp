@@ -110,6 +110,14 @@ Film render(const Scene& scene, const RenderOptions& options, RenderStats* stats
   // Its light tree's build is parallel: on the render's threads.
   const DirectLighting direct =
       with_threads(options.threads, [&] { return DirectLighting(scene, options.estimator); });
+  // Per-light from kPairedSpp samples a pixel: the jitter on Sobol's dimensions 2 and 3, every
+  // luminaire's point at a Lambertian point on 0 and 1 at its index (Sampler::get2d_paired), so
+  // that penumbrae, edges in the pixel and the luminaire at once, are stratified in 4D. Image MSE
+  // against the padded get2d (bench/sampler_pairing.md): 0.68-0.97x at 32-128 spp on cornell2,
+  // cornell32 and spheres; below 32 it lost up to 1.7x (spheres at 8 spp), the jitter's own
+  // projection being a (0, m, 2)-net only for some m.
+  constexpr int kPairedSpp = 32;
+  const bool paired = direct.options().mode == EstimatorMode::PerLight && spp >= kPairedSpp;
   tbb::enumerable_thread_specific<std::uint64_t> shadow_rays(0);
   Progress progress(options.progress, h);
 
@@ -136,7 +144,7 @@ Film render(const Scene& scene, const RenderOptions& options, RenderStats* stats
         for (int k = 0; k < spp; ++k) {
           Sampler& sampler = batch.add(x);
           sampler.start_pixel_sample(pixel, static_cast<std::uint32_t>(k));
-          const glm::vec2 jitter = sampler.get2d();
+          const glm::vec2 jitter = paired ? sampler.get2d_paired_first() : sampler.get2d();
           const glm::vec3 dir = camera.direction(static_cast<float>(x) + jitter.x,
                                                  static_cast<float>(y) + jitter.y);
           batch.camera_rays.back() = Ray{camera.origin(), dir};

@@ -115,6 +115,7 @@ void Sampler::start_pixel_sample(std::uint64_t pixel, std::uint32_t index) {
   reversed_index_ = reverse_bits(index);
   dimension_ = 0;
   first_is_2d_ = false;
+  first_is_paired_ = false;
 }
 
 // Every dimension of a pixel has its own seeds, so dimensions are independent of one another.
@@ -148,9 +149,30 @@ glm::vec2 Sampler::get2d() {
 // each dimension Owen-scrambled with its own seed.
 glm::vec2 Sampler::get2d_with_first() {
   if (type_ == SamplerType::Independent || !first_is_2d_) return get2d();
+  if (first_is_paired_) return get2d_paired();
   const std::uint64_t h = dimension_seed(), h2 = detail::mix64(h);
   return {scramble(lookup(kSobol2, first_index_), static_cast<std::uint32_t>(h >> 32)),
           scramble(lookup(kSobol3, first_index_), static_cast<std::uint32_t>(h2))};
+}
+
+glm::vec2 Sampler::get2d_paired_first() {
+  if (type_ == SamplerType::Independent) return get2d();
+  const std::uint64_t h = dimension_seed(), h2 = detail::mix64(h);
+  const std::uint32_t i = shuffle(reversed_index_, static_cast<std::uint32_t>(h));
+  if (dimension_ == 1) {
+    first_index_ = i;
+    first_is_2d_ = first_is_paired_ = true;
+  }
+  return {scramble(lookup(kSobol2, i), static_cast<std::uint32_t>(h >> 32)),
+          scramble(lookup(kSobol3, i), static_cast<std::uint32_t>(h2))};
+}
+
+// Sobol's first dimension at index i is reverse_bits(i): its bit-reversed value is i itself.
+glm::vec2 Sampler::get2d_paired() {
+  if (type_ == SamplerType::Independent || !first_is_paired_) return get2d();
+  const std::uint64_t h = dimension_seed(), h2 = detail::mix64(h);
+  return {scramble(first_index_, static_cast<std::uint32_t>(h >> 32)),
+          scramble(lookup(kSobol1, first_index_), static_cast<std::uint32_t>(h2))};
 }
 
 glm::vec3 Sampler::get3d() {

@@ -5,7 +5,8 @@
 // sun's point (2D); for each shadow ray of the union, the luminaire choice and the point on it
 // together (3D); per-light, each luminaire's points in order (2D each); then, with MIS at a glossy
 // point, each BSDF sample's direction (2D each)). At a Lambertian point the sun's point is
-// get2d_with_first(): stratified together with the jitter. Both kinds are
+// get2d_with_first(): stratified together with the jitter. Per-light from 32 spp, the jitter is
+// get2d_paired_first() and each luminaire's point at a Lambertian point get2d_paired(). Both kinds are
 // deterministic in (seed, pixel, k, dimension), so an image does not depend on the thread count.
 //
 //   independent  every number from PCG32, seeded by (seed, pixel, k): the Rng of rng.h.
@@ -54,6 +55,15 @@ class DL_API Sampler {
   // not a (0, m, 2)-net, but what depends on both (a shadow's edge crossing the pixel, seen
   // through each point of a luminaire) is stratified in 4D. independent: get2d().
   glm::vec2 get2d_with_first();
+  // The other pairing, for many luminaires: a first dimension (the pixel jitter) on Sobol's
+  // dimensions 2 and 3 at its own shuffled index, and after it each get2d_paired() on Sobol's 0
+  // and 1 at that index, scrambled with its own seeds. Every get2d_paired() dimension is then a
+  // (0, m, 2)-net of its own and forms 4D Sobol points with the jitter, whose own projection is a
+  // (0, m, 2)-net only for some m: a pixel's footprint is stratified less well than by get2d().
+  // get2d_paired() without a get2d_paired_first() first dimension, and independent numbers:
+  // get2d(). (get2d_with_first() after get2d_paired_first() is get2d_paired().)
+  glm::vec2 get2d_paired_first();
+  glm::vec2 get2d_paired();
   glm::vec3 get3d();  // in [0, 1)^3
 
  private:
@@ -66,6 +76,7 @@ class DL_API Sampler {
   std::uint32_t dimension_ = 0;
   std::uint32_t first_index_ = 0;  // the first dimension's shuffled index (get2d_with_first)
   bool first_is_2d_ = false;
+  bool first_is_paired_ = false;  // the first dimension was get2d_paired_first()
   Rng rng_;
 };
 
