@@ -14,6 +14,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <utility>
 #include <vector>
 
 namespace {
@@ -174,33 +175,44 @@ TEST(Sobol, WithFirstIsStratifiedWithThePixelJitter) {
   }
 }
 
-// What it is for: an integrand that depends on the jitter and the point together (a shadow's
-// edge crossing the pixel: 1 where j.x + u.x < 1 and j.y > u.y) has a lower variance of its
-// pixel mean at 64 samples than with get2d, whose dimensions are paired at random; measured over
-// 4000 pixels, each its own scramble: 0.39 of get2d's variance with this seed. Both are unbiased.
+// A shadow's edge crossing the pixel and the luminaire: 1 where j.x + u.x < 1 and j.y > u.y, of
+// exact integral 1/4 (the area of {a + b < 1} times that of {c > d}). The mean over 4000 pixels
+// (each its own scramble) and the variance of their 64-sample means, with the jitter j and the
+// point u of each sample from draw(sampler) -> {j, u}.
+template <typename Draw>
+std::pair<double, double> shadow_edge(Sampler& s, Draw draw) {
+  const int n = 64, pixels = 4000;
+  std::vector<double> means(pixels);
+  double mean = 0, var = 0;
+  for (int q = 0; q < pixels; ++q) {
+    double sum = 0;
+    for (int i = 0; i < n; ++i) {
+      s.start_pixel_sample(static_cast<std::uint64_t>(q), static_cast<std::uint32_t>(i));
+      const auto [j, u] = draw(s);
+      sum += (j.x + u.x < 1.0f && j.y > u.y) ? 1.0 : 0.0;
+    }
+    means[q] = sum / n;
+    mean += means[q] / pixels;
+  }
+  for (double m : means) var += (m - mean) * (m - mean) / (pixels - 1);
+  return {mean, var};
+}
+
+// What get2d_with_first is for: the shadow edge's pixel means vary less than with get2d, whose
+// dimensions are paired at random (0.39 of get2d's variance with this seed). Both are unbiased.
 TEST(Sobol, WithFirstLowersTheVarianceOfAShadowEdge) {
   Sampler s(SamplerType::Sobol, 8);
-  const int n = 64, pixels = 4000;
-  double mean[2] = {0, 0}, var[2] = {0, 0};
-  for (int with_first = 0; with_first < 2; ++with_first) {
-    std::vector<double> means(pixels);
-    for (int q = 0; q < pixels; ++q) {
-      double sum = 0;
-      for (int i = 0; i < n; ++i) {
-        s.start_pixel_sample(static_cast<std::uint64_t>(q), static_cast<std::uint32_t>(i));
-        const glm::vec2 j = s.get2d();
-        const glm::vec2 u = with_first ? s.get2d_with_first() : s.get2d();
-        sum += (j.x + u.x < 1.0f && j.y > u.y) ? 1.0 : 0.0;
-      }
-      means[q] = sum / n;
-      mean[with_first] += means[q] / pixels;
-    }
-    for (double m : means) var[with_first] += (m - mean[with_first]) * (m - mean[with_first]) / (pixels - 1);
-  }
-  // The exact integral: the area of {a + b < 1} times that of {c > d}, 1/4.
-  for (int k = 0; k < 2; ++k)
-    EXPECT_NEAR(mean[k], 0.25, 4.0 * std::sqrt(var[k] / pixels)) << (k ? "get2d_with_first" : "get2d");
-  EXPECT_LT(var[1], 0.6 * var[0]) << "variance " << var[1] << " against get2d's " << var[0];
+  const auto [mean0, var0] = shadow_edge(s, [](Sampler& t) {
+    const glm::vec2 j = t.get2d();
+    return std::pair(j, t.get2d());
+  });
+  const auto [mean1, var1] = shadow_edge(s, [](Sampler& t) {
+    const glm::vec2 j = t.get2d();
+    return std::pair(j, t.get2d_with_first());
+  });
+  EXPECT_NEAR(mean0, 0.25, 4.0 * std::sqrt(var0 / 4000)) << "get2d";
+  EXPECT_NEAR(mean1, 0.25, 4.0 * std::sqrt(var1 / 4000)) << "get2d_with_first";
+  EXPECT_LT(var1, 0.6 * var0) << "variance " << var1 << " against get2d's " << var0;
 }
 
 // Independent numbers, or a first dimension that is not 2D: get2d_with_first is get2d.
@@ -254,32 +266,21 @@ TEST(Sobol, PairedIsANetOfItsOwnAndStratifiedWithTheJitter) {
   }
 }
 
-// What it is for, as WithFirstLowersTheVarianceOfAShadowEdge: a shadow's edge across the pixel
-// and the luminaire has a lower variance of its pixel mean at 64 samples than with a get2d
-// jitter and get2d points; both are unbiased.
+// The same for the other pairing: a get2d_paired_first() jitter and a get2d_paired() point.
 TEST(Sobol, PairedLowersTheVarianceOfAShadowEdge) {
   Sampler s(SamplerType::Sobol, 8);
-  const int n = 64, pixels = 4000;
-  double mean[2] = {0, 0}, var[2] = {0, 0};
-  for (int paired = 0; paired < 2; ++paired) {
-    std::vector<double> means(pixels);
-    for (int q = 0; q < pixels; ++q) {
-      double sum = 0;
-      for (int i = 0; i < n; ++i) {
-        s.start_pixel_sample(static_cast<std::uint64_t>(q), static_cast<std::uint32_t>(i));
-        const glm::vec2 j = paired ? s.get2d_paired_first() : s.get2d();
-        const glm::vec2 u = paired ? s.get2d_paired() : s.get2d();
-        sum += (j.x + u.x < 1.0f && j.y > u.y) ? 1.0 : 0.0;
-      }
-      means[q] = sum / n;
-      mean[paired] += means[q] / pixels;
-    }
-    for (double m : means) var[paired] += (m - mean[paired]) * (m - mean[paired]) / (pixels - 1);
-  }
-  for (int k = 0; k < 2; ++k)
-    EXPECT_NEAR(mean[k], 0.25, 4.0 * std::sqrt(var[k] / pixels)) << (k ? "get2d_paired" : "get2d");
-  std::printf("  shadow edge at 64 samples: variance paired / get2d = %.3f\n", var[1] / var[0]);
-  EXPECT_LT(var[1], 0.6 * var[0]) << "variance " << var[1] << " against get2d's " << var[0];
+  const auto [mean0, var0] = shadow_edge(s, [](Sampler& t) {
+    const glm::vec2 j = t.get2d();
+    return std::pair(j, t.get2d());
+  });
+  const auto [mean1, var1] = shadow_edge(s, [](Sampler& t) {
+    const glm::vec2 j = t.get2d_paired_first();
+    return std::pair(j, t.get2d_paired());
+  });
+  EXPECT_NEAR(mean0, 0.25, 4.0 * std::sqrt(var0 / 4000)) << "get2d";
+  EXPECT_NEAR(mean1, 0.25, 4.0 * std::sqrt(var1 / 4000)) << "get2d_paired";
+  std::printf("  shadow edge at 64 samples: variance paired / get2d = %.3f\n", var1 / var0);
+  EXPECT_LT(var1, 0.6 * var0) << "variance " << var1 << " against get2d's " << var0;
 }
 
 // Without a get2d_paired_first() first dimension, or with independent numbers: get2d. After

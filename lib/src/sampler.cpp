@@ -95,6 +95,18 @@ constexpr ByteTables kSobol1 = sobol1_tables(), kSobol2 = sobol2_tables(), kSobo
   return static_cast<float>(reverse_bits(permute_low_to_high(reversed, seed)) >> 8) * 0x1p-24f;
 }
 
+// Sobol's dimensions 0 and 1, or 2 and 3, at the shuffled index i, each Owen-scrambled with its
+// own seed from the dimension's h. Sobol's first dimension at index i is reverse_bits(i): its
+// bit-reversed value is i itself.
+[[gnu::always_inline]] inline glm::vec2 sobol01(std::uint32_t i, std::uint64_t h) {
+  return {scramble(i, static_cast<std::uint32_t>(h >> 32)),
+          scramble(lookup(kSobol1, i), static_cast<std::uint32_t>(detail::mix64(h)))};
+}
+[[gnu::always_inline]] inline glm::vec2 sobol23(std::uint32_t i, std::uint64_t h) {
+  return {scramble(lookup(kSobol2, i), static_cast<std::uint32_t>(h >> 32)),
+          scramble(lookup(kSobol3, i), static_cast<std::uint32_t>(detail::mix64(h)))};
+}
+
 }  // namespace
 
 SamplerType parse_sampler_type(std::string_view name) {
@@ -133,16 +145,21 @@ float Sampler::get1d() {
   return scramble(i, static_cast<std::uint32_t>(h >> 32));
 }
 
-glm::vec2 Sampler::get2d() {
-  if (type_ == SamplerType::Independent) return rng_.uniform2();
-  const std::uint64_t h = dimension_seed(), h2 = detail::mix64(h);
+// This dimension's shuffled index; a 2D first dimension's is kept, for the pairings after it.
+std::uint32_t Sampler::index_2d(std::uint64_t h, bool paired) {
   const std::uint32_t i = shuffle(reversed_index_, static_cast<std::uint32_t>(h));
   if (dimension_ == 1) {
     first_index_ = i;
     first_is_2d_ = true;
+    first_is_paired_ = paired;
   }
-  return {scramble(i, static_cast<std::uint32_t>(h >> 32)),
-          scramble(lookup(kSobol1, i), static_cast<std::uint32_t>(h2))};
+  return i;
+}
+
+glm::vec2 Sampler::get2d() {
+  if (type_ == SamplerType::Independent) return rng_.uniform2();
+  const std::uint64_t h = dimension_seed();
+  return sobol01(index_2d(h, false), h);
 }
 
 // Sobol's dimensions 2 and 3 at the first dimension's shuffled index: with it, 4D Sobol points,
@@ -150,29 +167,18 @@ glm::vec2 Sampler::get2d() {
 glm::vec2 Sampler::get2d_with_first() {
   if (type_ == SamplerType::Independent || !first_is_2d_) return get2d();
   if (first_is_paired_) return get2d_paired();
-  const std::uint64_t h = dimension_seed(), h2 = detail::mix64(h);
-  return {scramble(lookup(kSobol2, first_index_), static_cast<std::uint32_t>(h >> 32)),
-          scramble(lookup(kSobol3, first_index_), static_cast<std::uint32_t>(h2))};
+  return sobol23(first_index_, dimension_seed());
 }
 
 glm::vec2 Sampler::get2d_paired_first() {
   if (type_ == SamplerType::Independent) return get2d();
-  const std::uint64_t h = dimension_seed(), h2 = detail::mix64(h);
-  const std::uint32_t i = shuffle(reversed_index_, static_cast<std::uint32_t>(h));
-  if (dimension_ == 1) {
-    first_index_ = i;
-    first_is_2d_ = first_is_paired_ = true;
-  }
-  return {scramble(lookup(kSobol2, i), static_cast<std::uint32_t>(h >> 32)),
-          scramble(lookup(kSobol3, i), static_cast<std::uint32_t>(h2))};
+  const std::uint64_t h = dimension_seed();
+  return sobol23(index_2d(h, true), h);
 }
 
-// Sobol's first dimension at index i is reverse_bits(i): its bit-reversed value is i itself.
 glm::vec2 Sampler::get2d_paired() {
   if (type_ == SamplerType::Independent || !first_is_paired_) return get2d();
-  const std::uint64_t h = dimension_seed(), h2 = detail::mix64(h);
-  return {scramble(first_index_, static_cast<std::uint32_t>(h >> 32)),
-          scramble(lookup(kSobol1, first_index_), static_cast<std::uint32_t>(h2))};
+  return sobol01(first_index_, dimension_seed());
 }
 
 glm::vec3 Sampler::get3d() {

@@ -68,6 +68,7 @@ class DL_API Sampler {
 
  private:
   std::uint64_t dimension_seed();
+  std::uint32_t index_2d(std::uint64_t h, bool paired);
 
   SamplerType type_;
   std::uint64_t seed_;
