@@ -317,10 +317,10 @@ class TreeSampler final : public LightSampler {
     // lo + width x (its siblings' shares before it). Kept as a and width in double, so that u
     // keeps its digits over any depth, and rescaled into the chosen part once, for the cluster.
     // The path's probability p is the product of the shares, as pmf() takes it; width is the
-    // same up to rounding, but computed as r w[k], r = width / total: the division waits for
-    // the total alone, beside the prefix sums, not for the choice, and a level's choice then
-    // waits for no division (the descent is as fast as the chain from one level's importances
-    // to the next node).
+    // same up to rounding, but computed as r w[k], r = width / total. The descent is as fast as
+    // the chain from one level's importances to the next node, so the choice itself compares
+    // a total with width cdf (multiplications): the division is needed only by the next level's
+    // a and width, and is done while the next node's importances are computed.
     double a = u - top.p_sun, width = 1.0 - top.p_sun, p = width;
     std::uint32_t w = 0;
     f4 importances = top.root;
@@ -332,15 +332,17 @@ class TreeSampler final : public LightSampler {
         for (int j = 0; j < node.width; ++j)
           if (node.count[j] == 0) prefetch(wide_[node.child[j]]);
       // Child k takes [r cdf[k - 1], r cdf[k]) of a (cdf: the running sum of the weights): the
-      // first lane with a share whose end is past a, else (rounding of the sum) the last lane
-      // with a share. Without branches: the choice is a coin toss that no predictor learns.
+      // first lane with a share whose end is past a (a total < width cdf[k]), else (rounding of
+      // the sum) the last lane with a share. Without branches: the choice is a coin toss that no
+      // predictor learns.
       const Weights c = weights(importances, node.width);
       const f4 sum = prefix_sum(c.w);
       const double r = width / double(c.total);
       const v2d sum01 = __builtin_convertvector(__builtin_shufflevector(sum, sum, 0, 1), v2d);
       const v2d sum23 = __builtin_convertvector(__builtin_shufflevector(sum, sum, 2, 3), v2d);
       const int shared = lanes_set(c.w > 0.0f);
-      const int past = shared & lanes_set(v2d(a < r * sum01), v2d(a < r * sum23));
+      const double at = a * double(c.total);
+      const int past = shared & lanes_set(v2d(at < width * sum01), v2d(at < width * sum23));
       const int k = past ? __builtin_ctz(unsigned(past)) : 31 - __builtin_clz(unsigned(shared));
       a -= k > 0 ? r * double(sum[k - 1]) : 0.0;
       width = r * double(c.w[k]);
