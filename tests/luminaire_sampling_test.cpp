@@ -839,6 +839,32 @@ TEST(TriangleAuto, IsSphericalCloseAndAreaFar) {
     }
   }
 }
+// A LightSet resolves `auto` from the reach it keeps per luminaire: among a sphere and a sun, each
+// of two triangles' samples and pdfs are bit for bit those that resolve `auto` from the triangle.
+TEST(TriangleAuto, EachLuminaireOfASetKeepsItsOwnReach) {
+  const dl::TriangleLuminaire big = placed_triangle();
+  dl::TriangleLuminaire small = big;
+  small.p0 += vec3(0.5f, 0.0f, 0.0f);
+  small.e1 *= 0.1f, small.e2 *= 0.1f, small.area *= 0.01f;
+  const dl::SamplingOptions automatic{dl::TriangleSampling::Auto, dl::SphereSampling::SolidAngle};
+  const LightSet set({dl::SphereLuminaire{kSphereCentre, kSphereRadius, emission()}, big, make_sun(0.2665), small},
+                     automatic);
+  dl::Rng rng(5, 0);
+  for (int k = 0; k < 2000; ++k) {
+    const vec3 x = vec3(rng.uniform(), rng.uniform(), rng.uniform()) * 6.0f - vec3(3.0f);
+    const glm::vec2 u = rng.uniform2();
+    for (const auto& [i, tri] : {std::pair<std::size_t, dl::TriangleLuminaire>{1, big}, {3, small}}) {
+      const dl::LightSample s = set.sample(i, x, vec3(0, 0, 1), u);
+      const dl::LightSample t = dl::detail::sample_triangle(tri, dl::TriangleSampling::Auto, x, u);
+      ASSERT_EQ(s.wi, t.wi) << "luminaire " << i << " sample " << k;
+      ASSERT_EQ(s.pdf, t.pdf) << "luminaire " << i << " sample " << k;
+      if (s.pdf > 0) {
+        ASSERT_EQ(set.pdf(i, x, vec3(0, 0, 1), s.wi), dl::detail::pdf_triangle(tri, dl::TriangleSampling::Auto, x, s.wi));
+      }
+    }
+  }
+}
+
 // The fallback is decided without the arctangent (from tan(Omega / 2) against the tangents of the
 // thresholds); it agrees with the solid angle effective_sampling reports, on both sides of each
 // threshold: x moved along a line until Omega crosses it (by bisection), then 1e-7 either way.

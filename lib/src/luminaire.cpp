@@ -85,7 +85,12 @@ LightSet::LightSet(std::vector<LuminaireShape> luminaires, SamplingOptions optio
                    float sun_cross_section)
     : luminaires_(std::make_shared<const std::vector<LuminaireShape>>(std::move(luminaires))),
       options_(options),
-      sun_cross_section_(sun_cross_section) {}
+      sun_cross_section_(sun_cross_section) {
+  std::vector<glm::vec4> reach(luminaires_->size(), glm::vec4(0.0f));
+  for (std::size_t i = 0; i < reach.size(); ++i)
+    if (const auto* t = std::get_if<TriangleLuminaire>(&(*luminaires_)[i])) reach[i] = detail::auto_reach(*t);
+  reach_ = std::make_shared<const std::vector<glm::vec4>>(std::move(reach));
+}
 
 LightSet LightSet::with_densities(SamplingOptions densities) const {
   LightSet out = *this;
@@ -95,7 +100,10 @@ LightSet LightSet::with_densities(SamplingOptions densities) const {
 
 LightSample LightSet::sample(std::size_t i, const glm::vec3& x, const glm::vec3& /*n*/,
                              glm::vec2 u) const {
-  return std::visit(Sampler{options_, x, u}, (*luminaires_)[i]);
+  const LuminaireShape& l = (*luminaires_)[i];
+  if (const auto* t = std::get_if<TriangleLuminaire>(&l))
+    return detail::sample_triangle(*t, detail::resolve_auto((*reach_)[i], options_.triangles, x), x, u);
+  return std::visit(Sampler{options_, x, u}, l);
 }
 
 LightSample LightSet::sample_for_estimate(std::size_t i, const glm::vec3& x, glm::vec2 u) const {
@@ -107,7 +115,7 @@ float LightSet::pdf(std::size_t i, const glm::vec3& x, const glm::vec3& /*n*/,
                     const glm::vec3& wi) const {
   const LuminaireShape& l = (*luminaires_)[i];
   if (const auto* t = std::get_if<TriangleLuminaire>(&l))
-    return detail::pdf_triangle(*t, options_.triangles, x, wi);
+    return detail::pdf_triangle(*t, detail::resolve_auto((*reach_)[i], options_.triangles, x), x, wi);
   if (const auto* s = std::get_if<SphereLuminaire>(&l))
     return detail::pdf_sphere(*s, options_.spheres, x, wi);
   const auto& sun = std::get<SunLuminaire>(l);

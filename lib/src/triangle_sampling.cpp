@@ -211,15 +211,16 @@ LightSample sample_spherical(const TriangleLuminaire& t, const glm::vec3& x, con
 constexpr float kAutoSphericalReach = 3.0f;
 
 TriangleSampling resolve(const TriangleLuminaire& t, TriangleSampling s, const glm::vec3& x) {
-  if (s != TriangleSampling::Auto) return s;
-  const glm::vec3 e3 = t.e2 - t.e1;
-  const float edge2 = std::max({glm::dot(t.e1, t.e1), glm::dot(t.e2, t.e2), glm::dot(e3, e3)});
-  const glm::vec3 d = x - (t.p0 + (t.e1 + t.e2) * (1.0f / 3.0f));
-  return glm::dot(d, d) > kAutoSphericalReach * kAutoSphericalReach * edge2 ? TriangleSampling::Area
-                                                                              : TriangleSampling::Spherical;
+  return s == TriangleSampling::Auto ? resolve_auto(auto_reach(t), s, x) : s;
 }
 
 }  // namespace
+
+glm::vec4 auto_reach(const TriangleLuminaire& t) {
+  const glm::vec3 e3 = t.e2 - t.e1;
+  const float edge2 = std::max({glm::dot(t.e1, t.e1), glm::dot(t.e2, t.e2), glm::dot(e3, e3)});
+  return {t.p0 + (t.e1 + t.e2) * (1.0f / 3.0f), kAutoSphericalReach * kAutoSphericalReach * edge2};
+}
 
 double triangle_solid_angle(const TriangleLuminaire& t, const glm::vec3& x) {
   return solid_angle(view<double>(t, x));

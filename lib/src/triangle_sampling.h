@@ -18,6 +18,18 @@ TriangleSampling effective_sampling(const TriangleLuminaire& t, TriangleSampling
                                     const glm::vec3& x, double* omega = nullptr);
 double triangle_solid_angle(const TriangleLuminaire& t, const glm::vec3& x);
 
+// `auto` at a glance: the triangle's centroid (xyz) and the squared distance from it (w) within
+// which `auto` samples by solid angle (kAutoSphericalReach longest edges). LightSet keeps one per
+// triangle, so that a sample does not recompute them.
+glm::vec4 auto_reach(const TriangleLuminaire& t);
+// s, with `auto` resolved at x by the triangle's auto_reach.
+inline TriangleSampling resolve_auto(const glm::vec4& reach, TriangleSampling s, const glm::vec3& x) {
+  if (s != TriangleSampling::Auto) return s;
+  const glm::vec3 d = x - glm::vec3(reach);
+  return glm::dot(d, d) > reach.w ? TriangleSampling::Area : TriangleSampling::Spherical;
+}
+
+// `auto` is resolved here (by auto_reach(t)) unless the caller has resolved it.
 LightSample sample_triangle(const TriangleLuminaire& t, TriangleSampling s, const glm::vec3& x,
                             glm::vec2 u);
 float pdf_triangle(const TriangleLuminaire& t, TriangleSampling s, const glm::vec3& x,

@@ -114,6 +114,8 @@ class DL_API LightSet {
  private:
   std::shared_ptr<const std::vector<LuminaireShape>> luminaires_ =
       std::make_shared<const std::vector<LuminaireShape>>();
+  // Per luminaire, a triangle's reach of `auto` (triangle_sampling.h's auto_reach), computed once.
+  std::shared_ptr<const std::vector<glm::vec4>> reach_ = std::make_shared<const std::vector<glm::vec4>>();
   SamplingOptions options_;
   float sun_cross_section_ = 1.0f;
 };
