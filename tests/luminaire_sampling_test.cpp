@@ -1191,9 +1191,10 @@ INSTANTIATE_TEST_SUITE_P(Configurations, SphereDensity,
                                              std::get<0>(p.param).name);
                          });
 
-// The cone's samples follow u exactly: the direction's angle from the axis is the one u.x asks
-// for (1 - cos theta = u.x (1 - cos theta_max)), to float rounding, also where x nearly touches
-// the sphere or is far from it; the point is on the sphere and on the ray from x along wi.
+// The cone's samples follow u exactly: the direction's angle from the axis is the one u asks for
+// (1 - cos theta = r^2 (1 - cos theta_max), r^2 the concentric disc's: max(|2 u.x - 1|,
+// |2 u.y - 1|)^2), to float rounding, also where x nearly touches the sphere or is far from it;
+// the point is on the sphere and on the ray from x along wi.
 TEST(SphereCone, DirectionsFollowU) {
   const dl::SphereLuminaire sphere{kSphereCentre, kSphereRadius, emission()};
   const LightSet lights({sphere}, {dl::TriangleSampling::Area, dl::SphereSampling::SolidAngle});
@@ -1210,7 +1211,8 @@ TEST(SphereCone, DirectionsFollowU) {
         const dl::LightSample s = lights.sample(0, x, vec3(kSphereDir), u);
         const dvec3 w = glm::normalize(d3(s.wi));
         const double theta = 2 * std::asin(0.5 * glm::length(w - to_c / D));
-        const double expected = 2 * std::asin(std::sqrt(double(u.x) * omc / 2));
+        const double ring = std::max(std::abs(2.0 * double(u.x) - 1.0), std::abs(2.0 * double(u.y) - 1.0));
+        const double expected = 2 * std::asin(std::sqrt(ring * ring * omc / 2));
         ASSERT_NEAR(theta, expected, 1e-4 * theta_max + 8 * kEps)
             << "gap " << gap << ", u (" << u.x << ", " << u.y << ")";
         const double sigma = ray_offset(x, s, glm::length(c) + r);
@@ -1578,6 +1580,65 @@ TEST(SamplingMath, SincosOfATurnKeepsItsBound) {
       if (u < 1.0f) check(u);
   check(0x1.fffffep-1f);
   EXPECT_LT(worst, 1e-6);  // float's phi = 2 pi u itself is only within 4e-7 of the exact angle
+}
+
+
+// The concentric map is uniform on the disc: a regular grid of u puts as many points in each of
+// 8 rings of equal area times 8 sectors, up to the grid's cells cut by the bins' edges; its
+// azimuths are unit, its squared radii in [0, 1).
+TEST(ConcentricDisc, IsUniformOnTheDisc) {
+  constexpr int m = 512, bins = 8;
+  std::vector<int> count(bins * bins, 0);
+  for (int i = 0; i < m; ++i)
+    for (int j = 0; j < m; ++j) {
+      const dl::detail::DiscPoint d = dl::detail::concentric_disc({(i + 0.5f) / m, (j + 0.5f) / m});
+      ASSERT_GE(d.r2, 0.0f);
+      ASSERT_LT(d.r2, 1.0f);
+      ASSERT_NEAR(double(d.cos_phi) * double(d.cos_phi) + double(d.sin_phi) * double(d.sin_phi), 1.0, 1e-6);
+      const double phi = std::atan2(double(d.sin_phi), double(d.cos_phi)) + std::numbers::pi;  // [0, 2 pi]
+      const int ring = std::min(bins - 1, static_cast<int>(d.r2 * bins));
+      const int sector = std::min(bins - 1, static_cast<int>(phi / (2 * std::numbers::pi) * bins));
+      ++count[ring * bins + sector];
+    }
+  // A bin holds 4096 cells, and its edges cross about 256: 5 % is what the cut cells can move.
+  for (int k = 0; k < bins * bins; ++k) EXPECT_NEAR(count[k], m * m / (bins * bins), 0.05 * m * m / (bins * bins)) << "bin " << k;
+}
+
+// What the concentric map is for: an integrand that varies smoothly over the disc (the receiver's
+// cosine across a sphere's cone), sampled with 64 Sobol points per pixel at 4000 pixels (each
+// its own scramble and its own gradient), errs less than with the polar map (u.x to r^2, u.y to
+// the azimuth), whose r = sqrt(u.x) has no bounded derivative at the centre (0.29x measured).
+// Both are unbiased: the integrand's mean over the disc is 1.
+TEST(ConcentricDisc, LowersTheErrorOfASmoothIntegrand) {
+  const auto mse = [](bool concentric) {
+    dl::Sampler s(dl::SamplerType::Sobol, 11);
+    dl::Rng gradients(3, 0);
+    const int n = 64, pixels = 4000;
+    double se = 0, sum_err = 0;
+    for (int q = 0; q < pixels; ++q) {
+      const double alpha = 2 * std::numbers::pi * double(gradients.uniform());
+      double sum = 0;
+      for (int i = 0; i < n; ++i) {
+        s.start_pixel_sample(static_cast<std::uint64_t>(q), static_cast<std::uint32_t>(i));
+        const glm::vec2 u = s.get2d();
+        double r2, cp, sp;
+        if (concentric) {
+          const dl::detail::DiscPoint d = dl::detail::concentric_disc(u);
+          r2 = d.r2, cp = d.cos_phi, sp = d.sin_phi;
+        } else {
+          r2 = u.x, cp = std::cos(2 * std::numbers::pi * double(u.y)), sp = std::sin(2 * std::numbers::pi * double(u.y));
+        }
+        sum += 1.0 + std::sqrt(r2) * (cp * std::cos(alpha) + sp * std::sin(alpha));
+      }
+      const double err = sum / n - 1.0;
+      se += err * err / pixels;
+      sum_err += err;
+    }
+    EXPECT_NEAR(sum_err / pixels, 0.0, 4.0 * std::sqrt(se / pixels)) << (concentric ? "concentric" : "polar");
+    return se;
+  };
+  const double polar = mse(false), concentric = mse(true);
+  EXPECT_LT(concentric, 0.5 * polar) << "concentric " << concentric << " against polar " << polar;
 }
 
 }  // namespace

@@ -83,25 +83,56 @@ inline void sincos_turn(float u, float& cos_phi, float& sin_phi) {
   sin_phi = q == 0 ? s : q == 1 ? c : q == 2 ? -s : -c;
 }
 
-// The unit direction at polar angle theta (given as its sin and cos) from unit `axis`, at azimuth
-// 2 pi u about it: what every sampler of a cone, lobe or hemisphere ends with.
-inline glm::vec3 about_axis(const glm::vec3& axis, float sin_t, float cos_t, float u) {
-  float cos_phi, sin_phi;
-  sincos_turn(u, cos_phi, sin_phi);
+// The unit direction at polar angle theta (given as its sin and cos) from unit `axis`, at the
+// azimuth whose cos and sin are given: what every sampler of a cone, lobe or hemisphere ends with.
+inline glm::vec3 about_axis(const glm::vec3& axis, float sin_t, float cos_t, float cos_phi, float sin_phi) {
   glm::vec3 t, b;
   orthonormal_basis(axis, t, b);
   return glm::normalize(t * (sin_t * cos_phi) + b * (sin_t * sin_phi) + axis * cos_t);
 }
+// ... at azimuth 2 pi u.
+inline glm::vec3 about_axis(const glm::vec3& axis, float sin_t, float cos_t, float u) {
+  float cos_phi, sin_phi;
+  sincos_turn(u, cos_phi, sin_phi);
+  return about_axis(axis, sin_t, cos_t, cos_phi, sin_phi);
+}
+
+// A point of the unit disc for u in [0, 1)^2 by Shirley & Chiu's concentric map (1997), as its
+// squared radius (uniform in [0, 1), like u.x) and the cos and sin of its azimuth. The map is
+// uniform and Lipschitz, and takes the square's strata to strata of the disc of bounded aspect
+// ratio; the polar map (u.x to r^2, u.y to the azimuth) has r = sqrt(u.x), whose derivative is
+// unbounded at the centre, and squeezes the strata there into slivers. With Sobol points, a
+// smooth integrand over the disc (the receiver's cosine across a sphere's cone) errs 0.22-0.50x
+// as much (tests: ConcentricDisc), and the images of the cones that use it are quieter
+// (bench/README.md, "The cones' concentric map").
+struct DiscPoint {
+  float r2, cos_phi, sin_phi;
+};
+inline DiscPoint concentric_disc(glm::vec2 u) {
+  const float a = 2.0f * u.x - 1.0f, b = 2.0f * u.y - 1.0f;
+  // On the square's concentric rings, |r| = max(|a|, |b|); the other coordinate over r gives the
+  // azimuth within the ring's quarter: pi/4 ratio from the a axis where |a| wins, from the b axis
+  // where |b| does (sin and cos swapped); r < 0 turns both by half a turn.
+  const bool wide = std::abs(a) > std::abs(b);
+  const float r = wide ? a : b;
+  const float ratio = r != 0.0f ? (wide ? b : a) / r : 0.0f;  // in [-1, 1]
+  float s, c;
+  sincos_quadrant(0.25f * kPi * ratio, s, c);  // odd and even polynomials: any sign of the angle
+  const float sign = r < 0.0f ? -1.0f : 1.0f;
+  return {r * r, sign * (wide ? c : s), sign * (wide ? s : c)};
+}
 
 // A direction of the cone about unit `axis` whose half angle has 1 - cos = `one_minus_cos`,
-// uniform in solid angle. (1 - cos is passed, not cos: for the sun's 0.27 degrees it is 1e-5,
-// which 1 - cos in float would get wrong by a percent. For the same reason sin is computed from
-// 1 - cos: from cos_t in float it would take some 180 values, the first 0 for u.x < 0.003.)
+// uniform in solid angle: the concentric disc's point, r^2 taken to 1 - cos theta. (1 - cos is
+// passed, not cos: for the sun's 0.27 degrees it is 1e-5, which 1 - cos in float would get wrong
+// by a percent. For the same reason sin is computed from 1 - cos: from cos_t in float it would
+// take some 180 values, the first 0 for r^2 < 0.003.)
 inline glm::vec3 sample_cone(const glm::vec3& axis, float one_minus_cos, glm::vec2 u) {
-  const float omc_t = u.x * one_minus_cos;
+  const DiscPoint d = concentric_disc(u);
+  const float omc_t = d.r2 * one_minus_cos;
   const float cos_t = 1.0f - omc_t;
   const float sin_t = std::sqrt(std::max(0.0f, omc_t * (2.0f - omc_t)));
-  return about_axis(axis, sin_t, cos_t, u.y);
+  return about_axis(axis, sin_t, cos_t, d.cos_phi, d.sin_phi);
 }
 
 // Ray-triangle intersection (Moller-Trumbore); returns t > 0 or a negative value on a miss.

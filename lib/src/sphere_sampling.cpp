@@ -96,7 +96,8 @@ LightSample sample_solid_angle(const SphereLuminaire& s, const glm::vec3& x, glm
   const Cone k = cone(s, D2);
   const float inv_r = 1.0f / s.radius;          // beside the cone's division: off the chain
   const glm::vec3 axis = (x - s.center) * k.inv_D;  // from the centre towards x
-  const float omc_t = u.x * k.one_minus_cos;    // 1 - cos theta of the sampled direction
+  const DiscPoint d = concentric_disc(u);       // the cone's cross-section, stratified
+  const float omc_t = d.r2 * k.one_minus_cos;   // 1 - cos theta of the sampled direction
   const float cos_t = 1.0f - omc_t;
   const float sin2_t = std::max(0.0f, omc_t * (2.0f - omc_t));
   const float sin_t = std::sqrt(sin2_t);
@@ -117,10 +118,9 @@ LightSample sample_solid_angle(const SphereLuminaire& s, const glm::vec3& x, glm
   const float q = k.cos2_max / (cos_t + k.sin_max * cos_l);
   const float cos_a = std::min(1.0f, ratio * sin_t + cos_t * cos_l);
   const float sin_a = ratio * q;
-  const auto [cos_phi, sin_phi] = turn(u.y);
   glm::vec3 t, b;
   orthonormal_basis(axis, t, b);
-  const glm::vec3 e = t * cos_phi + b * sin_phi;  // towards the point, across the axis
+  const glm::vec3 e = t * d.cos_phi + b * d.sin_phi;  // towards the point, across the axis
   LightSample out;
   // Unit to float rounding (cos_a^2 + sin_a^2, cos_t^2 + sin_t^2 = 1): no normalization.
   out.normal = axis * cos_a + e * sin_a;
