@@ -73,7 +73,7 @@ constexpr int kShareFittedExtreme = 2 * 3;
 constexpr int kShareFittedPerScene = kShareFittedModerate + kShareFittedExtreme;
 constexpr int kShareFigure10Films = 2 * 3 * 21;
 constexpr int kShareFigure10Point = 40;
-constexpr int kShareSunroom = 3 * 21 + 30;
+constexpr int kShareSunroom = 3 * 3 * 21 + 30;  // sun+union vs union at 4, 1 and 16 sun rays; points
 constexpr int kShareZeroEmission = 3 * 21;
 constexpr int kShareOnALuminaire = 30;
 constexpr int kShareVariance = 2 * 3;
@@ -808,6 +808,12 @@ TEST(SunPlusUnion, AgreesWithUnionAndTheSunInsideTheUnionWithPerLight) {
   const dl::Film u = pooled(scene, estimator(EstimatorMode::Union), 4 * kSpp, 1);
   const dl::Film s = pooled(scene, estimator(EstimatorMode::SunPlusUnion), 4 * kSpp, 2);
   agree.films("sun+union vs union", s, u);
+  // The sun's rays: one, stratified with the jitter, and a set of 16 (the default is 4).
+  for (const int rays : {1, 16}) {
+    EstimatorOptions o = estimator(EstimatorMode::SunPlusUnion);
+    o.sun_rays = rays;
+    agree.films("sun+union with " + std::to_string(rays) + " sun rays vs union", pooled(scene, o, 4 * kSpp, 3), u);
+  }
 
   // Floor points in the sunlit stripe (z ~ -0.66 ... -0.61) and one in the shade beside it.
   dl::Material floor{"floor", vec3(0.55f, 0.45f, 0.35f), vec3(0.0f), 0.0f};

@@ -68,6 +68,11 @@ dl::EstimatorOptions options(EstimatorMode mode, AlphaStrategy alpha, bool mis, 
   return o;
 }
 
+dl::EstimatorOptions sun_rays(dl::EstimatorOptions o, int n) {
+  o.sun_rays = n;
+  return o;
+}
+
 struct Moments {
   double mean = 0, variance = 0;  // of luminance per estimate
   double se(int n) const { return std::sqrt(variance / n); }
@@ -92,11 +97,12 @@ const dl::EstimatorOptions kWithMis[] = {
     options(EstimatorMode::Union, AlphaStrategy::Estimate, true),
     options(EstimatorMode::Union, AlphaStrategy::Uniform, true, 2),
     options(EstimatorMode::SunPlusUnion, AlphaStrategy::Tree, true),
-    options(EstimatorMode::SunPlusUnion, AlphaStrategy::Power, true, 3)};
+    options(EstimatorMode::SunPlusUnion, AlphaStrategy::Power, true, 3),
+    sun_rays(options(EstimatorMode::SunPlusUnion, AlphaStrategy::Tree, true), 1)};
 
 std::string label(const dl::EstimatorOptions& o) {
   return std::string(dl::to_string(o.mode)) + "/" + std::string(dl::to_string(o.alpha)) + "/k" +
-         std::to_string(o.shadow_rays);
+         std::to_string(o.shadow_rays) + "/sun" + std::to_string(o.sun_rays);
 }
 
 // The glossy room with every density, and the Lambertian Cornell box of two luminaires.

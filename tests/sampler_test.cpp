@@ -304,6 +304,68 @@ TEST(Sampler, PairedFallsBackToGet2d) {
   EXPECT_EQ(c.get2d_with_first(), d.get2d_paired());
 }
 
+// get2d_set: n points per sample of one dimension. A pixel's 2^m samples of 2^s points each are
+// together a (0, m + s, 2)-net and each sample's 2^s a (0, s, 2)-net, whatever came before the
+// dimension; the dimension after it is a net of its own again. Any n and spp: uniform.
+TEST(Sobol, SetIsOneNetOverThePixelAndANetPerSample) {
+  Sampler s(SamplerType::Sobol, 31);
+  for (const int m : {0, 2, 4, 6})
+    for (const int sets : {1, 2, 3}) {  // the log2 of the points per sample
+      const int n = 1 << sets, spp = 1 << m;
+      for (std::uint64_t pixel : {0ull, 7ull, 123456789ull}) {
+        std::vector<glm::vec2> all, after;
+        for (int i = 0; i < spp; ++i) {
+          s.start_pixel_sample(pixel, static_cast<std::uint32_t>(i));
+          s.get2d();  // the jitter
+          s.get1d();
+          std::vector<glm::vec2> u(static_cast<std::size_t>(n));
+          s.get2d_set(u);
+          EXPECT_TRUE(is_net(u, sets, 0)) << n << " points, sample " << i << ", pixel " << pixel;
+          all.insert(all.end(), u.begin(), u.end());
+          after.push_back(s.get2d());
+        }
+        EXPECT_TRUE(is_net(all, m + sets, 0)) << spp << " x " << n << ", pixel " << pixel;
+        EXPECT_TRUE(is_net(after, m, 0)) << "the next dimension, " << spp << " samples, pixel " << pixel;
+      }
+    }
+}
+
+TEST(Sampler, SetIsUniformAtAnyCountAndDeterministic) {
+  for (SamplerType type : {SamplerType::Independent, SamplerType::Sobol}) {
+    Sampler s(type, 5);
+    constexpr int kPixels = 400, kSpp = 5, kSet = 3;  // neither a power of two
+    double sum_x = 0, sum_y = 0, sum_xy = 0;
+    int below = 0, count = 0;
+    for (int q = 0; q < kPixels; ++q)
+      for (int i = 0; i < kSpp; ++i) {
+        s.start_pixel_sample(static_cast<std::uint64_t>(q), static_cast<std::uint32_t>(i));
+        glm::vec2 u[kSet];
+        s.get2d_set(u);
+        for (const glm::vec2& v : u) {
+          ASSERT_TRUE(v.x >= 0.0f && v.x < 1.0f && v.y >= 0.0f && v.y < 1.0f);
+          sum_x += double(v.x);
+          sum_y += double(v.y);
+          sum_xy += double(v.x) * double(v.y);
+          below += v.x < 0.3f ? 1 : 0;
+          ++count;
+        }
+      }
+    // 6000 points: the means' standard error is 0.0037, the fraction's 0.0059.
+    EXPECT_NEAR(sum_x / count, 0.5, 0.02) << dl::to_string(type);
+    EXPECT_NEAR(sum_y / count, 0.5, 0.02) << dl::to_string(type);
+    EXPECT_NEAR(sum_xy / count, 0.25, 0.02) << dl::to_string(type);
+    EXPECT_NEAR(double(below) / count, 0.3, 0.03) << dl::to_string(type);
+    Sampler a(type, 5), b(type, 5);
+    a.start_pixel_sample(9, 2);
+    b.start_pixel_sample(9, 2);
+    glm::vec2 ua[4], ub[4];
+    a.get2d_set(ua);
+    b.get2d_set(ub);
+    for (int j = 0; j < 4; ++j) EXPECT_EQ(ua[j], ub[j]);
+    EXPECT_EQ(a.get2d(), b.get2d()) << "the set is one dimension";
+  }
+}
+
 TEST(Sampler, NamesParseAndUnknownOnesAreRefused) {
   EXPECT_EQ(dl::parse_sampler_type("sobol"), SamplerType::Sobol);
   EXPECT_EQ(dl::parse_sampler_type("independent"), SamplerType::Independent);

@@ -7,6 +7,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <string>
 
 namespace dl {
 
@@ -71,6 +72,9 @@ DirectLighting::DirectLighting(const Scene& scene, EstimatorOptions options)
       sun_(find_sun(scene.lights())) {
   options_.mode = resolve_mode(options_.mode, scene.lights(), options_.alpha);
   options_.shadow_rays = std::max(1, options_.shadow_rays);
+  if (options_.sun_rays < 1 || options_.sun_rays > kMaxSunRays)
+    throw Error("sun rays " + std::to_string(options_.sun_rays) + " is outside [1, " +
+                std::to_string(kMaxSunRays) + "]");
   options_.alpha_floor = std::clamp(options_.alpha_floor, 1e-6f, 1.0f);
   LightSamplerOptions& s = sampler_options_;
   s.strategy = options_.alpha;
@@ -156,7 +160,7 @@ glm::vec3 DirectLighting::bsdf_samples(const LightSampleContext& ctx, Sampler& s
     if (Le == glm::vec3(0.0f) || !(light_pdf > 0.0f)) continue;
     float light = kf * light_pdf;
     if (options_.mode == EstimatorMode::SunPlusUnion && i == static_cast<std::size_t>(sun_))
-      light = light_pdf;
+      light = static_cast<float>(options_.sun_rays) * light_pdf;
     else if (options_.mode != EstimatorMode::PerLight)
       light *= sampler_->pmf(ctx, i);
     sum += b.f * Le * (cos_theta / b.pdf * power_heuristic(kf * b.pdf, light) / kf);
@@ -199,10 +203,19 @@ glm::vec3 DirectLighting::generate(const ShadingPoint& sp, Sampler& sampler, std
     // 2D stratification matters more to a highlight), nor for area luminaires elsewhere: they
     // lost 1.2-2.5x at 8 and 24 spp (Sobol's dimensions 2 and 3 are not a (0, m, 2)-net for
     // most m) for 0.44-0.96x at 64.
-    const glm::vec2 u = glossy_point ? sampler.get2d() : sampler.get2d_with_first();
     const auto sun = static_cast<std::size_t>(sun_);
-    if (lights.can_contribute(sun, sp.point, sp.normal) && shadow_ray(sun, ctx, u, 1.0f, q, mis ? 1.0f : 0.0f))
-      emit(q);
+    const int n = options_.sun_rays;
+    const bool contributes = lights.can_contribute(sun, sp.point, sp.normal);
+    const auto sun_ray = [&](glm::vec2 u, float count) {
+      if (contributes && shadow_ray(sun, ctx, u, 1.0f / count, q, mis ? count : 0.0f)) emit(q);
+    };
+    if (n == 1) {
+      sun_ray(glossy_point ? sampler.get2d() : sampler.get2d_with_first(), 1.0f);
+    } else {
+      glm::vec2 u[kMaxSunRays];
+      sampler.get2d_set(std::span<glm::vec2>(u, static_cast<std::size_t>(n)));
+      for (int j = 0; j < n; ++j) sun_ray(u[j], static_cast<float>(n));
+    }
   }
 
   // Eq. 7 and 8: K luminaires from the sampler, each with a point of its own density, weighed

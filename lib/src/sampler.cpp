@@ -181,6 +181,20 @@ glm::vec2 Sampler::get2d_paired() {
   return sobol01(first_index_, dimension_seed());
 }
 
+// The shuffled index is the pixel's block of the sequence; times n, in 32 bits: for n = 2^s the
+// block's top s bits drop and it stays an aligned block, else it stays a run of consecutive
+// points modulo 2^32 (each point uniform either way: the scramble).
+void Sampler::get2d_set(std::span<glm::vec2> out) {
+  if (type_ == SamplerType::Independent) {
+    for (glm::vec2& u : out) u = rng_.uniform2();
+    return;
+  }
+  const std::uint64_t h = dimension_seed();
+  const auto n = static_cast<std::uint32_t>(out.size());
+  const std::uint32_t first = shuffle(reversed_index_, static_cast<std::uint32_t>(h)) * n;
+  for (std::uint32_t j = 0; j < n; ++j) out[j] = sobol01(first + j, h);
+}
+
 glm::vec3 Sampler::get3d() {
   if (type_ == SamplerType::Independent) {
     const float x = rng_.uniform();

@@ -192,6 +192,8 @@ def test_repo_scene_renders(repo_renders, scene, ext):
         assert image.meta["dl:alpha"] == "tree"
         assert image.meta["dl:sampler"] == "sobol"  # the default
         assert image.meta["dl:shadowRays"] == 1
+        # The sun's rays, recorded where there is a sun (sun+union) and only there.
+        assert image.meta.get("dl:sunRays") == (4 if has_sun else None)
         assert isinstance(image.meta["dl:frame"], (int, float))
         assert image.meta["dl:renderTimeSeconds"] >= 0.0
     else:
@@ -449,6 +451,11 @@ ERROR_CASES = [
                names=["--tree-leaf-size", "eight"]),
     _flag_case("tree-leaf-size-without-tree", "--alpha", "estimate", "--tree-leaf-size", "4",
                names=["--tree-leaf-size", "--alpha tree", "estimate"]),
+    _flag_case("sun-rays-zero", "--sun-rays", "0", names=["--sun-rays", "0"]),
+    _flag_case("sun-rays-too-large", "--sun-rays", "65", names=["--sun-rays", "65"]),
+    _flag_case("sun-rays-not-a-number", "--sun-rays", "four", names=["--sun-rays", "four"]),
+    _flag_case("sun-rays-without-sun-mode", "--mode", "per-light", "--sun-rays", "8",
+               names=["--sun-rays", "sun+union", "per-light"]),
     ErrorCase("tree-without-luminaires", 2, lambda s, f, d: _no_luminaires(s, f, d)),
     ErrorCase("no-output-flag", 2, lambda s, f, d: ([s, "--spp", 1], None, ["--output"])),
     ErrorCase("no-scene", 2, lambda s, f, d: (["-o", f / "out.exr"], f / "out.exr", ["scene"])),

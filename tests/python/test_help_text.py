@@ -16,7 +16,7 @@ DLRENDER_VALUES = {
     "scene": "FILE", "--output": "FILE", "--spp": "INT", "--seed": "UINT64", "--threads": "INT",
     "--frame": "FLOAT", "--frames": "RANGE", "--fps": "FLOAT", "--resolution": "WxH",
     "--mode": "NAME", "--alpha": "NAME", "--sampler": "NAME", "--tree-leaf-size": "INT",
-    "--shadow-rays": "INT", "--triangle-sampling": "NAME", "--sphere-sampling": "NAME",
+    "--shadow-rays": "INT", "--sun-rays": "INT", "--triangle-sampling": "NAME", "--sphere-sampling": "NAME",
     "--exposure": "FLOAT", "--ocio-config": "FILE", "--display": "NAME", "--view": "NAME",
     "--variance-out": "FILE", "--reference-data": "FILE", "--reference-pixels": "INT",
     "--reference-samples": "INT", "--stats-json": "FILE",

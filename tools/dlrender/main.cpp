@@ -69,6 +69,7 @@ int run(int argc, char** argv) {
   std::string fps_text = "24", resolution_text, exposure_text = "0";
   std::string triangle_sampling = "auto", sphere_sampling = "solid-angle";
   std::string sampler = "sobol", mode = "auto", alpha = "tree", shadow_rays_text = "1", tree_leaf_size_text = "1";
+  std::string sun_rays_text = "4";
   std::string variance_out, stats_json, ocio_config, display, view;
   std::string reference_out, reference_pixels_text = "4096", reference_samples_text = "64";
   bool no_guard = false, mis = false, quiet = false, half = false, skip_existing = false, no_emitted = false;
@@ -126,6 +127,11 @@ int run(int argc, char** argv) {
   app.add_flag("--no-emitted", no_emitted,
                "Leave out luminaires seen directly: reflected direct light only (what alpha changes)");
   app.add_option("--shadow-rays", shadow_rays_text, "Shadow rays per viewing ray, 1 to 1024")
+      ->capture_default_str()
+      ->type_name("INT");
+  app.add_option("--sun-rays", sun_rays_text,
+                 "sun+union: the sun's shadow rays per viewing ray, 1 to 64, their points one stratified "
+                 "set (1: its point stratified with the pixel jitter)")
       ->capture_default_str()
       ->type_name("INT");
   app.add_option("--triangle-sampling", triangle_sampling,
@@ -252,6 +258,10 @@ int run(int argc, char** argv) {
   estimator.mis = mis;
   options.emitted = !no_emitted;
   estimator.shadow_rays = parse_number("--shadow-rays", shadow_rays_text, 1, 1024);
+  estimator.sun_rays = parse_number("--sun-rays", sun_rays_text, 1, dl::kMaxSunRays);
+  if (app.count("--sun-rays") && estimator.mode != dl::EstimatorMode::Auto &&
+      estimator.mode != dl::EstimatorMode::SunPlusUnion)
+    fail("--sun-rays: only with --mode sun+union or auto (--mode is " + mode + ")", 2);
 
   std::optional<glm::ivec2> resolution;
   if (app.count("--resolution")) {

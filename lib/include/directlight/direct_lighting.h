@@ -55,6 +55,8 @@ DL_API std::string_view to_string(EstimatorMode m);
 DL_API EstimatorMode resolve_mode(EstimatorMode m, const LightSet& lights,
                                   AlphaStrategy alpha = AlphaStrategy::Tree);
 
+inline constexpr int kMaxSunRays = 64;
+
 struct DL_API EstimatorOptions {
   EstimatorMode mode = EstimatorMode::Auto;
   SamplingOptions densities;  // the point on a luminaire (luminaire.h; dlrender's defaults)
@@ -64,6 +66,10 @@ struct DL_API EstimatorOptions {
   bool false_zero_guard = true;
   float alpha_floor = 0.1f;  // the share of probability spread uniformly, in (0, 1]
   int shadow_rays = 1;       // K >= 1: union samples per estimate (per-light: rays per luminaire)
+  // sun+union: the sun's rays per estimate, S in [1, kMaxSunRays], each weighed 1 / S, their
+  // points one stratified set (Sampler::get2d_set). S = 1 stratifies its point with the pixel
+  // jitter instead (Sampler::get2d_with_first).
+  int sun_rays = 4;
   AlphaModel model;          // the parameters of `fitted` (load_alpha_model reads dlfit's file)
   int tree_leaf_size = 1;    // `tree`: luminaires per cluster, in [1, 64] (1: measured best)
   // Multiple importance sampling (Veach 1995): beside each light sample one sample of the Bsdf,
@@ -79,7 +85,7 @@ struct DL_API EstimatorOptions {
 // once, each with its own Sampler.
 class DL_API DirectLighting {
  public:
-  // Throws dl::Error for options out of range (a tree leaf size outside [1, 64]).
+  // Throws dl::Error for options out of range (a tree leaf size or sun_rays outside [1, 64]).
   // Builds the light sampler, in parallel over the caller's TBB task arena (create_light_sampler).
   DirectLighting(const Scene& scene, EstimatorOptions options);
 

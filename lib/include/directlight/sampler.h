@@ -26,6 +26,7 @@
 #include <glm/glm.hpp>
 
 #include <cstdint>
+#include <span>
 #include <string_view>
 
 namespace dl {
@@ -65,6 +66,14 @@ class DL_API Sampler {
   glm::vec2 get2d_paired_first();
   glm::vec2 get2d_paired();
   glm::vec3 get3d();  // in [0, 1)^3
+  // The next 2D dimension as a set of out.size() points per sample, for a luminaire sampled
+  // several times per estimate (the sun's rays, sun+union): sobol takes points k n + j, j < n, of
+  // one Owen-scrambled 2D Sobol dimension for the pixel's sample k (shuffled), so that a pixel's
+  // spp x n points are consecutive points of the sequence (for powers of two an aligned block,
+  // a (0, m, 2)-net) and each sample's n are an aligned block of them (a net of their own when
+  // n is a power of two).
+  // independent: out.size() x get2d()'s numbers.
+  void get2d_set(std::span<glm::vec2> out);
 
  private:
   std::uint64_t dimension_seed();
