@@ -2,10 +2,10 @@
 // The numbers of a render's samples, dimension by dimension. A pixel's sample k starts with
 // start_pixel_sample(pixel, k); then every get1d()/get2d()/get3d() is the next dimension, in the
 // order the renderer asks: the pixel jitter (2D), then the estimator's (direct_lighting.h: the
-// sun's point (2D); for each shadow ray of the union, the luminaire choice and the point on it
-// together (3D); per-light, each luminaire's points in order (2D each); then, with MIS at a glossy
-// point, each BSDF sample's direction (2D each)). At a Lambertian point the sun's point is
-// get2d_with_first(): stratified together with the jitter. Per-light from 32 spp, the jitter is
+// sun's points (one get2d_set() of its rays); for each shadow ray of the union, the luminaire
+// choice and the point on it together (3D); per-light, each luminaire's points in order (2D
+// each); then, with MIS at a glossy point, each BSDF sample's direction (2D each)). A lone sun
+// ray's point is 2D, at a Lambertian point get2d_with_first(): stratified with the jitter. Per-light from 32 spp, the jitter is
 // get2d_paired_first() and each luminaire's point at a Lambertian point get2d_paired(). Both kinds are
 // deterministic in (seed, pixel, k, dimension), so an image does not depend on the thread count.
 //
