@@ -2,6 +2,7 @@
 // the irradiance of a sphere, and the sun; agreement within 4 standard errors of the samples.
 
 #include <directlight/direct_lighting.h>
+#include <directlight/error.h>
 #include <directlight/sampler.h>
 #include <directlight/scene.h>
 
@@ -11,6 +12,7 @@
 
 #include <cmath>
 #include <numbers>
+#include <string>
 #include <vector>
 
 namespace {
@@ -193,6 +195,28 @@ TEST(DirectLighting, SunGivesItsIrradianceTimesCosine) {
       if (diameter == 0.0f) EXPECT_NEAR(e.mean, expected, 1e-4 * expected) << name(type);
       else EXPECT_NEAR(e.mean, expected, 4 * e.standard_error) << name(type);
     }
+  }
+}
+
+// sun_rays outside [1, kMaxSunRays] is refused with a dl::Error that names it.
+TEST(DirectLighting, RefusesSunRaysOutOfRange) {
+  dl::SceneDescription d;
+  d.sun = dl::Sun{glm::vec3(0, 1, 0), glm::vec3(1000.0f), 0.53f};
+  const dl::Scene scene(d);
+  for (int rays : {0, -1, dl::kMaxSunRays + 1}) {
+    dl::EstimatorOptions o;
+    o.sun_rays = rays;
+    try {
+      const dl::DirectLighting direct(scene, o);
+      ADD_FAILURE() << "sun rays " << rays << " accepted";
+    } catch (const dl::Error& e) {
+      EXPECT_NE(std::string(e.what()).find("sun rays " + std::to_string(rays)), std::string::npos) << e.what();
+    }
+  }
+  for (int rays : {1, dl::kMaxSunRays}) {
+    dl::EstimatorOptions o;
+    o.sun_rays = rays;
+    EXPECT_NO_THROW(dl::DirectLighting(scene, o)) << rays;
   }
 }
 

@@ -196,7 +196,10 @@ glm::vec3 DirectLighting::generate(const ShadingPoint& sp, Sampler& sampler, std
 
   // sec. 5: the sun on its own, then the union of the rest.
   if (options_.mode == EstimatorMode::SunPlusUnion && sun_ >= 0) {
-    // At a Lambertian point the sun's point is stratified together with the pixel jitter
+    // The sun's S rays take one stratified set of points (Sampler::get2d_set): a pixel's spp x S
+    // points of one net resolve its penumbrae far better than S paired ones (sunroom, 4 rays:
+    // 0.24x the variance at 64 spp, 0.12x at 16; bench/README.md, "The sun's rays").
+    // A lone ray's point, at a Lambertian point, is stratified together with the pixel jitter
     // (Sampler::get2d_with_first): its penumbrae are edges in both at once. Against get2d
     // (bench/sampler_pairing.md, sunroom): 0.47-0.92x the variance at 8 to 64 spp, but 1.2-1.4x
     // at 4 spp. Not at glossy points, where area luminaires' points lost 1.3x with it (their own

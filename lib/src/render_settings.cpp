@@ -18,7 +18,8 @@ std::vector<std::pair<std::string, SettingValue>> settings(const RenderSettings&
   out.emplace_back("mis", on(e.mis));
   out.emplace_back("emitted", on(r.emitted));
   out.emplace_back("shadowRays", e.shadow_rays);
-  if (resolve_mode(e.mode, lights, e.alpha) == EstimatorMode::SunPlusUnion) out.emplace_back("sunRays", e.sun_rays);
+  if (resolve_mode(e.mode, lights, e.alpha) == EstimatorMode::SunPlusUnion)
+    out.emplace_back("sunRays", e.sun_rays);
   out.emplace_back("triangleSampling", std::string(to_string(e.densities.triangles)));
   out.emplace_back("sphereSampling", std::string(to_string(e.densities.spheres)));
   return out;

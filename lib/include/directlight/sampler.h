@@ -5,9 +5,10 @@
 // sun's points (one get2d_set() of its rays); for each shadow ray of the union, the luminaire
 // choice and the point on it together (3D); per-light, each luminaire's points in order (2D
 // each); then, with MIS at a glossy point, each BSDF sample's direction (2D each)). A lone sun
-// ray's point is 2D, at a Lambertian point get2d_with_first(): stratified with the jitter. Per-light from 32 spp, the jitter is
-// get2d_paired_first() and each luminaire's point at a Lambertian point get2d_paired(). Both kinds are
-// deterministic in (seed, pixel, k, dimension), so an image does not depend on the thread count.
+// ray's point is 2D, at a Lambertian point get2d_with_first(): stratified with the jitter.
+// Per-light from 32 spp, the jitter is get2d_paired_first() and each luminaire's point at a
+// Lambertian point get2d_paired(). Both kinds are deterministic in (seed, pixel, k, dimension),
+// so an image does not depend on the thread count.
 //
 //   independent  every number from PCG32, seeded by (seed, pixel, k): the Rng of rng.h.
 //   sobol        Owen-scrambled Sobol points, padded (Burley 2020, "Practical Hash-based Owen
