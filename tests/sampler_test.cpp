@@ -198,21 +198,29 @@ std::pair<double, double> shadow_edge(Sampler& s, Draw draw) {
   return {mean, var};
 }
 
-// What get2d_with_first is for: the shadow edge's pixel means vary less than with get2d, whose
-// dimensions are paired at random (0.39 of get2d's variance with this seed). Both are unbiased.
-TEST(Sobol, WithFirstLowersTheVarianceOfAShadowEdge) {
+// A pairing of the jitter j and the point u, draw(sampler) -> {j, u}, against get2d's dimensions
+// paired at random, on the shadow edge: both unbiased, the pairing's variance under 0.6 of get2d's.
+template <typename Draw>
+void expect_quieter_shadow_edge(const char* name, Draw draw) {
   Sampler s(SamplerType::Sobol, 8);
   const auto [mean0, var0] = shadow_edge(s, [](Sampler& t) {
     const glm::vec2 j = t.get2d();
     return std::pair(j, t.get2d());
   });
-  const auto [mean1, var1] = shadow_edge(s, [](Sampler& t) {
+  const auto [mean1, var1] = shadow_edge(s, draw);
+  EXPECT_NEAR(mean0, 0.25, 4.0 * std::sqrt(var0 / 4000)) << "get2d";
+  EXPECT_NEAR(mean1, 0.25, 4.0 * std::sqrt(var1 / 4000)) << name;
+  std::printf("  shadow edge at 64 samples: variance %s / get2d = %.3f\n", name, var1 / var0);
+  EXPECT_LT(var1, 0.6 * var0) << name << ": variance " << var1 << " against get2d's " << var0;
+}
+
+// What get2d_with_first is for: the shadow edge's pixel means vary less than with get2d (0.39 of
+// its variance with this seed).
+TEST(Sobol, WithFirstLowersTheVarianceOfAShadowEdge) {
+  expect_quieter_shadow_edge("get2d_with_first", [](Sampler& t) {
     const glm::vec2 j = t.get2d();
     return std::pair(j, t.get2d_with_first());
   });
-  EXPECT_NEAR(mean0, 0.25, 4.0 * std::sqrt(var0 / 4000)) << "get2d";
-  EXPECT_NEAR(mean1, 0.25, 4.0 * std::sqrt(var1 / 4000)) << "get2d_with_first";
-  EXPECT_LT(var1, 0.6 * var0) << "variance " << var1 << " against get2d's " << var0;
 }
 
 // Independent numbers, or a first dimension that is not 2D: get2d_with_first is get2d.
@@ -268,19 +276,10 @@ TEST(Sobol, PairedIsANetOfItsOwnAndStratifiedWithTheJitter) {
 
 // The same for the other pairing: a get2d_paired_first() jitter and a get2d_paired() point.
 TEST(Sobol, PairedLowersTheVarianceOfAShadowEdge) {
-  Sampler s(SamplerType::Sobol, 8);
-  const auto [mean0, var0] = shadow_edge(s, [](Sampler& t) {
-    const glm::vec2 j = t.get2d();
-    return std::pair(j, t.get2d());
-  });
-  const auto [mean1, var1] = shadow_edge(s, [](Sampler& t) {
+  expect_quieter_shadow_edge("get2d_paired", [](Sampler& t) {
     const glm::vec2 j = t.get2d_paired_first();
     return std::pair(j, t.get2d_paired());
   });
-  EXPECT_NEAR(mean0, 0.25, 4.0 * std::sqrt(var0 / 4000)) << "get2d";
-  EXPECT_NEAR(mean1, 0.25, 4.0 * std::sqrt(var1 / 4000)) << "get2d_paired";
-  std::printf("  shadow edge at 64 samples: variance paired / get2d = %.3f\n", var1 / var0);
-  EXPECT_LT(var1, 0.6 * var0) << "variance " << var1 << " against get2d's " << var0;
 }
 
 // Without a get2d_paired_first() first dimension, or with independent numbers: get2d. After

@@ -54,9 +54,11 @@ struct Sampler {
   const SamplingOptions& options;
   const glm::vec3& x;
   glm::vec2 u;
+  const glm::vec4* reach;  // a triangle's auto_reach, to resolve `auto` by; nullptr: no triangle
 
   LightSample operator()(const TriangleLuminaire& t) const {
-    return detail::sample_triangle(t, options.triangles, x, u);
+    const TriangleSampling s = options.triangles;
+    return detail::sample_triangle(t, reach ? detail::resolve_auto(*reach, s, x) : s, x, u);
   }
   LightSample operator()(const SphereLuminaire& s) const {
     return detail::sample_sphere(s, options.spheres, x, u);
@@ -100,15 +102,12 @@ LightSet LightSet::with_densities(SamplingOptions densities) const {
 
 LightSample LightSet::sample(std::size_t i, const glm::vec3& x, const glm::vec3& /*n*/,
                              glm::vec2 u) const {
-  const LuminaireShape& l = (*luminaires_)[i];
-  if (const auto* t = std::get_if<TriangleLuminaire>(&l))
-    return detail::sample_triangle(*t, detail::resolve_auto((*reach_)[i], options_.triangles, x), x, u);
-  return std::visit(Sampler{options_, x, u}, l);
+  return std::visit(Sampler{options_, x, u, &(*reach_)[i]}, (*luminaires_)[i]);
 }
 
 LightSample LightSet::sample_for_estimate(std::size_t i, const glm::vec3& x, glm::vec2 u) const {
   const SamplingOptions cheap{TriangleSampling::Area, SphereSampling::Visible};
-  return std::visit(Sampler{cheap, x, u}, (*luminaires_)[i]);
+  return std::visit(Sampler{cheap, x, u, nullptr}, (*luminaires_)[i]);  // area: nothing to resolve
 }
 
 float LightSet::pdf(std::size_t i, const glm::vec3& x, const glm::vec3& /*n*/,
