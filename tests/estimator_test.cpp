@@ -41,10 +41,12 @@
 #include <cstdlib>
 #include <filesystem>
 #include <fstream>
+#include <optional>
 #include <ostream>
 #include <span>
 #include <sstream>
 #include <string>
+#include <variant>
 #include <vector>
 
 namespace {
@@ -1236,9 +1238,25 @@ TEST(EstimatorVariance, FourShadowRaysBeatOneAndEstimatedAlphaBeatsUniform) {
 
 // --- The estimate in two steps (DirectLighting::shadow_rays, what the batched render loop uses)
 
+// Whether p lies on the area luminaire l, to within 1e-3 of the scene's unit (a shadow ray's end
+// is the sampled point pushed off the surface by a few ulps).
+bool ends_on(const dl::LuminaireShape& l, const vec3& p) {
+  constexpr float eps = 1e-3f;
+  if (const auto* s = std::get_if<dl::SphereLuminaire>(&l))
+    return std::abs(glm::length(p - s->center) - s->radius) < eps;
+  const auto& t = std::get<dl::TriangleLuminaire>(l);
+  const vec3 d = p - t.p0;
+  if (std::abs(glm::dot(d, t.normal)) > eps) return false;
+  // Barycentric coordinates of p's projection on the plane.
+  const float e11 = glm::dot(t.e1, t.e1), e12 = glm::dot(t.e1, t.e2), e22 = glm::dot(t.e2, t.e2);
+  const float d1 = glm::dot(d, t.e1), d2 = glm::dot(d, t.e2), det = e11 * e22 - e12 * e12;
+  const float b1 = (e22 * d1 - e12 * d2) / det, b2 = (e11 * d2 - e12 * d1) / det;
+  return b1 > -eps && b2 > -eps && b1 + b2 < 1.0f + eps;
+}
+
 // The shadow rays' values, summed where nothing blocks them, are the estimate itself, float for
 // float, and the samplers are left at the same dimension: in every mode, with K = 1 and 3, on
-// scenes with and without a sun and with spheres.
+// scenes with and without a sun and with spheres. Each ray names the luminaire it aims at.
 TEST(ShadowRays, AreTheEstimateInTwoSteps) {
   for (const char* file : {"cornell2.json", "spheres.json", "sunroom.json"}) {
     const dl::Scene scene(paper_scene(file, {6, 5}));
@@ -1265,8 +1283,20 @@ TEST(ShadowRays, AreTheEstimateInTwoSteps) {
           std::uint64_t traced = 0;
           const vec3 resolved = direct.shadow_rays(sp, b, queries, traced);
           vec3 two(0.0f);
-          for (const dl::ShadowRay& q : queries)
-            if (!scene.occluded(q.ray)) two += q.value;
+          for (const dl::ShadowRay& q : queries) {
+            if (scene.occluded(q.ray)) continue;
+            two += q.value;
+            // Each ray names its luminaire: the sun's runs to infinity, another's ends on the
+            // luminaire it names.
+            ASSERT_LT(q.light, scene.lights().size());
+            const dl::LuminaireShape& named = scene.lights()[q.light];
+            if (std::holds_alternative<dl::SunLuminaire>(named)) {
+              EXPECT_TRUE(std::isinf(q.ray.tmax));
+            } else {
+              EXPECT_TRUE(ends_on(named, q.ray.origin + q.ray.direction))
+                  << file << ", " << label(direct.options()) << ", light " << q.light;
+            }
+          }
           two += resolved;
           ASSERT_EQ(one, two) << file << ", " << label(direct.options()) << ", mis " << mis
                               << ", point " << p;

@@ -108,6 +108,7 @@ bool DirectLighting::shadow_ray(std::size_t i, const LightSampleContext& ctx, gl
   out.ray = std::isinf(s.distance) ? Scene::spawn(ctx.p, ctx.n, s.wi)
                                    : Scene::spawn_to(ctx.p, ctx.n, s.point, s.normal);
   out.value = value * weight;
+  out.light = static_cast<std::uint32_t>(i);
   return true;
 }
 

@@ -22,13 +22,23 @@ using detail::Progress;
 using detail::shading_point;
 
 // Samples traced together: their camera rays in one call to Embree's stream API, then all the
-// shadow rays their estimates ask for in another. Every buffer is kept from batch to batch, so
-// the render loop allocates nothing once the first batches have sized them.
+// shadow rays their estimates ask for in another, grouped by luminaire and traced as a coherent
+// stream (Embree then gathers them into packets): the rays of one batch to one luminaire leave
+// a few neighbouring pixels for the same target. One thread, against the same rays in the
+// estimates' order and incoherent: cornell32 0.82x the time, sunroom 0.89x, cornell2 0.93x,
+// spheres 0.94x (bench/README.md); the images are the same to the bit. Every buffer is kept from
+// batch to batch, so the render loop allocates nothing once the first batches have sized them.
 class Batch {
  public:
   static constexpr std::size_t kBatch = 64;
+  // Luminaires are grouped by index >> shift into at most kGroups groups (a counting sort): one
+  // group per luminaire up to kGroups, else runs of neighbouring indices (a scene's order keeps
+  // a mesh light's triangles together).
+  static constexpr std::size_t kGroups = 64;
 
-  Batch(SamplerType type, std::uint64_t seed) : samplers_(kBatch, Sampler(type, seed)) {
+  Batch(SamplerType type, std::uint64_t seed, std::size_t lights)
+      : samplers_(kBatch, Sampler(type, seed)) {
+    while (lights > 1 && ((lights - 1) >> shift_) >= kGroups) ++shift_;
     x.reserve(kBatch);
     camera_rays.reserve(kBatch);
   }
@@ -63,18 +73,17 @@ class Batch {
                                         queries_, traced);
       owners_.resize(queries_.size(), static_cast<std::uint32_t>(j));
     }
-    shadow_.resize(queries_.size());
-    for (std::size_t q = 0; q < queries_.size(); ++q) shadow_[q] = queries_[q].ray;
+    group_rays();
     if (blocked_size_ < queries_.size()) {
       blocked_size_ = std::max(queries_.size(), 2 * blocked_size_);
       blocked_ = std::make_unique<bool[]>(blocked_size_);
     }
     const std::span<bool> blocked(blocked_.get(), queries_.size());
-    scene.occluded(shadow_, blocked);
+    scene.occluded(shadow_, blocked, true);
     // Each sample's shadow rays in their order, as DirectLighting::estimate adds them.
     radiance.assign(n, glm::vec3(0.0f));
     for (std::size_t q = 0; q < queries_.size(); ++q)
-      if (!blocked[q]) radiance[owners_[q]] += queries_[q].value;
+      if (!blocked[slot_[q]]) radiance[owners_[q]] += queries_[q].value;
     for (std::size_t j = 0; j < n; ++j) radiance[j] += resolved_[j];
     return queries_.size() + traced;
   }
@@ -84,12 +93,29 @@ class Batch {
   std::vector<glm::vec3> radiance;
 
  private:
+  // shadow_: the queries' rays grouped by luminaire; slot_[q]: where query q's ray is in it.
+  void group_rays() {
+    const std::size_t m = queries_.size();
+    std::size_t start[kGroups + 1] = {};
+    for (const ShadowRay& q : queries_) ++start[(q.light >> shift_) + 1];
+    for (std::size_t g = 1; g <= kGroups; ++g) start[g] += start[g - 1];
+    shadow_.resize(m);
+    slot_.resize(m);
+    for (std::size_t q = 0; q < m; ++q) {
+      const std::size_t at = start[queries_[q].light >> shift_]++;
+      slot_[q] = static_cast<std::uint32_t>(at);
+      shadow_[at] = queries_[q].ray;
+    }
+  }
+
   std::vector<Sampler> samplers_;
+  unsigned shift_ = 0;
   std::vector<std::optional<SurfaceHit>> hits_;
   std::vector<glm::vec3> resolved_;  // per sample: what needs no shadow ray (emission, MIS)
   std::vector<ShadowRay> queries_;
   std::vector<std::uint32_t> owners_;
   std::vector<Ray> shadow_;
+  std::vector<std::uint32_t> slot_;
   std::unique_ptr<bool[]> blocked_;
   std::size_t blocked_size_ = 0;
 };
@@ -123,7 +149,7 @@ Film render(const Scene& scene, const RenderOptions& options, RenderStats* stats
 
   parallel_range(options.threads, h, 1, [&](int y0, int y1) {
     std::uint64_t& rays = shadow_rays.local();
-    Batch batch(options.sampler, options.seed);
+    Batch batch(options.sampler, options.seed, direct.lights().size());
     std::vector<glm::dvec3> sum(w), sum2(w);
     for (int y = y0; y != y1; ++y) {
       std::fill(sum.begin(), sum.end(), glm::dvec3(0.0));

@@ -37,6 +37,7 @@ struct DL_API ShadingPoint {
 struct DL_API ShadowRay {
   Ray ray;
   glm::vec3 value{0.0f};
+  std::uint32_t light = 0;  // the luminaire it is traced to (its index in the LightSet)
 };
 
 // `auto` (resolve_mode) is `sun+union` when the scene has a sun; else, with the default `tree`
