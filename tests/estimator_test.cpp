@@ -41,6 +41,7 @@
 #include <cstdlib>
 #include <filesystem>
 #include <fstream>
+#include <memory>
 #include <optional>
 #include <ostream>
 #include <span>
@@ -1309,6 +1310,76 @@ TEST(ShadowRays, AreTheEstimateInTwoSteps) {
         }
         EXPECT_GT(nonzero, 0) << file << ", " << label(direct.options());
       }
+  }
+}
+
+// Many points at once (the render loop's call) are each point's own estimate in two steps: per
+// point, its rays in the same order with the same values and luminaires, the same returned
+// value, and its sampler left at the same dimension. Over 70 points (a chunk of 64 and a rest),
+// Lambertian and glossy ones mixed, on scenes of triangles, spheres and a sun, in every mode.
+TEST(ShadowRays, OfManyPointsAreEachPointsOwn) {
+  for (const char* file : {"cornell2.json", "spheres.json", "sunroom.json"}) {
+    const dl::Scene scene(paper_scene(file, {8, 6}));
+    const auto where = surface_points(scene, 3);
+    ASSERT_GE(where.size(), 70u);
+    dl::Material glossy_material;
+    glossy_material.specular = glm::vec3(0.3f);
+    glossy_material.exponent = 20.0f;
+    std::vector<std::unique_ptr<dltest::PhongPoint>> phong;
+    std::vector<dl::ShadingPoint> points;
+    for (std::size_t p = 0; p < 70; ++p) {
+      if (p % 3 == 0) {  // no Bsdf: Lambertian of albedo 1
+        points.push_back(dl::ShadingPoint{where[p].first, where[p].second, where[p].second, nullptr});
+        continue;
+      }
+      dl::Material m;
+      if (p % 3 == 2) m = glossy_material;
+      phong.push_back(std::make_unique<dltest::PhongPoint>(where[p].first, where[p].second, where[p].second, m));
+      points.push_back(*phong.back());
+    }
+    for (EstimatorMode mode : {EstimatorMode::PerLight, EstimatorMode::Union, EstimatorMode::SunPlusUnion})
+      for (int k : {1, 3})
+        for (bool mis : {false, true}) {
+          dl::EstimatorOptions options = estimator(mode, AlphaStrategy::Tree, true, k);
+          options.mis = mis;
+          const dl::DirectLighting direct(scene, options);
+          std::vector<dl::Sampler> batch(points.size(), dl::Sampler(dl::SamplerType::Sobol, 9));
+          std::vector<dl::Sampler*> samplers;
+          for (std::size_t p = 0; p < points.size(); ++p) {
+            batch[p].start_pixel_sample(p, 2);
+            samplers.push_back(&batch[p]);
+          }
+          std::vector<dl::ShadowRay> all;
+          std::vector<std::uint32_t> owners;
+          std::vector<vec3> resolved(points.size(), vec3(0.0f));
+          std::uint64_t traced_all = 0, traced_one = 0;
+          direct.shadow_rays(points, samplers, all, owners, resolved, traced_all);
+          ASSERT_EQ(all.size(), owners.size());
+          std::size_t rays = 0;
+          for (std::size_t p = 0; p < points.size(); ++p) {
+            dl::Sampler one(dl::SamplerType::Sobol, 9);
+            one.start_pixel_sample(p, 2);
+            std::vector<dl::ShadowRay> own;
+            const vec3 value = direct.shadow_rays(points[p], one, own, traced_one);
+            std::vector<const dl::ShadowRay*> mine;
+            for (std::size_t q = 0; q < all.size(); ++q)
+              if (owners[q] == p) mine.push_back(&all[q]);
+            ASSERT_EQ(mine.size(), own.size()) << file << ", " << label(direct.options()) << ", point " << p;
+            for (std::size_t q = 0; q < own.size(); ++q) {
+              EXPECT_EQ(mine[q]->value, own[q].value) << file << ", point " << p << ", ray " << q;
+              EXPECT_EQ(mine[q]->light, own[q].light);
+              EXPECT_EQ(mine[q]->ray.origin, own[q].ray.origin);
+              EXPECT_EQ(mine[q]->ray.direction, own[q].ray.direction);
+              EXPECT_EQ(mine[q]->ray.tmax, own[q].ray.tmax);
+            }
+            EXPECT_EQ(resolved[p], value) << file << ", " << label(direct.options()) << ", point " << p;
+            EXPECT_EQ(batch[p].get1d(), one.get1d()) << "point " << p << " drew other numbers";
+            rays += own.size();
+          }
+          EXPECT_EQ(rays, all.size());
+          EXPECT_EQ(traced_all, traced_one);
+          EXPECT_GT(rays, 0u) << file << ", " << label(direct.options());
+        }
   }
 }
 

@@ -21,6 +21,7 @@
 #include <gtest/gtest.h>
 
 #include <algorithm>
+#include <bit>
 #include <cmath>
 #include <cstdint>
 #include <cstdio>
@@ -1639,6 +1640,65 @@ TEST(ConcentricDisc, LowersTheErrorOfASmoothIntegrand) {
   };
   const double polar = mse(false), concentric = mse(true);
   EXPECT_LT(concentric, 0.5 * polar) << "concentric " << concentric << " against polar " << polar;
+}
+
+// --- Lanes: four samples at once are the scalar samples to the bit
+
+// The same float, sign of zero and all.
+::testing::AssertionResult same_bits(float a, float b) {
+  if (std::bit_cast<std::uint32_t>(a) == std::bit_cast<std::uint32_t>(b)) return ::testing::AssertionSuccess();
+  return ::testing::AssertionFailure() << a << " against " << b;
+}
+::testing::AssertionResult same_sample(const dl::LightSample& a, const dl::LightSample& b) {
+  const float fa[] = {a.point.x, a.point.y, a.point.z, a.normal.x, a.normal.y, a.normal.z, a.wi.x, a.wi.y,
+                      a.wi.z, a.distance, a.Le.x, a.Le.y, a.Le.z, a.pdf};
+  const float fb[] = {b.point.x, b.point.y, b.point.z, b.normal.x, b.normal.y, b.normal.z, b.wi.x, b.wi.y,
+                      b.wi.z, b.distance, b.Le.x, b.Le.y, b.Le.z, b.pdf};
+  for (std::size_t k = 0; k < std::size(fa); ++k)
+    if (!same_bits(fa[k], fb[k])) return ::testing::AssertionFailure() << "field " << k << ": " << fa[k] << " against " << fb[k];
+  if (a.is_delta != b.is_delta) return ::testing::AssertionFailure() << "is_delta";
+  return ::testing::AssertionSuccess();
+}
+
+// Spheres of radii 1e-3 to 10, points from on the sphere (and inside: the area fallback, per
+// lane) to 1e4 radii away, numbers at the square's corners and edges as well as inside, every
+// kind of emission.
+TEST(SphereLanes, AreTheScalarSamplesToTheBit) {
+  dl::Rng rng(2026, 12);
+  const float distances[] = {0.5f, 1.0f, 1.00001f, 1.001f, 1.5f, 3.0f, 40.0f, 1e4f};
+  const glm::vec2 corners[] = {{0, 0}, {0.5f, 0.5f}, {0.9999999f, 0.9999999f}, {0, 0.9999999f}, {0.25f, 0.75f}};
+  int compared = 0, fallbacks = 0;
+  for (int trial = 0; trial < 3000; ++trial) {
+    dl::SphereLuminaire s{};
+    s.center = vec3(rng.uniform2(), rng.uniform()) * 10.0f - 5.0f;
+    s.radius = std::pow(10.0f, -3.0f + 4.0f * rng.uniform());
+    s.emission.radiance = vec3(1.0f, 2.0f, 0.5f);
+    s.emission.exponent = trial % 3 == 1 ? 4.0f : 0.0f;
+    s.emission.two_sided = trial % 5 == 2;
+    glm::vec3 x[4];
+    glm::vec2 u[4];
+    for (int k = 0; k < 4; ++k) {
+      const glm::vec2 a = rng.uniform2();
+      const float z = 1.0f - 2.0f * a.x, r = std::sqrt(std::max(0.0f, 1.0f - z * z));
+      const vec3 dir(r * std::cos(6.2831853f * a.y), r * std::sin(6.2831853f * a.y), z);
+      const float d = trial % 2 ? distances[(trial / 2 + k) % std::size(distances)]
+                                : std::pow(10.0f, 4.0f * rng.uniform());
+      x[k] = s.center + dir * (s.radius * d);
+      u[k] = trial % 7 == 0 ? corners[(trial + k) % std::size(corners)] : rng.uniform2();
+    }
+    dl::LightSample lanes[4];
+    dl::detail::sample_solid_angle4(s, x, u, lanes);
+    for (int k = 0; k < 4; ++k) {
+      const dl::LightSample one = dl::detail::sample_sphere(s, dl::SphereSampling::SolidAngle, x[k], u[k]);
+      ASSERT_TRUE(same_sample(lanes[k], one)) << "trial " << trial << ", lane " << k << ", radius "
+                                              << s.radius << ", distance " << glm::length(x[k] - s.center);
+      ++compared;
+      fallbacks += dl::detail::effective_sampling(s, dl::SphereSampling::SolidAngle, x[k]) ==
+                   dl::SphereSampling::Area;
+    }
+  }
+  EXPECT_EQ(compared, 12000);
+  EXPECT_GT(fallbacks, 100) << "the inside lanes were not exercised";
 }
 
 }  // namespace

@@ -2,6 +2,7 @@
 #include <directlight/error.h>
 
 #include "light_estimates.h"
+#include "sphere_sampling.h"
 #include "sampling_math.h"
 #include "strategy_names.h"
 
@@ -97,7 +98,11 @@ LightSampleContext DirectLighting::context(const ShadingPoint& sp) {
 
 bool DirectLighting::shadow_ray(std::size_t i, const LightSampleContext& ctx, glm::vec2 u,
                                 float weight, ShadowRay& out, float strategy) const {
-  const LightSample s = lights_->sample(i, ctx.p, ctx.n, u);
+  return shadow_ray(i, ctx, lights_->sample(i, ctx.p, ctx.n, u), weight, out, strategy);
+}
+
+bool DirectLighting::shadow_ray(std::size_t i, const LightSampleContext& ctx, const LightSample& s,
+                                float weight, ShadowRay& out, float strategy) const {
   const glm::vec3 value = detail::unoccluded(s, ctx);
   if (value == glm::vec3(0.0f)) return false;
   if (strategy > 0.0f && !s.is_delta) {
@@ -255,6 +260,70 @@ glm::vec3 DirectLighting::generate(const ShadingPoint& sp, Sampler& sampler, std
 glm::vec3 DirectLighting::shadow_rays(const ShadingPoint& sp, Sampler& sampler,
                                       std::vector<ShadowRay>& out, std::uint64_t& traced) const {
   return generate(sp, sampler, traced, [&](const ShadowRay& q) { out.push_back(q); });
+}
+
+void DirectLighting::shadow_rays(std::span<const ShadingPoint> points, std::span<Sampler* const> samplers,
+                                 std::vector<ShadowRay>& out, std::vector<std::uint32_t>& owners,
+                                 std::span<glm::vec3> resolved, std::uint64_t& traced) const {
+  const LightSet& lights = *lights_;
+  const bool per_light = options_.mode == EstimatorMode::PerLight && options_.shadow_rays == 1;
+  constexpr std::size_t kChunk = 64;
+  LightSampleContext ctx[kChunk];
+  std::uint32_t simple[kChunk];  // per-light's Lambertian points: evaluated luminaire by luminaire
+  for (std::size_t j0 = 0; j0 < points.size(); j0 += kChunk) {
+    const std::size_t m = std::min(kChunk, points.size() - j0);
+    std::size_t n = 0;
+    for (std::size_t j = j0; j < j0 + m; ++j) {
+      ctx[j - j0] = context(points[j]);
+      if (per_light && !glossy(ctx[j - j0])) {
+        simple[n++] = static_cast<std::uint32_t>(j);
+        continue;
+      }
+      resolved[j] += generate(points[j], *samplers[j], traced, [&](const ShadowRay& q) {
+        out.push_back(q);
+        owners.push_back(static_cast<std::uint32_t>(j));
+      });
+    }
+    // Eq. 6 as generate() evaluates it at these points, luminaire by luminaire: each point draws
+    // its luminaires' numbers in the same order, and a sphere's solid-angle samples are taken
+    // four points at a time in SIMD lanes (the same samples to the bit).
+    ShadowRay q;
+    const auto finish = [&](std::size_t i, std::uint32_t j, const LightSample& s) {
+      if (shadow_ray(i, ctx[j - j0], s, 1.0f, q, 0.0f)) {
+        out.push_back(q);
+        owners.push_back(j);
+      }
+    };
+    constexpr int kLanes = 4;  // sample_solid_angle4's
+    for (std::size_t i = 0; i < lights.size(); ++i) {
+      const auto* sphere = std::get_if<SphereLuminaire>(&lights[i]);
+      const bool lanes = sphere && lights.options().spheres == SphereSampling::SolidAngle;
+      glm::vec3 x[kLanes];
+      glm::vec2 u[kLanes];
+      std::uint32_t at[kLanes];
+      int pending = 0;
+      for (std::size_t k = 0; k < n; ++k) {
+        const std::uint32_t j = simple[k];
+        const LightSampleContext& c = ctx[j - j0];
+        const glm::vec2 uj = samplers[j]->get2d_paired();  // drawn even when skipped
+        if (!lights.can_contribute(i, c.p, c.n)) continue;
+        if (!lanes) {
+          finish(i, j, lights.sample(i, c.p, c.n, uj));
+          continue;
+        }
+        x[pending] = c.p;
+        u[pending] = uj;
+        at[pending++] = j;
+        if (pending == kLanes) {
+          LightSample s[kLanes];
+          detail::sample_solid_angle4(*sphere, x, u, s);
+          for (int l = 0; l < kLanes; ++l) finish(i, at[l], s[l]);
+          pending = 0;
+        }
+      }
+      for (int l = 0; l < pending; ++l) finish(i, at[l], lights.sample(i, x[l], ctx[at[l] - j0].n, u[l]));
+    }
+  }
 }
 
 glm::vec3 DirectLighting::estimate(const ShadingPoint& sp, Sampler& sampler,

@@ -28,6 +28,7 @@
 #include <directlight/visibility_grid.h>
 
 #include "light_estimates.h"
+#include "lanes.h"
 #include "light_tree.h"
 #include "sampling_math.h"
 
@@ -49,7 +50,6 @@
 #include <tbb/task_arena.h>
 
 #if defined(__SSE__)
-#include <immintrin.h>
 #endif
 
 namespace dl::detail {
@@ -91,31 +91,6 @@ struct Node {
   std::uint16_t count;       // leaf: number of luminaires; 0 for interior nodes
   std::uint16_t two_sided;   // 1 if some luminaire emits from both sides
 };
-
-// Four lanes of floats (GCC/Clang vector extensions: the arithmetic and comparisons are lane-wise;
-// a comparison gives a mask of -1/0 lanes).
-using f4 = float __attribute__((vector_size(16)));
-using m4 = std::int32_t __attribute__((vector_size(16)));
-using v2d = double __attribute__((vector_size(16)));
-constexpr int kWidth = 4;
-
-inline f4 sqrt4(f4 x) {
-#if defined(__SSE__)
-  return _mm_sqrt_ps(x);
-#else
-  return f4{std::sqrt(x[0]), std::sqrt(x[1]), std::sqrt(x[2]), std::sqrt(x[3])};
-#endif
-}
-// a > b ? a : b (b where either is NaN), as one instruction: GCC does not always see it.
-inline f4 max4(f4 a, f4 b) { return _mm_max_ps(a, b); }
-// |x| as x without its sign bit (x < 0 ? -x : x is five SSE2 instructions).
-inline f4 abs4(f4 x) { return f4(m4(x) & 0x7fffffff); }
-// The lanes of a comparison's mask as bits, lane 0 the lowest.
-inline int lanes_set(m4 mask) { return _mm_movemask_ps(_mm_castsi128_ps(__m128i(mask))); }
-inline int lanes_set(v2d a, v2d b) {  // two lanes of doubles each: a's are bits 0-1, b's 2-3
-  const auto bits = [](v2d m) { return _mm_movemask_pd(m); };
-  return bits(a) | bits(b) << 2;
-}
 
 // A node of the 4-wide tree: the bounds of up to four children (Node's fields, one lane each),
 // read by one SIMD evaluation. An empty lane has child kNoChild.
@@ -414,8 +389,8 @@ class TreeSampler final : public LightSampler {
     // The point, its normal and the normal's absolute value, splat once for every level.
     f4 px, py, pz, nx, ny, nz, abs_nx, abs_ny, abs_nz;
     explicit Shading(const LightSampleContext& ctx)
-        : px(splat(ctx.p.x)), py(splat(ctx.p.y)), pz(splat(ctx.p.z)), nx(splat(ctx.n.x)),
-          ny(splat(ctx.n.y)), nz(splat(ctx.n.z)), abs_nx(abs4(nx)), abs_ny(abs4(ny)), abs_nz(abs4(nz)) {
+        : px(splat4(ctx.p.x)), py(splat4(ctx.p.y)), pz(splat4(ctx.p.z)), nx(splat4(ctx.n.x)),
+          ny(splat4(ctx.n.y)), nz(splat4(ctx.n.z)), abs_nx(abs4(nx)), abs_ny(abs4(ny)), abs_nz(abs4(nz)) {
       const std::optional<ReflectionBound> b = ctx.bsdf ? ctx.bsdf->bound() : std::nullopt;
       if (!b) return;
       diffuse = b->diffuse;
@@ -434,7 +409,6 @@ class TreeSampler final : public LightSampler {
     }
   };
 
-  static f4 splat(float x) { return f4{x, x, x, x}; }
   // Whether the tree is larger than a core's share of the cache (where prefetching pays).
   bool beyond_cache() const { return wide_.size() * sizeof(WideNode) > (std::size_t(256) << 10); }
   static void prefetch(const WideNode& node) {
@@ -454,12 +428,12 @@ class TreeSampler final : public LightSampler {
     m4 impossible = highest < -1e-5f * (abs4(dx) + abs4(dy) + abs4(dz) + node.radius);
     // x inside the child's bounding sphere: no angle bounds (the lobe's peak, over r^2).
     const m4 inside = d2 <= r2;
-    const f4 near = lanes_set(inside) ? node.intensity * (sh.diffuse + sh.specular) / max4(d2, r2) : splat(0.0f);
+    const f4 near = lanes_set(inside) ? node.intensity * (sh.diffuse + sh.specular) / max4(d2, r2) : splat4(0.0f);
     // Angles as (cos, sin) pairs, each side taken from d (d2 = |d|^2) and scaled by 1 / |d| at
     // the end: the square roots then wait only for d2 and one dot product each, not for
     // 1 / |d| (a square root and a division before them). theta_b bounds the child seen from x.
     const f4 inv_distance = 1.0f / sqrt4(d2);  // inf in an inside lane at the centre: unused
-    const f4 zero = splat(0.0f);
+    const f4 zero = splat4(0.0f);
     const f4 sin_b = node.radius * inv_distance, cos_b = sqrt4(max4(d2 - r2, zero)) * inv_distance;
     // Emitter: the smallest angle between a normal of the cone and a direction from the child to
     // x, theta' = max(0, theta_w - theta_o - theta_b).
@@ -469,25 +443,25 @@ class TreeSampler final : public LightSampler {
     const f4 cos_x = cos_w * node.cos_spread + sin_w * node.sin_spread;
     const f4 sin_x = sin_w * node.cos_spread - cos_w * node.sin_spread;
     const m4 bent = (cos_w < node.cos_spread) & (cos_x < cos_b);
-    const f4 cos_e = bent ? cos_x * cos_b + sin_x * sin_b : splat(1.0f);
+    const f4 cos_e = bent ? cos_x * cos_b + sin_x * sin_b : splat4(1.0f);
     impossible |= ~inside & bent & (cos_e < -1e-4f);  // every normal faces away from x
-    f4 falloff = max4(cos_e, splat(0.0f));
+    f4 falloff = max4(cos_e, splat4(0.0f));
     if (node.any_exponent)
       for (int k = 0; k < node.width; ++k)
         if (node.exponent[k] != 0.0f) falloff[k] = std::pow(falloff[k], node.exponent[k] + 1.0f);
     // Receiver cosine at the most favourable direction of the child.
     const f4 nd = sh.nx * dx + sh.ny * dy + sh.nz * dz;
     const f4 cos_i = nd * inv_distance, sin_i = sqrt4(max4(d2 - nd * nd, zero)) * inv_distance;
-    const f4 receive = cos_i < cos_b ? max4(cos_i * cos_b + sin_i * sin_b, splat(0.0f)) : splat(1.0f);
-    f4 lobe = splat(sh.diffuse);
+    const f4 receive = cos_i < cos_b ? max4(cos_i * cos_b + sin_i * sin_b, splat4(0.0f)) : splat4(1.0f);
+    f4 lobe = splat4(sh.diffuse);
     if (sh.specular > 0.0f)
       for (int k = 0; k < node.width; ++k)
         lobe[k] = sh.bound(glm::vec3(dx[k], dy[k], dz[k]) * inv_distance[k], cos_b[k], sin_b[k]);
     f4 value = inside ? near : node.intensity * falloff * receive * lobe * (inv_distance * inv_distance);
     // Overflow or 0/0 (a child of no extent at x) weighs as much as anything can.
     constexpr float kMax = std::numeric_limits<float>::max();
-    value = max4(_mm_min_ps(value, splat(kMax)), splat(0.0f));  // _mm_min_ps: kMax for NaN
-    return impossible ? splat(-1.0f) : value;
+    value = max4(_mm_min_ps(value, splat4(kMax)), splat4(0.0f));  // _mm_min_ps: kMax for NaN
+    return impossible ? splat4(-1.0f) : value;
   }
   static float bounded(float v) {
     return std::isfinite(v) ? std::max(v, 0.0f) : std::numeric_limits<float>::max();
@@ -513,7 +487,7 @@ class TreeSampler final : public LightSampler {
     const m4 used = m4{0, 1, 2, 3} < width;
     const m4 possible = possible_lanes(importances, width);
     const int count = kBits[lanes_set(possible)];
-    const f4 one = splat(1.0f), zero = splat(0.0f);
+    const f4 one = splat4(1.0f), zero = splat4(0.0f);
     if (count == 0) return {used ? one : zero, float(width)};
     // Scaled by 1/16, so that four lanes of up to FLT_MAX (bounded importances) sum finitely.
     const f4 v = possible ? importances * 0.0625f : zero;
@@ -524,7 +498,7 @@ class TreeSampler final : public LightSampler {
   }
   // {a0, a0 + a1, a0 + a1 + a2, a0 + a1 + a2 + a3}.
   static f4 prefix_sum(f4 a) {
-    const f4 zero = splat(0.0f);
+    const f4 zero = splat4(0.0f);
     a += __builtin_shufflevector(zero, a, 0, 4, 5, 6);
     return a + __builtin_shufflevector(zero, a, 0, 1, 4, 5);
   }
@@ -536,14 +510,14 @@ class TreeSampler final : public LightSampler {
     double p_sun = 0;
   };
   Top top(const LightSampleContext& ctx, const Shading& sh, const float* f) const {
-    Top t{splat(-1.0f)};
+    Top t{splat4(-1.0f)};
     float tree = -1.0f;  // the tree's importance for the sun's share: its children's sum
     if (!wide_.empty()) {
       t.root = weigh(importance(wide_[0], sh), wide_[0], f);
       const f4 r = t.root;
       const m4 possible = possible_lanes(r, wide_[0].width);
       if (lanes_set(possible)) {
-        const f4 v = possible ? r : splat(0.0f);
+        const f4 v = possible ? r : splat4(0.0f);
         tree = ((v[0] + v[1]) + v[2]) + v[3];
       }
       t.tree_can_contribute = tree >= 0;

@@ -65,14 +65,21 @@ class Batch {
     scene.intersect(camera_rays, hits_, true);
     queries_.clear();
     owners_.clear();
+    points_.clear();
+    point_samplers_.clear();
+    point_owners_.clear();
     for (std::size_t j = 0; j < n; ++j) {
       if (!hits_[j]) continue;
       const glm::vec3 dir = camera_rays[j].direction;
       if (emitted) resolved_[j] += scene.emitted(*hits_[j], dir);
-      resolved_[j] += direct.shadow_rays(shading_point(*hits_[j], dir, *hits_[j]->bsdf), samplers_[j],
-                                        queries_, traced);
-      owners_.resize(queries_.size(), static_cast<std::uint32_t>(j));
+      points_.push_back(shading_point(*hits_[j], dir, *hits_[j]->bsdf));
+      point_samplers_.push_back(&samplers_[j]);
+      point_owners_.push_back(static_cast<std::uint32_t>(j));
     }
+    point_resolved_.assign(points_.size(), glm::vec3(0.0f));
+    direct.shadow_rays(points_, point_samplers_, queries_, owners_, point_resolved_, traced);
+    for (std::uint32_t& o : owners_) o = point_owners_[o];  // a point's index to its sample's
+    for (std::size_t k = 0; k < points_.size(); ++k) resolved_[point_owners_[k]] += point_resolved_[k];
     group_rays();
     if (blocked_size_ < queries_.size()) {
       blocked_size_ = std::max(queries_.size(), 2 * blocked_size_);
@@ -112,6 +119,10 @@ class Batch {
   unsigned shift_ = 0;
   std::vector<std::optional<SurfaceHit>> hits_;
   std::vector<glm::vec3> resolved_;  // per sample: what needs no shadow ray (emission, MIS)
+  std::vector<ShadingPoint> points_;  // the hits' shading points, and per point its sample's
+  std::vector<Sampler*> point_samplers_;  // sampler, index and resolved part
+  std::vector<std::uint32_t> point_owners_;
+  std::vector<glm::vec3> point_resolved_;
   std::vector<ShadowRay> queries_;
   std::vector<std::uint32_t> owners_;
   std::vector<Ray> shadow_;

@@ -52,16 +52,18 @@ inline float atan2_nonnegative(float y, float x) {
 }
 
 // sin and cos of t in [0, pi/2] in float: sin within 1.4e-7 relative (odd, so tiny angles keep
-// their digits), cos within 1.2e-7 absolute; fits as for atan2_nonnegative.
-inline void sincos_quadrant(float t, float& sin_t, float& cos_t) {
-  const float s = t * t;
-  float p = -2.3889928257858628e-08f;
+// their digits), cos within 1.2e-7 absolute; fits as for atan2_nonnegative. T: float, or lanes
+// of floats (lanes.h), each the same float.
+template <typename T>
+inline void sincos_quadrant(T t, T& sin_t, T& cos_t) {
+  const T s = t * t;
+  T p = T{} - 2.3889928257858628e-08f;  // T{}: 0 in every lane
   p = p * s + 2.7525313726073364e-06f;
   p = p * s - 0.0001984086266020313f;
   p = p * s + 0.008333330973982811f;
   p = p * s - 0.1666666716337204f;
   sin_t = (p * s + 1.0f) * t;
-  float q = 1.9907957504727847e-09f;
+  T q = T{} + 1.9907957504727847e-09f;
   q = q * s - 2.75247032277548e-07f;
   q = q * s + 2.4801040126476437e-05f;
   q = q * s - 0.0013888884568586946f;

@@ -8,6 +8,7 @@
 
 #include "sphere_sampling.h"
 
+#include "lanes.h"
 #include "sampling_math.h"
 
 #include <algorithm>
@@ -134,7 +135,82 @@ LightSample sample_solid_angle(const SphereLuminaire& s, const glm::vec3& x, glm
   return out;
 }
 
+// concentric_disc, four points at once (the same floats).
+struct DiscPoint4 {
+  f4 r2, cos_phi, sin_phi;
+};
+DiscPoint4 concentric_disc4(f4 ux, f4 uy) {
+  const f4 a = 2.0f * ux - 1.0f, b = 2.0f * uy - 1.0f;
+  const m4 wide = abs4(a) > abs4(b);
+  const f4 r = wide ? a : b;
+  const f4 ratio = r != 0.0f ? (wide ? b : a) / r : splat4(0.0f);
+  f4 sn, cs;
+  sincos_quadrant(0.25f * kPi * ratio, sn, cs);
+  const f4 sign = r < 0.0f ? splat4(-1.0f) : splat4(1.0f);
+  return {r * r, sign * (wide ? cs : sn), sign * (wide ? sn : cs)};
+}
+
 }  // namespace
+
+void sample_solid_angle4(const SphereLuminaire& s, const glm::vec3 (&x)[4], const glm::vec2 (&u)[4],
+                         LightSample (&out)[4]) {
+  // sample_solid_angle line by line, a lane per point.
+  const V4 c{splat4(s.center.x), splat4(s.center.y), splat4(s.center.z)};
+  const V4 xs{f4{x[0].x, x[1].x, x[2].x, x[3].x}, f4{x[0].y, x[1].y, x[2].y, x[3].y},
+              f4{x[0].z, x[1].z, x[2].z, x[3].z}};
+  const V4 to_x = xs - c;
+  const f4 D2 = dot(to_x, to_x);
+  // Cone
+  const f4 inv_D2 = 1.0f / D2;
+  const f4 D = sqrt4(D2);
+  const f4 inv_D = D * inv_D2;
+  const f4 sin_max = s.radius * inv_D;
+  const f4 cos2_max = (D - s.radius) * (D + s.radius) * inv_D2;
+  const f4 one_minus_cos = sin_max * sin_max / (1.0f + sqrt4(cos2_max));
+  const float inv_r = 1.0f / s.radius;
+  const V4 axis = to_x * inv_D;
+  const DiscPoint4 d = concentric_disc4(f4{u[0].x, u[1].x, u[2].x, u[3].x},
+                                        f4{u[0].y, u[1].y, u[2].y, u[3].y});
+  const f4 omc_t = d.r2 * one_minus_cos;
+  const f4 cos_t = 1.0f - omc_t;
+  const f4 sin2_t = std_max4(splat4(0.0f), omc_t * (2.0f - omc_t));
+  const f4 sin_t = sqrt4(sin2_t);
+  const f4 inv_sin_max = D * inv_r;
+  const f4 ratio = std_min4(splat4(1.0f), sin_t * inv_sin_max);
+  const f4 ratio2 = std_min4(splat4(1.0f), sin2_t * (inv_sin_max * inv_sin_max));
+  const f4 cos_l = sqrt4(1.0f - ratio2);
+  const f4 q = cos2_max / (cos_t + sin_max * cos_l);
+  const f4 cos_a = std_min4(splat4(1.0f), ratio * sin_t + cos_t * cos_l);
+  const f4 sin_a = ratio * q;
+  // orthonormal_basis(axis, t, b)
+  const f4 sign = f4(m4(splat4(1.0f)) | (m4(axis.z) & std::int32_t(0x80000000)));  // copysign
+  const f4 a = -1.0f / (sign + axis.z);
+  const f4 cb = axis.x * axis.y * a;
+  const V4 t{1.0f + sign * axis.x * axis.x * a, sign * cb, -sign * axis.x};
+  const V4 b{cb, sign + axis.y * axis.y * a, -axis.y};
+  const V4 e = t * d.cos_phi + b * d.sin_phi;
+  const V4 normal = axis * cos_a + e * sin_a;
+  const V4 point = c + splat4(s.radius) * normal;
+  const V4 wi = e * sin_t - axis * cos_t;
+  const f4 distance = D * q;
+  const f4 pdf = 1.0f / (2.0f * kPi * one_minus_cos);
+  const bool plain = !s.emission.two_sided && s.emission.exponent == 0.0f;
+  for (int k = 0; k < kWidth; ++k) {
+    if (inside(s, D2[k])) {  // no cone: the scalar code's area fallback
+      out[k] = sample_sphere(s, SphereSampling::SolidAngle, x[k], u[k]);
+      continue;
+    }
+    LightSample& o = out[k];
+    o = LightSample{};
+    o.normal = {normal.x[k], normal.y[k], normal.z[k]};
+    o.point = {point.x[k], point.y[k], point.z[k]};
+    o.wi = {wi.x[k], wi.y[k], wi.z[k]};
+    o.distance = distance[k];
+    o.Le = plain ? (cos_l[k] <= 0.0f ? glm::vec3(0.0f) : s.emission.radiance)
+                 : emitted_radiance(s.emission, cos_l[k]);
+    o.pdf = pdf[k];
+  }
+}
 
 SphereSampling effective_sampling(const SphereLuminaire& s, SphereSampling strategy,
                                   const glm::vec3& x) {

@@ -11,6 +11,10 @@ SphereSampling effective_sampling(const SphereLuminaire& s, SphereSampling strat
 
 LightSample sample_sphere(const SphereLuminaire& s, SphereSampling strategy, const glm::vec3& x,
                           glm::vec2 u);
+// sample_sphere(s, SolidAngle, x[k], u[k]) for four points at once, in SIMD lanes: the same
+// samples to the bit (tests: SphereLanes).
+void sample_solid_angle4(const SphereLuminaire& s, const glm::vec3 (&x)[4], const glm::vec2 (&u)[4],
+                         LightSample (&out)[4]);
 // The density of the first sphere point hit along wi (0 if wi misses).
 float pdf_sphere(const SphereLuminaire& s, SphereSampling strategy, const glm::vec3& x,
                  const glm::vec3& wi);

@@ -104,6 +104,15 @@ class DL_API DirectLighting {
   glm::vec3 shadow_rays(const ShadingPoint& sp, Sampler& sampler, std::vector<ShadowRay>& out,
                         std::uint64_t& traced) const;
 
+  // The estimates of many points at once: for each j, what shadow_rays(points[j], *samplers[j],
+  // ...) does, its rays appended to `out` with j beside each in `owners`, its returned value
+  // added to resolved[j]. The same numbers, rays and values as point by point; the rays' order
+  // differs (per-light's Lambertian points are evaluated luminaire by luminaire, spheres four
+  // points at a time in SIMD lanes). Never throws but for out of memory.
+  void shadow_rays(std::span<const ShadingPoint> points, std::span<Sampler* const> samplers,
+                   std::vector<ShadowRay>& out, std::vector<std::uint32_t>& owners,
+                   std::span<glm::vec3> resolved, std::uint64_t& traced) const;
+
   // The union's selection probabilities at sp, one per luminaire (the sun's is 0 in sun+union):
   // the light sampler's pmf of each, summing to 1, or all 0 if it chooses none.
   void alphas(const ShadingPoint& sp, std::span<float> out) const;
@@ -131,6 +140,9 @@ class DL_API DirectLighting {
   // (its number of samples times the choice's probability; 0: no MIS weight); false if it
   // carries nothing (no ray is needed).
   bool shadow_ray(std::size_t i, const LightSampleContext& ctx, glm::vec2 u, float weight,
+                  ShadowRay& out, float strategy) const;
+  // ... for the sample s of luminaire i, already drawn.
+  bool shadow_ray(std::size_t i, const LightSampleContext& ctx, const LightSample& s, float weight,
                   ShadowRay& out, float strategy) const;
   // The shadow rays of one estimate, each handed to emit(const ShadowRay&); returns the BSDF
   // samples' part.
