@@ -1701,4 +1701,66 @@ TEST(SphereLanes, AreTheScalarSamplesToTheBit) {
   EXPECT_GT(fallbacks, 100) << "the inside lanes were not exercised";
 }
 
+// Triangles of edges 1e-4 to 10, points from on the triangle's plane and next to a vertex (the
+// double view, the area fallback) to 1e3 edges away, in front and behind, each lane with its own
+// density, every kind of emission.
+TEST(TriangleLanes, AreTheScalarSamplesToTheBit) {
+  dl::Rng rng(2026, 13);
+  const dl::TriangleSampling kinds[] = {dl::TriangleSampling::Spherical, dl::TriangleSampling::Area,
+                                        dl::TriangleSampling::Spherical, dl::TriangleSampling::UnitTriangle};
+  int compared = 0, in_double = 0, fallback = 0;
+  for (int trial = 0; trial < 4000; ++trial) {
+    const float size = std::pow(10.0f, -4.0f + 5.0f * rng.uniform());
+    const vec3 p0 = vec3(rng.uniform2(), rng.uniform()) * 4.0f - 2.0f;
+    const vec3 p1 = p0 + (vec3(rng.uniform2(), rng.uniform()) - 0.5f) * size;
+    const vec3 p2 = p0 + (vec3(rng.uniform2(), rng.uniform()) - 0.5f) * size;
+    dl::TriangleLuminaire t{};
+    t.p0 = p0;
+    t.e1 = p1 - p0;
+    t.e2 = p2 - p0;
+    const vec3 c = glm::cross(t.e1, t.e2);
+    if (!(glm::length(c) > 0.0f)) continue;
+    t.normal = glm::normalize(c);
+    t.area = 0.5f * glm::length(c);
+    t.emission.radiance = vec3(3.0f, 1.0f, 2.0f);
+    t.emission.exponent = trial % 3 == 1 ? 2.0f : 0.0f;
+    t.emission.two_sided = trial % 4 == 3;
+    glm::vec3 x[4];
+    glm::vec2 u[4];
+    dl::TriangleSampling kind[4];
+    for (int k = 0; k < 4; ++k) {
+      const vec3 centroid = p0 + (t.e1 + t.e2) / 3.0f;
+      const glm::vec2 a = rng.uniform2();
+      const float z = 1.0f - 2.0f * a.x, r = std::sqrt(std::max(0.0f, 1.0f - z * z));
+      const vec3 dir(r * std::cos(6.2831853f * a.y), r * std::sin(6.2831853f * a.y), z);
+      switch ((trial + k) % 4) {
+        case 0: x[k] = centroid + dir * (size * std::pow(10.0f, 3.0f * rng.uniform())); break;
+        case 1: x[k] = p1 + dir * (size * 1e-4f); break;                     // at a vertex
+        case 2: x[k] = centroid + t.e1 * 0.1f + t.normal * (size * 1e-6f); break;  // on the plane
+        default: x[k] = centroid + t.normal * (size * (0.01f + rng.uniform())); break;
+      }
+      u[k] = rng.uniform2();
+      if (trial % 9 == 0) u[k] = glm::vec2(k == 0 ? 0.0f : 0.9999999f, k == 1 ? 0.0f : 0.5f);
+      kind[k] = kinds[(trial / 4 + k) % 4];
+    }
+    dl::LightSample lanes[4];
+    dl::detail::sample_triangle4(t, kind, x, u, lanes);
+    for (int k = 0; k < 4; ++k) {
+      const dl::LightSample one = dl::detail::sample_triangle(t, kind[k], x[k], u[k]);
+      ASSERT_TRUE(same_sample(lanes[k], one)) << "trial " << trial << ", lane " << k << ", size " << size
+                                              << ", " << to_string(kind[k]);
+      ++compared;
+      if (kind[k] == dl::TriangleSampling::Spherical) {
+        double omega = 0;
+        const auto used = dl::detail::effective_sampling(t, kind[k], x[k], &omega);
+        fallback += used == dl::TriangleSampling::Area;
+        in_double += used == dl::TriangleSampling::Spherical && (omega < 1e-6 || omega > 3.1415);
+      }
+    }
+  }
+  EXPECT_GT(compared, 15000);
+  EXPECT_GT(fallback, 50) << "the area fallback's lanes were not exercised";
+  EXPECT_GT(in_double, 50) << "the double view's lanes were not exercised";
+}
+
 }  // namespace

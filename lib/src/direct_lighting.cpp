@@ -3,6 +3,7 @@
 
 #include "light_estimates.h"
 #include "sphere_sampling.h"
+#include "triangle_sampling.h"
 #include "sampling_math.h"
 #include "strategy_names.h"
 
@@ -274,8 +275,12 @@ void DirectLighting::shadow_rays(std::span<const ShadingPoint> points, std::span
     const std::size_t m = std::min(kChunk, points.size() - j0);
     std::size_t n = 0;
     for (std::size_t j = j0; j < j0 + m; ++j) {
-      ctx[j - j0] = context(points[j]);
-      if (per_light && !glossy(ctx[j - j0])) {
+      LightSampleContext& c = ctx[j - j0];  // context(points[j]), field by field: no copy
+      c.p = points[j].point;
+      c.n = points[j].normal;
+      c.wo = points[j].wo;
+      c.bsdf = points[j].bsdf;
+      if (per_light && !glossy(c)) {
         simple[n++] = static_cast<std::uint32_t>(j);
         continue;
       }
@@ -284,22 +289,29 @@ void DirectLighting::shadow_rays(std::span<const ShadingPoint> points, std::span
         owners.push_back(static_cast<std::uint32_t>(j));
       });
     }
+    if (n == 0) continue;
     // Eq. 6 as generate() evaluates it at these points, luminaire by luminaire: each point draws
-    // its luminaires' numbers in the same order, and a sphere's solid-angle samples are taken
-    // four points at a time in SIMD lanes (the same samples to the bit).
-    ShadowRay q;
+    // its luminaires' numbers in the same order, and a triangle's samples (area, spherical) and
+    // a sphere's solid-angle ones are taken four points at a time in SIMD lanes (the same samples
+    // to the bit).
+    // Each ray is written in its place in `out` (copied there from a local, it was read back
+    // in 16-byte pieces just after being stored field by field: a stall per ray).
     const auto finish = [&](std::size_t i, std::uint32_t j, const LightSample& s) {
-      if (shadow_ray(i, ctx[j - j0], s, 1.0f, q, 0.0f)) {
-        out.push_back(q);
+      if (shadow_ray(i, ctx[j - j0], s, 1.0f, out.emplace_back(), 0.0f))
         owners.push_back(j);
-      }
+      else
+        out.pop_back();
     };
-    constexpr int kLanes = 4;  // sample_solid_angle4's
+    constexpr int kLanes = 4;  // sample_triangle4's and sample_solid_angle4's
     for (std::size_t i = 0; i < lights.size(); ++i) {
+      const auto* triangle = std::get_if<TriangleLuminaire>(&lights[i]);
       const auto* sphere = std::get_if<SphereLuminaire>(&lights[i]);
-      const bool lanes = sphere && lights.options().spheres == SphereSampling::SolidAngle;
+      const bool lanes = triangle || (sphere && lights.options().spheres == SphereSampling::SolidAngle);
+      const TriangleSampling density = lights.options().triangles;
+      const glm::vec4 reach = triangle ? detail::auto_reach(*triangle) : glm::vec4(0.0f);
       glm::vec3 x[kLanes];
       glm::vec2 u[kLanes];
+      TriangleSampling kind[kLanes];
       std::uint32_t at[kLanes];
       int pending = 0;
       for (std::size_t k = 0; k < n; ++k) {
@@ -313,10 +325,14 @@ void DirectLighting::shadow_rays(std::span<const ShadingPoint> points, std::span
         }
         x[pending] = c.p;
         u[pending] = uj;
+        if (triangle) kind[pending] = detail::resolve_auto(reach, density, c.p);
         at[pending++] = j;
         if (pending == kLanes) {
           LightSample s[kLanes];
-          detail::sample_solid_angle4(*sphere, x, u, s);
+          if (triangle)
+            detail::sample_triangle4(*triangle, kind, x, u, s);
+          else
+            detail::sample_solid_angle4(*sphere, x, u, s);
           for (int l = 0; l < kLanes; ++l) finish(i, at[l], s[l]);
           pending = 0;
         }

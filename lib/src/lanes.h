@@ -6,6 +6,8 @@
 // rounds as the scalar operation does (SSE2 is IEEE single precision, and nothing is contracted
 // into an FMA without -mfma), so a lane-wise port of scalar code gives the same floats.
 
+#include <glm/glm.hpp>
+
 #include <immintrin.h>
 
 #include <cmath>
@@ -49,5 +51,15 @@ inline V4 operator-(const V4& a, const V4& b) { return {a.x - b.x, a.y - b.y, a.
 inline V4 operator*(const V4& a, f4 s) { return {a.x * s, a.y * s, a.z * s}; }
 inline V4 operator*(f4 s, const V4& a) { return {s * a.x, s * a.y, s * a.z}; }
 inline f4 dot(const V4& a, const V4& b) { return a.x * b.x + a.y * b.y + a.z * b.z; }
+inline V4 cross(const V4& a, const V4& b) {
+  return {a.y * b.z - b.y * a.z, a.z * b.x - b.z * a.x, a.x * b.y - b.x * a.y};
+}
+inline V4 splat4(const glm::vec3& v) { return {splat4(v.x), splat4(v.y), splat4(v.z)}; }
+// Lane k of each coordinate of v[0..3], and back.
+inline V4 gather4(const glm::vec3 (&v)[4]) {
+  return {f4{v[0].x, v[1].x, v[2].x, v[3].x}, f4{v[0].y, v[1].y, v[2].y, v[3].y},
+          f4{v[0].z, v[1].z, v[2].z, v[3].z}};
+}
+inline glm::vec3 lane(const V4& v, int k) { return {v.x[k], v.y[k], v.z[k]}; }
 
 }  // namespace dl::detail

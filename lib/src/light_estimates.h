@@ -2,7 +2,10 @@
 // What the light samplers share (internal): the paper's per-luminaire estimate at a hashed point,
 // and the guarded alpha table of a set of luminaires.
 
+#include <directlight/bsdf.h>
 #include <directlight/light_sampler.h>
+
+#include "sampling_math.h"
 
 #include <cstdint>
 #include <span>
@@ -10,8 +13,15 @@
 namespace dl::detail {
 
 // Eq. 3 for one sampled point with the visibility left out: f Le cos(theta) / p, with f the
-// context's BRDF (Lambertian of albedo 1 without a material).
-glm::vec3 unoccluded(const LightSample& s, const LightSampleContext& ctx);
+// context's BRDF (Lambertian of albedo 1 without a material). Inline: its vec3 came back from a
+// call through memory, and the caller's reads of it stalled on the stores (perf, cornell2).
+inline glm::vec3 unoccluded(const LightSample& s, const LightSampleContext& ctx) {
+  if (s.pdf <= 0.0f || s.Le == glm::vec3(0.0f)) return glm::vec3(0.0f);
+  const float cos_theta = glm::dot(ctx.n, s.wi);
+  if (cos_theta <= 0.0f) return glm::vec3(0.0f);
+  const glm::vec3 f = ctx.bsdf ? ctx.bsdf->eval(ctx.n, s.wi, ctx.wo) : glm::vec3(1.0f / kPi);
+  return f * s.Le * (cos_theta / s.pdf);
+}
 
 // The alpha weights of `estimate` (or of `center`, if that is the strategy) for the luminaires
 // `members` at ctx, made into probabilities by the false-zero guard (light_sampler.h): out[j] for

@@ -265,14 +265,6 @@ glm::vec2 estimate_u(const glm::vec3& p, std::size_t i) {
 
 namespace detail {
 
-glm::vec3 unoccluded(const LightSample& s, const LightSampleContext& ctx) {
-  if (s.pdf <= 0.0f || s.Le == glm::vec3(0.0f)) return glm::vec3(0.0f);
-  const float cos_theta = glm::dot(ctx.n, s.wi);
-  if (cos_theta <= 0.0f) return glm::vec3(0.0f);
-  const glm::vec3 f = ctx.bsdf ? ctx.bsdf->eval(ctx.n, s.wi, ctx.wo) : glm::vec3(1.0f / kPi);
-  return f * s.Le * (cos_theta / s.pdf);
-}
-
 namespace {
 
 // Eq. 3 at the centre as if it had been drawn by the area density (a disc for spheres).

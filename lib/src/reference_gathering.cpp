@@ -81,7 +81,8 @@ ReferenceData gather_reference(const Scene& scene, const ReferenceOptions& optio
         progress.add(1);
         continue;
       }
-      const ShadingPoint sp = shading_point(*hit, dir, *hit->bsdf);
+      ShadingPoint sp;
+      shading_point(*hit, dir, *hit->bsdf, sp);
       direct.features(sp, f);
       // The tree's terms, and each luminaire's share below its lane: its pmf over the
       // probability of reaching the lane, both unweighted (w = 0).

@@ -70,9 +70,9 @@ class Batch {
     point_owners_.clear();
     for (std::size_t j = 0; j < n; ++j) {
       if (!hits_[j]) continue;
-      const glm::vec3 dir = camera_rays[j].direction;
+      const glm::vec3& dir = camera_rays[j].direction;
       if (emitted) resolved_[j] += scene.emitted(*hits_[j], dir);
-      points_.push_back(shading_point(*hits_[j], dir, *hits_[j]->bsdf));
+      shading_point(*hits_[j], dir, *hits_[j]->bsdf, points_.emplace_back());
       point_samplers_.push_back(&samplers_[j]);
       point_owners_.push_back(static_cast<std::uint32_t>(j));
     }

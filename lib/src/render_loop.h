@@ -22,14 +22,13 @@
 namespace dl::detail {
 
 // The shading point of a camera ray's hit, reflecting by `bsdf`: the normal turned towards the
-// viewer.
-inline ShadingPoint shading_point(const SurfaceHit& hit, const glm::vec3& dir, const Bsdf& bsdf) {
-  ShadingPoint sp;
+// viewer. Written into `sp` field by field (the render loop's are in a vector: a copy from a
+// returned one read it back just after storing it, a stall per sample).
+inline void shading_point(const SurfaceHit& hit, const glm::vec3& dir, const Bsdf& bsdf, ShadingPoint& sp) {
   sp.point = hit.point;
   sp.normal = glm::dot(hit.normal, dir) <= 0.0f ? hit.normal : -hit.normal;
   sp.wo = -dir;
   sp.bsdf = &bsdf;
-  return sp;
 }
 
 // Returns f() run on `threads` threads (0: all cores): TBB's work inside it, a parallel loop or

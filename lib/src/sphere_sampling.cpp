@@ -155,10 +155,8 @@ DiscPoint4 concentric_disc4(f4 ux, f4 uy) {
 void sample_solid_angle4(const SphereLuminaire& s, const glm::vec3 (&x)[4], const glm::vec2 (&u)[4],
                          LightSample (&out)[4]) {
   // sample_solid_angle line by line, a lane per point.
-  const V4 c{splat4(s.center.x), splat4(s.center.y), splat4(s.center.z)};
-  const V4 xs{f4{x[0].x, x[1].x, x[2].x, x[3].x}, f4{x[0].y, x[1].y, x[2].y, x[3].y},
-              f4{x[0].z, x[1].z, x[2].z, x[3].z}};
-  const V4 to_x = xs - c;
+  const V4 c = splat4(s.center);
+  const V4 to_x = gather4(x) - c;
   const f4 D2 = dot(to_x, to_x);
   // Cone
   const f4 inv_D2 = 1.0f / D2;
@@ -202,9 +200,9 @@ void sample_solid_angle4(const SphereLuminaire& s, const glm::vec3 (&x)[4], cons
     }
     LightSample& o = out[k];
     o = LightSample{};
-    o.normal = {normal.x[k], normal.y[k], normal.z[k]};
-    o.point = {point.x[k], point.y[k], point.z[k]};
-    o.wi = {wi.x[k], wi.y[k], wi.z[k]};
+    o.normal = lane(normal, k);
+    o.point = lane(point, k);
+    o.wi = lane(wi, k);
     o.distance = distance[k];
     o.Le = plain ? (cos_l[k] <= 0.0f ? glm::vec3(0.0f) : s.emission.radiance)
                  : emitted_radiance(s.emission, cos_l[k]);

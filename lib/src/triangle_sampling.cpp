@@ -11,6 +11,7 @@
 
 #include "triangle_sampling.h"
 
+#include "lanes.h"
 #include "sampling_math.h"
 
 #include <algorithm>
@@ -214,7 +215,169 @@ TriangleSampling resolve(const TriangleLuminaire& t, TriangleSampling s, const g
   return s == TriangleSampling::Auto ? resolve_auto(auto_reach(t), s, x) : s;
 }
 
+// --- Four points at once: the float paths above, line by line, a lane per point.
+
+// atan2_nonnegative.
+f4 atan2_nonnegative4(f4 y, f4 x) {
+  const f4 ax = abs4(x);
+  const m4 steep = y > ax;
+  const f4 a = steep ? ax / y : (ax > 0.0f ? y / ax : splat4(0.0f));
+  const f4 s = a * a;
+  f4 r = splat4(-0.004781307652592659f);
+  r = r * s + 0.024560321122407913f;
+  r = r * s - 0.059909507632255554f;
+  r = r * s + 0.09943124651908875f;
+  r = r * s - 0.14029568433761597f;
+  r = r * s + 0.1997140645980835f;
+  r = r * s - 0.3333209753036499f;
+  r = (r * s + 0.9999999403953552f) * a;
+  r = steep ? 0.5f * kPi - r : r;
+  return x < 0.0f ? kPi - r : r;
+}
+
+struct View4 {
+  V4 p0, a, b, ab, ac, n;
+  f4 triple, den;
+};
+
+View4 view4(const TriangleLuminaire& t, const V4& x) {
+  View4 v;
+  v.p0 = splat4(t.p0) - x;
+  const V4 e1 = splat4(t.e1), e2 = splat4(t.e2);
+  const V4 p1 = v.p0 + e1, p2 = v.p0 + e2;
+  const f4 l0 = sqrt4(dot(v.p0, v.p0)), l1 = sqrt4(dot(p1, p1)), l2 = sqrt4(dot(p2, p2));
+  const f4 r0 = 1.0f / l0, r1 = 1.0f / l1, r2 = 1.0f / l2;
+  v.a = v.p0 * r0;
+  v.b = p1 * r1;
+  const V4 c = p2 * r2;
+  v.ab = e1 * r1 - v.p0 * (dot(splat4(2.0f) * v.p0 + e1, e1) * (r0 * r1 / (l0 + l1)));
+  v.ac = e2 * r2 - v.p0 * (dot(splat4(2.0f) * v.p0 + e2, e2) * (r0 * r2 / (l0 + l2)));
+  v.n = cross(v.ab, v.ac);
+  v.triple = dot(v.a, v.n);
+  v.den = 1.0f + dot(v.a, v.b) + dot(v.a, c) + dot(v.b, c);
+  return v;
+}
+
+// SolidAngleRange::holds, lane by lane.
+m4 holds4(const SolidAngleRange& range, const View4& v) {
+  const f4 num = abs4(v.triple);
+  return (num > 0.0f) & (num >= float(range.tan_half_lo) * v.den) &
+         (num >= -float(range.tan_half_hi_complement) * v.den);
+}
+
+// sample_spherical<float> and its directional_record, the lanes' results as float vectors.
+struct Directional4 {
+  V4 point, wi;
+  f4 distance, cos_l, pdf;
+};
+Directional4 sample_spherical4(const TriangleLuminaire& t, const V4& x, const View4& v, f4 ux, f4 uy) {
+  const V4 &A = v.a, &B = v.b;
+  const f4 omega = 2.0f * atan2_nonnegative4(abs4(v.triple), v.den);
+  const V4 nab = cross(A, v.ab), nac = cross(A, v.ac);
+  const f4 theta = 0.5f * ux * omega;
+  f4 sin_t, cos_t;
+  sincos_quadrant(theta, sin_t, cos_t);
+  const V4 apb = A + B;
+  const f4 m = sin_t * 0.5f * dot(apb, apb);
+  const f4 d = std_max4(splat4(0.0f), abs4(v.triple) * cos_t - dot(nab, nac) * sin_t);
+  const f4 mm = m * m * dot(nac, nac);
+  const V4 cpa = (2.0f / (d * d + mm)) * ((m * d) * cross(nac, A) - mm * A);
+  const V4 e = cpa - v.ab;
+  const f4 omz = uy * 0.5f * dot(e, e);
+  const V4 perp = e - dot(e, B) * B;
+  const f4 perp2 = dot(perp, perp);
+  const f4 along = 1.0f - omz, across = sqrt4(omz * (2.0f - omz) / perp2);
+  const m4 bent = perp2 > 0.0f;
+  const V4 w{bent ? along * B.x + across * perp.x : B.x, bent ? along * B.y + across * perp.y : B.y,
+             bent ? along * B.z + across * perp.z : B.z};
+  // directional_record
+  const V4 n = splat4(t.normal);
+  const f4 cos_n = dot(w, n);
+  const f4 dist = dot(v.p0, n) / cos_n;
+  Directional4 r;
+  r.point = x + dist * w;
+  r.wi = w;
+  r.distance = abs4(dist);
+  r.cos_l = -dot(n, w);
+  r.pdf = 1.0f / omega;
+  return r;
+}
+
+// sample_area.
+struct Area4 {
+  V4 point, wi;
+  f4 dist2, distance, cos_l;
+};
+Area4 sample_area4(const TriangleLuminaire& t, const V4& x, f4 ux, f4 uy) {
+  const f4 su = sqrt4(ux);
+  Area4 r;
+  r.point = splat4(t.p0) + splat4(t.e1) * (su * (1.0f - uy)) + splat4(t.e2) * (su * uy);
+  const V4 d = r.point - x;
+  r.dist2 = dot(d, d);
+  r.distance = sqrt4(r.dist2);
+  r.wi = {d.x / r.distance, d.y / r.distance, d.z / r.distance};
+  r.cos_l = -dot(splat4(t.normal), r.wi);
+  return r;
+}
+
 }  // namespace
+
+void sample_triangle4(const TriangleLuminaire& t, const TriangleSampling (&s)[4], const glm::vec3 (&x)[4],
+                      const glm::vec2 (&u)[4], LightSample (&out)[4]) {
+  const V4 xs = gather4(x);
+  const f4 ux{u[0].x, u[1].x, u[2].x, u[3].x}, uy{u[0].y, u[1].y, u[2].y, u[3].y};
+  int spherical = 0, area = 0;  // lanes as bits
+  for (int k = 0; k < kWidth; ++k) {
+    spherical |= (s[k] == TriangleSampling::Spherical) << k;
+    area |= (s[k] == TriangleSampling::Area) << k;
+  }
+  int scalar = ~(spherical | area) & 0xf;  // unit-triangle, and the double view's lanes
+  const bool plain = !t.emission.two_sided && t.emission.exponent == 0.0f;
+  // What directional_record and sample_area do once the point is drawn, for lane k (only the
+  // former checks its pdf).
+  const auto record = [&](LightSample& o, const V4& point, const V4& wi, float distance, float cos_l,
+                          float pdf, int k, bool directional) {
+    o.point = lane(point, k);
+    o.wi = lane(wi, k);
+    o.distance = distance;
+    o.normal = cos_l >= 0.0f ? t.normal : -t.normal;
+    o.is_delta = false;
+    o.Le = glm::vec3(0.0f);
+    o.pdf = 0.0f;
+    if (cos_l == 0.0f || (directional && (!(pdf > 0.0f) || !std::isfinite(pdf)))) return;
+    o.Le = plain ? (cos_l <= 0.0f ? glm::vec3(0.0f) : t.emission.radiance) : emitted_radiance(t.emission, cos_l);
+    o.pdf = pdf;
+  };
+  if (spherical) {
+    const View4 v = view4(t, xs);
+    const int in_float = lanes_set(holds4(kFloatView, v));
+    const int directional = lanes_set(holds4(kDirectional, v));
+    scalar |= spherical & ~in_float;
+    area |= spherical & in_float & ~directional;  // sample_triangle's fallback
+    spherical &= in_float & directional;
+    if (spherical) {
+      const Directional4 d = sample_spherical4(t, xs, v, ux, uy);
+      for (int k = 0; k < kWidth; ++k)
+        if (spherical >> k & 1) record(out[k], d.point, d.wi, d.distance[k], d.cos_l[k], d.pdf[k], k, true);
+    }
+  }
+  if (area) {
+    const Area4 a = sample_area4(t, xs, ux, uy);
+    for (int k = 0; k < kWidth; ++k) {
+      if (!(area >> k & 1)) continue;
+      if (!(a.dist2[k] > 0.0f)) {  // x on the luminaire: nothing to carry
+        out[k] = LightSample{};
+        out[k].point = lane(a.point, k);
+        continue;
+      }
+      const float cos_l = a.cos_l[k];
+      record(out[k], a.point, a.wi, a.distance[k], cos_l,
+             cos_l == 0.0f ? 0.0f : a.dist2[k] / (t.area * std::abs(cos_l)), k, false);
+    }
+  }
+  for (int k = 0; k < kWidth; ++k)
+    if (scalar >> k & 1) out[k] = sample_triangle(t, s[k], x[k], u[k]);
+}
 
 glm::vec4 auto_reach(const TriangleLuminaire& t) {
   const glm::vec3 e3 = t.e2 - t.e1;

@@ -32,6 +32,11 @@ inline TriangleSampling resolve_auto(const glm::vec4& reach, TriangleSampling s,
 // `auto` is resolved here (by auto_reach(t)) unless the caller has resolved it.
 LightSample sample_triangle(const TriangleLuminaire& t, TriangleSampling s, const glm::vec3& x,
                             glm::vec2 u);
+// sample_triangle(t, s[k], x[k], u[k]) for four points at once, `auto` resolved by the caller:
+// area and spherical samples in SIMD lanes, the same samples to the bit (tests: TriangleLanes);
+// the lanes that need double, and unit-triangle's, by the scalar code.
+void sample_triangle4(const TriangleLuminaire& t, const TriangleSampling (&s)[4], const glm::vec3 (&x)[4],
+                      const glm::vec2 (&u)[4], LightSample (&out)[4]);
 float pdf_triangle(const TriangleLuminaire& t, TriangleSampling s, const glm::vec3& x,
                    const glm::vec3& wi);
 
