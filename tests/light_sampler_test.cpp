@@ -24,6 +24,7 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
+#include <span>
 #include <string>
 #include <vector>
 
@@ -155,6 +156,41 @@ TEST(LightSampler, PmfsAreADistributionAndSampleReturnsThePmf) {
   }
   const dl::Scene many(many_lights(16, 16, true));  // 512 triangles, 2 spheres and a sun
   check_distribution(many, room_points(100, 5), "many_lights(16)");
+}
+
+// Many points at once (sample_points: the tree's interleaved descents) choose as each point
+// alone does, to the bit: groups of 1 to 9 points (a short last group), glossy and Lambertian
+// points, u at 0 and near 1, every strategy, with and without the sun in the choice.
+TEST(LightSampler, ManyPointsAtOnceChooseAsEachAlone) {
+  const dl::Scene many(many_lights(16, 16, true));
+  const dl::LightSet& lights = many.lights();
+  const dl::Material glossy{"glossy", vec3(0.5f), vec3(0.3f), 20.0f};
+  const dl::PhongBsdf glossy_bsdf(glossy);
+  const auto points = room_points(45, 11);
+  std::vector<dl::LightSampleContext> ctx;
+  std::vector<float> u;
+  dl::Rng rng(7, 1);
+  for (std::size_t k = 0; k < points.size(); ++k) {
+    ctx.push_back(context(points[k].first, points[k].second, k % 3 ? nullptr : &glossy_bsdf));
+    u.push_back(k % 11 == 0 ? 0.0f : k % 11 == 1 ? 0.99999994f : rng.uniform());
+  }
+  for (bool exclude_sun : {false, true})
+    for (AlphaStrategy s : kStrategies) {
+      const auto sampler = dl::create_light_sampler(lights, sampler_options(s, exclude_sun));
+      int chosen = 0;
+      for (std::size_t group = 1; group <= 9; ++group)
+        for (std::size_t j0 = 0; j0 + group <= ctx.size(); j0 += group) {
+          std::vector<dl::SampledLight> out(group, dl::SampledLight{99, -1.0f});
+          sampler->sample_points(std::span(ctx).subspan(j0, group), std::span(u).subspan(j0, group), out);
+          for (std::size_t k = 0; k < group; ++k) {
+            const dl::SampledLight one = sampler->sample(ctx[j0 + k], u[j0 + k]).value_or(dl::SampledLight{});
+            ASSERT_EQ(out[k].index, one.index) << dl::to_string(s) << ", group " << group << ", point " << j0 + k;
+            ASSERT_EQ(out[k].p, one.p) << dl::to_string(s) << ", group " << group << ", point " << j0 + k;
+            chosen += one.p > 0.0f;
+          }
+        }
+      EXPECT_GT(chosen, 100) << dl::to_string(s);
+    }
 }
 
 // --- 2. The tree's false-zero rule -----------------------------------------------------------

@@ -175,6 +175,39 @@ glm::vec3 DirectLighting::bsdf_samples(const LightSampleContext& ctx, Sampler& s
   return sum;
 }
 
+// Every shadow ray is handed to emit(write), write(ShadowRay&) filling one in place and saying
+// whether it carries anything: the emitter gives it its slot (a ray copied into a vector from a
+// local was read back in 16-byte pieces just after being stored field by field, a stall per ray).
+
+template <typename Emit>
+void DirectLighting::sun_rays(const LightSampleContext& ctx, Sampler& sampler, bool glossy_point,
+                              bool mis, Emit&& emit) const {
+  // The sun's S rays take one stratified set of points (Sampler::get2d_set): a pixel's spp x S
+  // points of one net resolve its penumbrae far better than S paired ones (sunroom, 4 rays:
+  // 0.24x the variance at 64 spp, 0.12x at 16; bench/README.md, "The sun's rays").
+  // A lone ray's point, at a Lambertian point, is stratified together with the pixel jitter
+  // (Sampler::get2d_with_first): its penumbrae are edges in both at once. Against get2d
+  // (bench/sampler_pairing.md, sunroom): 0.47-0.92x the variance at 8 to 64 spp, but 1.2-1.4x
+  // at 4 spp. Not at glossy points, where area luminaires' points lost 1.3x with it (their own
+  // 2D stratification matters more to a highlight), nor for area luminaires elsewhere: they
+  // lost 1.2-2.5x at 8 and 24 spp (Sobol's dimensions 2 and 3 are not a (0, m, 2)-net for
+  // most m) for 0.44-0.96x at 64.
+  const auto sun = static_cast<std::size_t>(sun_);
+  const int n = options_.sun_rays;
+  const bool contributes = lights_->can_contribute(sun, ctx.p, ctx.n);
+  const auto sun_ray = [&](glm::vec2 u, float count) {
+    if (contributes)
+      emit([&](ShadowRay& q) { return shadow_ray(sun, ctx, u, 1.0f / count, q, mis ? count : 0.0f); });
+  };
+  if (n == 1) {
+    sun_ray(glossy_point ? sampler.get2d() : sampler.get2d_with_first(), 1.0f);
+  } else {
+    glm::vec2 u[kMaxSunRays];
+    sampler.get2d_set(std::span<glm::vec2>(u, static_cast<std::size_t>(n)));
+    for (int j = 0; j < n; ++j) sun_ray(u[j], static_cast<float>(n));
+  }
+}
+
 template <typename Emit>
 glm::vec3 DirectLighting::generate(const ShadingPoint& sp, Sampler& sampler, std::uint64_t& traced,
                                    Emit&& emit) const {
@@ -185,7 +218,6 @@ glm::vec3 DirectLighting::generate(const ShadingPoint& sp, Sampler& sampler, std
   const bool glossy_point = glossy(ctx);
   const bool mis = options_.mis && glossy_point;
   const float light_count = mis ? kf : 0.0f;  // the light strategies' sample counts; 0: no MIS
-  ShadowRay q;
 
   if (options_.mode == EstimatorMode::PerLight) {
     // Eq. 6: every luminaire, each with K samples of its own density.
@@ -195,49 +227,23 @@ glm::vec3 DirectLighting::generate(const ShadingPoint& sp, Sampler& sampler, std
         // Drawn even when skipped: dimensions stay put. Paired with the pixel jitter at a
         // Lambertian point where the render loop drew it for that (Sampler::get2d_paired).
         const glm::vec2 u = glossy_point ? sampler.get2d() : sampler.get2d_paired();
-        if (contributes && shadow_ray(i, ctx, u, inv_k, q, light_count)) emit(q);
+        if (contributes) emit([&](ShadowRay& q) { return shadow_ray(i, ctx, u, inv_k, q, light_count); });
       }
     }
     return mis ? bsdf_samples(ctx, sampler, traced) : glm::vec3(0.0f);
   }
 
   // sec. 5: the sun on its own, then the union of the rest.
-  if (options_.mode == EstimatorMode::SunPlusUnion && sun_ >= 0) {
-    // The sun's S rays take one stratified set of points (Sampler::get2d_set): a pixel's spp x S
-    // points of one net resolve its penumbrae far better than S paired ones (sunroom, 4 rays:
-    // 0.24x the variance at 64 spp, 0.12x at 16; bench/README.md, "The sun's rays").
-    // A lone ray's point, at a Lambertian point, is stratified together with the pixel jitter
-    // (Sampler::get2d_with_first): its penumbrae are edges in both at once. Against get2d
-    // (bench/sampler_pairing.md, sunroom): 0.47-0.92x the variance at 8 to 64 spp, but 1.2-1.4x
-    // at 4 spp. Not at glossy points, where area luminaires' points lost 1.3x with it (their own
-    // 2D stratification matters more to a highlight), nor for area luminaires elsewhere: they
-    // lost 1.2-2.5x at 8 and 24 spp (Sobol's dimensions 2 and 3 are not a (0, m, 2)-net for
-    // most m) for 0.44-0.96x at 64.
-    const auto sun = static_cast<std::size_t>(sun_);
-    const int n = options_.sun_rays;
-    const bool contributes = lights.can_contribute(sun, sp.point, sp.normal);
-    const auto sun_ray = [&](glm::vec2 u, float count) {
-      if (contributes && shadow_ray(sun, ctx, u, 1.0f / count, q, mis ? count : 0.0f)) emit(q);
-    };
-    if (n == 1) {
-      sun_ray(glossy_point ? sampler.get2d() : sampler.get2d_with_first(), 1.0f);
-    } else {
-      glm::vec2 u[kMaxSunRays];
-      sampler.get2d_set(std::span<glm::vec2>(u, static_cast<std::size_t>(n)));
-      for (int j = 0; j < n; ++j) sun_ray(u[j], static_cast<float>(n));
-    }
-  }
+  if (options_.mode == EstimatorMode::SunPlusUnion && sun_ >= 0) sun_rays(ctx, sampler, glossy_point, mis, emit);
 
   // Eq. 7 and 8: K luminaires from the sampler, each with a point of its own density, weighed
   // by 1 / (K alpha_i). One 3D dimension per sample: the choice and the point on the chosen
   // luminaire stratified together.
-  const auto light_sample = [&](const SampledLight& c, glm::vec2 u) {
-    if (c.p > 0.0f && shadow_ray(c.index, ctx, u, inv_k / c.p, q, light_count * c.p)) emit(q);
-  };
   if (k == 1) {
     // The common case on its own: the batch's arrays below cost more to clear than one choice.
     const glm::vec3 u = sampler.get3d();
-    if (const std::optional<SampledLight> c = sampler_->sample(ctx, u.x)) light_sample(*c, {u.y, u.z});
+    if (const std::optional<SampledLight> c = sampler_->sample(ctx, u.x))
+      union_ray(ctx, *c, {u.y, u.z}, inv_k, light_count, emit);
   } else {
     // Asked in batches, so that a table strategy builds its table once.
     constexpr int kBatch = 16;
@@ -252,15 +258,24 @@ glm::vec3 DirectLighting::generate(const ShadingPoint& sp, Sampler& sampler, std
         u_point[j] = {u.y, u.z};
       }
       sampler_->sample_many(ctx, std::span<const float>(u_select, m), std::span<SampledLight>(chosen, m));
-      for (int j = 0; j < m; ++j) light_sample(chosen[j], u_point[j]);
+      for (int j = 0; j < m; ++j) union_ray(ctx, chosen[j], u_point[j], inv_k, light_count, emit);
     }
   }
   return mis ? bsdf_samples(ctx, sampler, traced) : glm::vec3(0.0f);
 }
 
+template <typename Emit>
+void DirectLighting::union_ray(const LightSampleContext& ctx, const SampledLight& c, glm::vec2 u,
+                               float inv_k, float light_count, Emit&& emit) const {
+  if (c.p > 0.0f)
+    emit([&](ShadowRay& q) { return shadow_ray(c.index, ctx, u, inv_k / c.p, q, light_count * c.p); });
+}
+
 glm::vec3 DirectLighting::shadow_rays(const ShadingPoint& sp, Sampler& sampler,
                                       std::vector<ShadowRay>& out, std::uint64_t& traced) const {
-  return generate(sp, sampler, traced, [&](const ShadowRay& q) { out.push_back(q); });
+  return generate(sp, sampler, traced, [&](auto&& write) {
+    if (!write(out.emplace_back())) out.pop_back();
+  });
 }
 
 void DirectLighting::shadow_rays(std::span<const ShadingPoint> points, std::span<Sampler* const> samplers,
@@ -268,13 +283,26 @@ void DirectLighting::shadow_rays(std::span<const ShadingPoint> points, std::span
                                  std::span<glm::vec3> resolved, std::uint64_t& traced) const {
   const LightSet& lights = *lights_;
   const bool per_light = options_.mode == EstimatorMode::PerLight && options_.shadow_rays == 1;
+  // The union's one choice (K = 1) of all points at once: the tree's descents interleaved.
+  const bool one_choice = options_.mode != EstimatorMode::PerLight && options_.shadow_rays == 1;
+  const bool sun = options_.mode == EstimatorMode::SunPlusUnion && sun_ >= 0;
   constexpr std::size_t kChunk = 64;
   LightSampleContext ctx[kChunk];
-  std::uint32_t simple[kChunk];  // per-light's Lambertian points: evaluated luminaire by luminaire
+  std::uint32_t simple[kChunk];  // per-light's Lambertian points, or the union's points
+  float u_select[kChunk];
+  glm::vec2 u_point[kChunk];
+  SampledLight chosen[kChunk];
+  LightSampleContext chosen_ctx[kChunk];
   for (std::size_t j0 = 0; j0 < points.size(); j0 += kChunk) {
     const std::size_t m = std::min(kChunk, points.size() - j0);
     std::size_t n = 0;
     for (std::size_t j = j0; j < j0 + m; ++j) {
+      const auto emit = [&](auto&& write) {
+        if (write(out.emplace_back()))
+          owners.push_back(static_cast<std::uint32_t>(j));
+        else
+          out.pop_back();
+      };
       LightSampleContext& c = ctx[j - j0];  // context(points[j]), field by field: no copy
       c.p = points[j].point;
       c.n = points[j].normal;
@@ -282,14 +310,37 @@ void DirectLighting::shadow_rays(std::span<const ShadingPoint> points, std::span
       c.bsdf = points[j].bsdf;
       if (per_light && !glossy(c)) {
         simple[n++] = static_cast<std::uint32_t>(j);
-        continue;
+      } else if (one_choice) {
+        // generate()'s first steps: the sun's rays and the union's numbers, drawn in its order.
+        if (sun) sun_rays(c, *samplers[j], glossy(c), options_.mis && glossy(c), emit);
+        const glm::vec3 u = samplers[j]->get3d();
+        chosen_ctx[n] = c;
+        u_select[n] = u.x;
+        u_point[n] = {u.y, u.z};
+        simple[n++] = static_cast<std::uint32_t>(j);
+      } else {
+        resolved[j] += generate(points[j], *samplers[j], traced, emit);
       }
-      resolved[j] += generate(points[j], *samplers[j], traced, [&](const ShadowRay& q) {
-        out.push_back(q);
-        owners.push_back(static_cast<std::uint32_t>(j));
-      });
     }
     if (n == 0) continue;
+    if (one_choice) {
+      // ... and its last: the union's ray (weighed as generate() weighs it), the BSDF samples.
+      sampler_->sample_points(std::span<const LightSampleContext>(chosen_ctx, n),
+                              std::span<const float>(u_select, n), std::span<SampledLight>(chosen, n));
+      for (std::size_t k = 0; k < n; ++k) {
+        const std::uint32_t j = simple[k];
+        const LightSampleContext& c = ctx[j - j0];
+        const bool mis = options_.mis && glossy(c);
+        union_ray(c, chosen[k], u_point[k], 1.0f, mis ? 1.0f : 0.0f, [&](auto&& write) {
+          if (write(out.emplace_back()))
+            owners.push_back(j);
+          else
+            out.pop_back();
+        });
+        if (mis) resolved[j] += bsdf_samples(c, *samplers[j], traced);
+      }
+      continue;
+    }
     // Eq. 6 as generate() evaluates it at these points, luminaire by luminaire: each point draws
     // its luminaires' numbers in the same order, and a triangle's samples (area, spherical) and
     // a sphere's solid-angle ones are taken four points at a time in SIMD lanes (the same samples
@@ -345,7 +396,9 @@ void DirectLighting::shadow_rays(std::span<const ShadingPoint> points, std::span
 glm::vec3 DirectLighting::estimate(const ShadingPoint& sp, Sampler& sampler,
                                    std::uint64_t& rays) const {
   glm::vec3 sum(0.0f);
-  const glm::vec3 traced = generate(sp, sampler, rays, [&](const ShadowRay& q) {
+  const glm::vec3 traced = generate(sp, sampler, rays, [&](auto&& write) {
+    ShadowRay q;
+    if (!write(q)) return;
     ++rays;
     if (!scene_->occluded(q.ray)) sum += q.value;
   });

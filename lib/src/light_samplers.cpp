@@ -227,6 +227,11 @@ void LightSampler::sample_many(const LightSampleContext& ctx, std::span<const fl
   for (std::size_t j = 0; j < u.size(); ++j) out[j] = sample(ctx, u[j]).value_or(SampledLight{});
 }
 
+void LightSampler::sample_points(std::span<const LightSampleContext> ctx, std::span<const float> u,
+                                 std::span<SampledLight> out) const {
+  for (std::size_t j = 0; j < u.size(); ++j) out[j] = sample(ctx[j], u[j]).value_or(SampledLight{});
+}
+
 void LightSampler::pmfs(const LightSampleContext& ctx, std::span<float> out) const {
   for (std::size_t i = 0; i < out.size(); ++i) out[i] = pmf(ctx, i);
 }

@@ -281,51 +281,33 @@ class TreeSampler final : public LightSampler {
     if (options.strategy == AlphaStrategy::Fitted && options.model.visibility) set_grid(*options.model.visibility);
   }
 
-  std::optional<SampledLight> sample(const LightSampleContext& ctx, float u_in) const override {
-    const Shading sh(ctx);
-    double u = u_in;
-    const float* f = factors(ctx);
-    const Top top = this->top(ctx, sh, f);
-    if (u < top.p_sun) return SampledLight{static_cast<std::uint32_t>(sun_), static_cast<float>(top.p_sun)};
-    if (!top.tree_can_contribute || top.p_sun >= 1.0) return std::nullopt;
-    // The descent narrows [lo, lo + width) around u, a = u - lo: a child's part of it starts at
-    // lo + width x (its siblings' shares before it). Kept as a and width in double, so that u
-    // keeps its digits over any depth, and rescaled into the chosen part once, for the cluster.
-    // The path's probability p is the product of the shares, as pmf() takes it; width is the
-    // same up to rounding, but computed as r w[k], r = width / total. The descent is as fast as
-    // the chain from one level's importances to the next node, so the choice itself compares
-    // a total with width cdf (multiplications): the division is needed only by the next level's
-    // a and width, and is done while the next node's importances are computed.
-    double a = u - top.p_sun, width = 1.0 - top.p_sun, p = width;
-    std::uint32_t w = 0;
-    f4 importances = top.root;
-    for (;;) {
-      const WideNode& node = wide_[w];
-      // The next level is one of these children: fetch them all while this one is weighed, in a
-      // tree too large for the cache.
-      if (beyond_cache())
-        for (int j = 0; j < node.width; ++j)
-          if (node.count[j] == 0) prefetch(wide_[node.child[j]]);
-      // Child k takes [r cdf[k - 1], r cdf[k]) of a (cdf: the running sum of the weights): the
-      // first lane with a share whose end is past a (a total < width cdf[k]), else (rounding of
-      // the sum) the last lane with a share. Without branches: the choice is a coin toss that no
-      // predictor learns.
-      const Weights c = weights(importances, node.width);
-      const f4 sum = prefix_sum(c.w);
-      const double r = width / double(c.total);
-      const v2d sum01 = __builtin_convertvector(__builtin_shufflevector(sum, sum, 0, 1), v2d);
-      const v2d sum23 = __builtin_convertvector(__builtin_shufflevector(sum, sum, 2, 3), v2d);
-      const int shared = lanes_set(c.w > 0.0f);
-      const double at = a * double(c.total);
-      const int past = shared & lanes_set(v2d(at < width * sum01), v2d(at < width * sum23));
-      const int k = past ? __builtin_ctz(unsigned(past)) : 31 - __builtin_clz(unsigned(shared));
-      a -= k > 0 ? r * double(sum[k - 1]) : 0.0;
-      width = r * double(c.w[k]);
-      p *= double(c.share(k));
-      if (node.count[k] > 0)
-        return from_cluster(node.child[k], node.count[k], ctx, std::clamp(a / width, 0.0, kOneBelow), p);
-      w = node.child[k];
-      importances = weigh(importance(wide_[w], sh), wide_[w], f);
+  std::optional<SampledLight> sample(const LightSampleContext& ctx, float u) const override {
+    Walk k(ctx);
+    start(k, u);
+    while (!k.done) step(k);
+    return k.result;
+  }
+
+  // Four descents at a time, level by level: a descent is a chain of dependent levels (each
+  // level's choice names the next node), and four independent chains keep the core busy where
+  // one waits. One thread, against one descent after another: manylights 0.81x the time,
+  // sunroom 0.90x (bench/README.md); eight at a time were no faster (0.98-0.99x of four).
+  void sample_points(std::span<const LightSampleContext> ctx, std::span<const float> u,
+                     std::span<SampledLight> out) const override {
+    for (std::size_t j0 = 0; j0 < ctx.size(); j0 += kWidth) {
+      const std::size_t m = std::min<std::size_t>(kWidth, ctx.size() - j0);
+      const auto at = [&](std::size_t k) { return j0 + std::min(k, m - 1); };  // a short group repeats its last
+      Walk walk[kWidth] = {Walk(ctx[at(0)]), Walk(ctx[at(1)]), Walk(ctx[at(2)]), Walk(ctx[at(3)])};
+      for (std::size_t k = 0; k < kWidth; ++k) start(walk[k], u[at(k)]);
+      for (bool busy = true; busy;) {
+        busy = false;
+        for (Walk& k : walk)
+          if (!k.done) {
+            step(k);
+            busy |= !k.done;
+          }
+      }
+      for (std::size_t k = 0; k < m; ++k) out[j0 + k] = walk[k].result.value_or(SampledLight{});
     }
   }
 
@@ -547,6 +529,78 @@ class TreeSampler final : public LightSampler {
 
   // --- The visibility hook ---
   // The grid's exp(w) row of ctx's cell, or null without a grid.
+  // One descent of sample(): start() takes the top's choice (the sun, nothing, or the root),
+  // step() one level; `result` is set once `done`.
+  struct Walk {
+    explicit Walk(const LightSampleContext& c) : ctx(&c), sh(c) {}
+    const LightSampleContext* ctx;
+    Shading sh;
+    const float* f = nullptr;
+    double a = 0, width = 0, p = 0;
+    std::uint32_t w = 0;
+    f4 importances{};
+    bool done = false;
+    std::optional<SampledLight> result;
+  };
+  void start(Walk& k, float u_in) const {
+    const double u = u_in;
+    k.f = factors(*k.ctx);
+    const Top top = this->top(*k.ctx, k.sh, k.f);
+    if (u < top.p_sun) {
+      k.result = SampledLight{static_cast<std::uint32_t>(sun_), static_cast<float>(top.p_sun)};
+      k.done = true;
+      return;
+    }
+    if (!top.tree_can_contribute || top.p_sun >= 1.0) {
+      k.done = true;
+      return;
+    }
+    // The descent narrows [lo, lo + width) around u, a = u - lo: a child's part of it starts at
+    // lo + width x (its siblings' shares before it). Kept as a and width in double, so that u
+    // keeps its digits over any depth, and rescaled into the chosen part once, for the cluster.
+    // The path's probability p is the product of the shares, as pmf() takes it; width is the
+    // same up to rounding, but computed as r w[k], r = width / total. The descent is as fast as
+    // the chain from one level's importances to the next node, so the choice itself compares
+    // a total with width cdf (multiplications): the division is needed only by the next level's
+    // a and width, and is done while the next node's importances are computed.
+    k.a = u - top.p_sun;
+    k.width = 1.0 - top.p_sun;
+    k.p = k.width;
+    k.w = 0;
+    k.importances = top.root;
+  }
+  [[gnu::always_inline]] void step(Walk& k) const {
+    const WideNode& node = wide_[k.w];
+    // The next level is one of these children: fetch them all while this one is weighed, in a
+    // tree too large for the cache.
+    if (beyond_cache())
+      for (int j = 0; j < node.width; ++j)
+        if (node.count[j] == 0) prefetch(wide_[node.child[j]]);
+    // Child j takes [r cdf[j - 1], r cdf[j]) of a (cdf: the running sum of the weights): the
+    // first lane with a share whose end is past a (a total < width cdf[j]), else (rounding of
+    // the sum) the last lane with a share. Without branches: the choice is a coin toss that no
+    // predictor learns.
+    const Weights c = weights(k.importances, node.width);
+    const f4 sum = prefix_sum(c.w);
+    const double r = k.width / double(c.total);
+    const v2d sum01 = __builtin_convertvector(__builtin_shufflevector(sum, sum, 0, 1), v2d);
+    const v2d sum23 = __builtin_convertvector(__builtin_shufflevector(sum, sum, 2, 3), v2d);
+    const int shared = lanes_set(c.w > 0.0f);
+    const double at = k.a * double(c.total);
+    const int past = shared & lanes_set(v2d(at < k.width * sum01), v2d(at < k.width * sum23));
+    const int j = past ? __builtin_ctz(unsigned(past)) : 31 - __builtin_clz(unsigned(shared));
+    k.a -= j > 0 ? r * double(sum[j - 1]) : 0.0;
+    k.width = r * double(c.w[j]);
+    k.p *= double(c.share(j));
+    if (node.count[j] > 0) {
+      k.result = from_cluster(node.child[j], node.count[j], *k.ctx, std::clamp(k.a / k.width, 0.0, kOneBelow), k.p);
+      k.done = true;
+      return;
+    }
+    k.w = node.child[j];
+    k.importances = weigh(importance(wide_[k.w], k.sh), wide_[k.w], k.f);
+  }
+
   const float* factors(const LightSampleContext& ctx) const {
     if (factor_.empty()) return nullptr;
     return factor_.data() + VisibilityGrid::cell(ctx.p, grid_lo_, grid_scale_, grid_cells_) * factor_stride_;

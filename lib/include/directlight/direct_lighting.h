@@ -144,11 +144,18 @@ class DL_API DirectLighting {
   // ... for the sample s of luminaire i, already drawn.
   bool shadow_ray(std::size_t i, const LightSampleContext& ctx, const LightSample& s, float weight,
                   ShadowRay& out, float strategy) const;
-  // The shadow rays of one estimate, each handed to emit(const ShadowRay&); returns the BSDF
-  // samples' part.
+  // The shadow rays of one estimate, each handed to emit(write), write(ShadowRay&) filling one
+  // in the emitter's place and returning whether it carries anything; returns the BSDF samples'
+  // part. sun_rays: the sun's part of sun+union; union_ray: the ray of one union choice.
   template <typename Emit>
   glm::vec3 generate(const ShadingPoint& sp, Sampler& sampler, std::uint64_t& traced,
                      Emit&& emit) const;
+  template <typename Emit>
+  void sun_rays(const LightSampleContext& ctx, Sampler& sampler, bool glossy_point, bool mis,
+                Emit&& emit) const;
+  template <typename Emit>
+  void union_ray(const LightSampleContext& ctx, const SampledLight& c, glm::vec2 u, float inv_k,
+                 float light_count, Emit&& emit) const;
   // MIS: K BSDF samples, each traced to what it hits, weighed against the light strategies.
   glm::vec3 bsdf_samples(const LightSampleContext& ctx, Sampler& sampler,
                          std::uint64_t& traced) const;

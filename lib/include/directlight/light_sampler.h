@@ -84,6 +84,10 @@ class DL_API LightSampler {
   // an O(N) table per point build it once for all of them.
   virtual void sample_many(const LightSampleContext& ctx, std::span<const float> u,
                            std::span<SampledLight> out) const;
+  // sample(ctx[j], u[j]) for many points into out[j] (p = 0 where nothing is chosen), the same
+  // choices: the tree descends four points at once, level by level.
+  virtual void sample_points(std::span<const LightSampleContext> ctx, std::span<const float> u,
+                             std::span<SampledLight> out) const;
   // pmf() of every luminaire into out (size: the number of luminaires).
   virtual void pmfs(const LightSampleContext& ctx, std::span<float> out) const;
 };
