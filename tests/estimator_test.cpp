@@ -1239,6 +1239,18 @@ TEST(EstimatorVariance, FourShadowRaysBeatOneAndEstimatedAlphaBeatsUniform) {
 
 // --- The estimate in two steps (DirectLighting::shadow_rays, what the batched render loop uses)
 
+// f(direct, mis) for every mode, K = 1 and 3, MIS off and on (the tree's alpha).
+template <typename F>
+void for_each_two_step_config(const dl::Scene& scene, F&& f) {
+  for (EstimatorMode mode : {EstimatorMode::PerLight, EstimatorMode::Union, EstimatorMode::SunPlusUnion})
+    for (int k : {1, 3})
+      for (bool mis : {false, true}) {
+        dl::EstimatorOptions options = estimator(mode, AlphaStrategy::Tree, true, k);
+        options.mis = mis;
+        f(dl::DirectLighting(scene, options), mis);
+      }
+}
+
 // Whether p lies on the area luminaire l, to within 1e-3 of the scene's unit (a shadow ray's end
 // is the sampled point pushed off the surface by a few ulps).
 bool ends_on(const dl::LuminaireShape& l, const vec3& p) {
@@ -1265,51 +1277,46 @@ TEST(ShadowRays, AreTheEstimateInTwoSteps) {
     dl::Material m;  // glossy, so that MIS draws BSDF samples
     m.specular = glm::vec3(0.3f);
     m.exponent = 20.0f;
-    for (EstimatorMode mode : {EstimatorMode::PerLight, EstimatorMode::Union, EstimatorMode::SunPlusUnion})
-      for (int k : {1, 3})
-      for (bool mis : {false, true}) {
-        dl::EstimatorOptions options = estimator(mode, AlphaStrategy::Tree, true, k);
-        options.mis = mis;
-        const dl::DirectLighting direct(scene, options);
-        std::vector<dl::ShadowRay> queries;
-        int nonzero = 0;
-        for (std::size_t p = 0; p < points.size(); ++p) {
-          const dltest::PhongPoint sp(points[p].first, points[p].second, points[p].second, m);
-          dl::Sampler a(dl::SamplerType::Sobol, 4), b(dl::SamplerType::Sobol, 4);
-          a.start_pixel_sample(p, 1);
-          b.start_pixel_sample(p, 1);
-          std::uint64_t rays = 0;
-          const vec3 one = direct.estimate(sp, a, rays);
-          queries.clear();
-          std::uint64_t traced = 0;
-          const vec3 resolved = direct.shadow_rays(sp, b, queries, traced);
-          vec3 two(0.0f);
-          for (const dl::ShadowRay& q : queries) {
-            if (scene.occluded(q.ray)) continue;
-            two += q.value;
-            // Each ray names its luminaire: the sun's runs to infinity, another's ends on the
-            // luminaire it names.
-            ASSERT_LT(q.light, scene.lights().size());
-            const dl::LuminaireShape& named = scene.lights()[q.light];
-            if (std::holds_alternative<dl::SunLuminaire>(named)) {
-              EXPECT_TRUE(std::isinf(q.ray.tmax));
-            } else {
-              EXPECT_TRUE(ends_on(named, q.ray.origin + q.ray.direction))
-                  << file << ", " << label(direct.options()) << ", light " << q.light;
-            }
+    for_each_two_step_config(scene, [&](const dl::DirectLighting& direct, bool mis) {
+      std::vector<dl::ShadowRay> queries;
+      int nonzero = 0;
+      for (std::size_t p = 0; p < points.size(); ++p) {
+        const dltest::PhongPoint sp(points[p].first, points[p].second, points[p].second, m);
+        dl::Sampler a(dl::SamplerType::Sobol, 4), b(dl::SamplerType::Sobol, 4);
+        a.start_pixel_sample(p, 1);
+        b.start_pixel_sample(p, 1);
+        std::uint64_t rays = 0;
+        const vec3 one = direct.estimate(sp, a, rays);
+        queries.clear();
+        std::uint64_t traced = 0;
+        const vec3 resolved = direct.shadow_rays(sp, b, queries, traced);
+        vec3 two(0.0f);
+        for (const dl::ShadowRay& q : queries) {
+          if (scene.occluded(q.ray)) continue;
+          two += q.value;
+          // Each ray names its luminaire: the sun's runs to infinity, another's ends on the
+          // luminaire it names.
+          ASSERT_LT(q.light, scene.lights().size());
+          const dl::LuminaireShape& named = scene.lights()[q.light];
+          if (std::holds_alternative<dl::SunLuminaire>(named)) {
+            EXPECT_TRUE(std::isinf(q.ray.tmax));
+          } else {
+            EXPECT_TRUE(ends_on(named, q.ray.origin + q.ray.direction))
+                << file << ", " << label(direct.options()) << ", light " << q.light;
           }
-          two += resolved;
-          ASSERT_EQ(one, two) << file << ", " << label(direct.options()) << ", mis " << mis
-                              << ", point " << p;
-          EXPECT_EQ(rays, queries.size() + traced);
-          if (!mis) {
-            EXPECT_EQ(traced, 0u);
-          }
-          EXPECT_EQ(a.get1d(), b.get1d()) << "the two ways draw different numbers";
-          nonzero += one != vec3(0.0f);
         }
-        EXPECT_GT(nonzero, 0) << file << ", " << label(direct.options());
+        two += resolved;
+        ASSERT_EQ(one, two) << file << ", " << label(direct.options()) << ", mis " << mis
+                            << ", point " << p;
+        EXPECT_EQ(rays, queries.size() + traced);
+        if (!mis) {
+          EXPECT_EQ(traced, 0u);
+        }
+        EXPECT_EQ(a.get1d(), b.get1d()) << "the two ways draw different numbers";
+        nonzero += one != vec3(0.0f);
       }
+      EXPECT_GT(nonzero, 0) << file << ", " << label(direct.options());
+    });
   }
 }
 
@@ -1322,6 +1329,7 @@ TEST(ShadowRays, OfManyPointsAreEachPointsOwn) {
     const dl::Scene scene(paper_scene(file, {8, 6}));
     const auto where = surface_points(scene, 3);
     ASSERT_GE(where.size(), 70u);
+    const dl::Material lambert_material;
     dl::Material glossy_material;
     glossy_material.specular = glm::vec3(0.3f);
     glossy_material.exponent = 20.0f;
@@ -1332,54 +1340,48 @@ TEST(ShadowRays, OfManyPointsAreEachPointsOwn) {
         points.push_back(dl::ShadingPoint{where[p].first, where[p].second, where[p].second, nullptr});
         continue;
       }
-      dl::Material m;
-      if (p % 3 == 2) m = glossy_material;
+      const dl::Material& m = p % 3 == 2 ? glossy_material : lambert_material;  // outlive the points
       phong.push_back(std::make_unique<dltest::PhongPoint>(where[p].first, where[p].second, where[p].second, m));
       points.push_back(*phong.back());
     }
-    for (EstimatorMode mode : {EstimatorMode::PerLight, EstimatorMode::Union, EstimatorMode::SunPlusUnion})
-      for (int k : {1, 3})
-        for (bool mis : {false, true}) {
-          dl::EstimatorOptions options = estimator(mode, AlphaStrategy::Tree, true, k);
-          options.mis = mis;
-          const dl::DirectLighting direct(scene, options);
-          std::vector<dl::Sampler> batch(points.size(), dl::Sampler(dl::SamplerType::Sobol, 9));
-          std::vector<dl::Sampler*> samplers;
-          for (std::size_t p = 0; p < points.size(); ++p) {
-            batch[p].start_pixel_sample(p, 2);
-            samplers.push_back(&batch[p]);
-          }
-          std::vector<dl::ShadowRay> all;
-          std::vector<std::uint32_t> owners;
-          std::vector<vec3> resolved(points.size(), vec3(0.0f));
-          std::uint64_t traced_all = 0, traced_one = 0;
-          direct.shadow_rays(points, samplers, all, owners, resolved, traced_all);
-          ASSERT_EQ(all.size(), owners.size());
-          std::size_t rays = 0;
-          for (std::size_t p = 0; p < points.size(); ++p) {
-            dl::Sampler one(dl::SamplerType::Sobol, 9);
-            one.start_pixel_sample(p, 2);
-            std::vector<dl::ShadowRay> own;
-            const vec3 value = direct.shadow_rays(points[p], one, own, traced_one);
-            std::vector<const dl::ShadowRay*> mine;
-            for (std::size_t q = 0; q < all.size(); ++q)
-              if (owners[q] == p) mine.push_back(&all[q]);
-            ASSERT_EQ(mine.size(), own.size()) << file << ", " << label(direct.options()) << ", point " << p;
-            for (std::size_t q = 0; q < own.size(); ++q) {
-              EXPECT_EQ(mine[q]->value, own[q].value) << file << ", point " << p << ", ray " << q;
-              EXPECT_EQ(mine[q]->light, own[q].light);
-              EXPECT_EQ(mine[q]->ray.origin, own[q].ray.origin);
-              EXPECT_EQ(mine[q]->ray.direction, own[q].ray.direction);
-              EXPECT_EQ(mine[q]->ray.tmax, own[q].ray.tmax);
-            }
-            EXPECT_EQ(resolved[p], value) << file << ", " << label(direct.options()) << ", point " << p;
-            EXPECT_EQ(batch[p].get1d(), one.get1d()) << "point " << p << " drew other numbers";
-            rays += own.size();
-          }
-          EXPECT_EQ(rays, all.size());
-          EXPECT_EQ(traced_all, traced_one);
-          EXPECT_GT(rays, 0u) << file << ", " << label(direct.options());
+    for_each_two_step_config(scene, [&](const dl::DirectLighting& direct, bool) {
+      std::vector<dl::Sampler> batch(points.size(), dl::Sampler(dl::SamplerType::Sobol, 9));
+      std::vector<dl::Sampler*> samplers;
+      for (std::size_t p = 0; p < points.size(); ++p) {
+        batch[p].start_pixel_sample(p, 2);
+        samplers.push_back(&batch[p]);
+      }
+      std::vector<dl::ShadowRay> all;
+      std::vector<std::uint32_t> owners;
+      std::vector<vec3> resolved(points.size(), vec3(0.0f));
+      std::uint64_t traced_all = 0, traced_one = 0;
+      direct.shadow_rays(points, samplers, all, owners, resolved, traced_all);
+      ASSERT_EQ(all.size(), owners.size());
+      std::size_t rays = 0;
+      for (std::size_t p = 0; p < points.size(); ++p) {
+        dl::Sampler one(dl::SamplerType::Sobol, 9);
+        one.start_pixel_sample(p, 2);
+        std::vector<dl::ShadowRay> own;
+        const vec3 value = direct.shadow_rays(points[p], one, own, traced_one);
+        std::vector<const dl::ShadowRay*> mine;
+        for (std::size_t q = 0; q < all.size(); ++q)
+          if (owners[q] == p) mine.push_back(&all[q]);
+        ASSERT_EQ(mine.size(), own.size()) << file << ", " << label(direct.options()) << ", point " << p;
+        for (std::size_t q = 0; q < own.size(); ++q) {
+          EXPECT_EQ(mine[q]->value, own[q].value) << file << ", point " << p << ", ray " << q;
+          EXPECT_EQ(mine[q]->light, own[q].light);
+          EXPECT_EQ(mine[q]->ray.origin, own[q].ray.origin);
+          EXPECT_EQ(mine[q]->ray.direction, own[q].ray.direction);
+          EXPECT_EQ(mine[q]->ray.tmax, own[q].ray.tmax);
         }
+        EXPECT_EQ(resolved[p], value) << file << ", " << label(direct.options()) << ", point " << p;
+        EXPECT_EQ(batch[p].get1d(), one.get1d()) << "point " << p << " drew other numbers";
+        rays += own.size();
+      }
+      EXPECT_EQ(rays, all.size());
+      EXPECT_EQ(traced_all, traced_one);
+      EXPECT_GT(rays, 0u) << file << ", " << label(direct.options());
+    });
   }
 }
 

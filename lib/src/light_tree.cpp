@@ -543,7 +543,7 @@ class TreeSampler final : public LightSampler {
     std::optional<SampledLight> result;
   };
   void start(Walk& k, float u_in) const {
-    const double u = u_in;
+    const double u = static_cast<double>(u_in);
     k.f = factors(*k.ctx);
     const Top top = this->top(*k.ctx, k.sh, k.f);
     if (u < top.p_sun) {

@@ -1,6 +1,8 @@
 #pragma once
 // Small geometric helpers shared by the sampling code (internal).
 
+#include "lanes.h"
+
 #include <glm/glm.hpp>
 
 #include <algorithm>
@@ -31,15 +33,21 @@ inline void orthonormal_basis(const glm::vec3& n, glm::vec3& t, glm::vec3& b) {
   b = {c, sign + n.y * n.y * a, -n.y};
 }
 
+// |x|: float, or lanes of floats (lanes.h), for the templates below.
+inline float magnitude(float x) { return std::abs(x); }
+inline f4 magnitude(f4 x) { return abs4(x); }
+
 // atan2(y, x) for y >= 0 in float, within 2.1e-7 relative: atan(a) = a P(a^2) on [0, 1], a
 // least-squares fit of degree 7 in a^2 on Chebyshev nodes, and the reflections about pi/4 and
-// pi/2. A third of atan2f's time, and what the spherical triangle needs (its solid angle).
-inline float atan2_nonnegative(float y, float x) {
-  const float ax = std::abs(x);
-  const bool steep = y > ax;
-  const float a = steep ? ax / y : (ax > 0.0f ? y / ax : 0.0f);
-  const float s = a * a;
-  float r = -0.004781307652592659f;
+// pi/2. A third of atan2f's time, and what the spherical triangle needs (its solid angle). T:
+// float, or lanes of floats (each the same float; `?:` picks lane by lane).
+template <typename T>
+inline T atan2_nonnegative(T y, T x) {
+  const T ax = magnitude(x);
+  const auto steep = y > ax;
+  const T a = steep ? ax / y : (ax > 0.0f ? y / ax : T{});
+  const T s = a * a;
+  T r = T{} - 0.004781307652592659f;
   r = r * s + 0.024560321122407913f;
   r = r * s - 0.059909507632255554f;
   r = r * s + 0.09943124651908875f;
@@ -47,7 +55,7 @@ inline float atan2_nonnegative(float y, float x) {
   r = r * s + 0.1997140645980835f;
   r = r * s - 0.3333209753036499f;
   r = (r * s + 0.9999999403953552f) * a;
-  if (steep) r = 0.5f * kPi - r;
+  r = steep ? 0.5f * kPi - r : r;
   return x < 0.0f ? kPi - r : r;
 }
 

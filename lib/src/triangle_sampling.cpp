@@ -217,24 +217,6 @@ TriangleSampling resolve(const TriangleLuminaire& t, TriangleSampling s, const g
 
 // --- Four points at once: the float paths above, line by line, a lane per point.
 
-// atan2_nonnegative.
-f4 atan2_nonnegative4(f4 y, f4 x) {
-  const f4 ax = abs4(x);
-  const m4 steep = y > ax;
-  const f4 a = steep ? ax / y : (ax > 0.0f ? y / ax : splat4(0.0f));
-  const f4 s = a * a;
-  f4 r = splat4(-0.004781307652592659f);
-  r = r * s + 0.024560321122407913f;
-  r = r * s - 0.059909507632255554f;
-  r = r * s + 0.09943124651908875f;
-  r = r * s - 0.14029568433761597f;
-  r = r * s + 0.1997140645980835f;
-  r = r * s - 0.3333209753036499f;
-  r = (r * s + 0.9999999403953552f) * a;
-  r = steep ? 0.5f * kPi - r : r;
-  return x < 0.0f ? kPi - r : r;
-}
-
 struct View4 {
   V4 p0, a, b, ab, ac, n;
   f4 triple, den;
@@ -272,7 +254,7 @@ struct Directional4 {
 };
 Directional4 sample_spherical4(const TriangleLuminaire& t, const V4& x, const View4& v, f4 ux, f4 uy) {
   const V4 &A = v.a, &B = v.b;
-  const f4 omega = 2.0f * atan2_nonnegative4(abs4(v.triple), v.den);
+  const f4 omega = 2.0f * atan2_nonnegative(abs4(v.triple), v.den);
   const V4 nab = cross(A, v.ab), nac = cross(A, v.ac);
   const f4 theta = 0.5f * ux * omega;
   f4 sin_t, cos_t;
