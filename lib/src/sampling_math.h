@@ -115,22 +115,27 @@ inline glm::vec3 about_axis(const glm::vec3& axis, float sin_t, float cos_t, flo
 // smooth integrand over the disc (the receiver's cosine across a sphere's cone) errs 0.22-0.50x
 // as much (tests: ConcentricDisc), and the images of the cones that use it are quieter
 // (bench/README.md, "The cones' concentric map").
-struct DiscPoint {
-  float r2, cos_phi, sin_phi;
+// T: float, or lanes of floats (lanes.h), each the same float.
+template <typename T>
+struct DiscPointOf {
+  T r2, cos_phi, sin_phi;
 };
-inline DiscPoint concentric_disc(glm::vec2 u) {
-  const float a = 2.0f * u.x - 1.0f, b = 2.0f * u.y - 1.0f;
+using DiscPoint = DiscPointOf<float>;
+template <typename T>
+inline DiscPointOf<T> concentric_disc(T ux, T uy) {
+  const T a = 2.0f * ux - 1.0f, b = 2.0f * uy - 1.0f;
   // On the square's concentric rings, |r| = max(|a|, |b|); the other coordinate over r gives the
   // azimuth within the ring's quarter: pi/4 ratio from the a axis where |a| wins, from the b axis
   // where |b| does (sin and cos swapped); r < 0 turns both by half a turn.
-  const bool wide = std::abs(a) > std::abs(b);
-  const float r = wide ? a : b;
-  const float ratio = r != 0.0f ? (wide ? b : a) / r : 0.0f;  // in [-1, 1]
-  float s, c;
+  const auto wide = magnitude(a) > magnitude(b);
+  const T r = wide ? a : b;
+  const T ratio = r != 0.0f ? (wide ? b : a) / r : T{};  // in [-1, 1]
+  T s, c;
   sincos_quadrant(0.25f * kPi * ratio, s, c);  // odd and even polynomials: any sign of the angle
-  const float sign = r < 0.0f ? -1.0f : 1.0f;
+  const T sign = r < 0.0f ? T{} - 1.0f : T{} + 1.0f;
   return {r * r, sign * (wide ? c : s), sign * (wide ? s : c)};
 }
+inline DiscPoint concentric_disc(glm::vec2 u) { return concentric_disc(u.x, u.y); }
 
 // A direction of the cone about unit `axis` whose half angle has 1 - cos = `one_minus_cos`,
 // uniform in solid angle: the concentric disc's point, r^2 taken to 1 - cos theta. (1 - cos is

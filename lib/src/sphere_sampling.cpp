@@ -135,21 +135,6 @@ LightSample sample_solid_angle(const SphereLuminaire& s, const glm::vec3& x, glm
   return out;
 }
 
-// concentric_disc, four points at once (the same floats).
-struct DiscPoint4 {
-  f4 r2, cos_phi, sin_phi;
-};
-DiscPoint4 concentric_disc4(f4 ux, f4 uy) {
-  const f4 a = 2.0f * ux - 1.0f, b = 2.0f * uy - 1.0f;
-  const m4 wide = abs4(a) > abs4(b);
-  const f4 r = wide ? a : b;
-  const f4 ratio = r != 0.0f ? (wide ? b : a) / r : splat4(0.0f);
-  f4 sn, cs;
-  sincos_quadrant(0.25f * kPi * ratio, sn, cs);
-  const f4 sign = r < 0.0f ? splat4(-1.0f) : splat4(1.0f);
-  return {r * r, sign * (wide ? cs : sn), sign * (wide ? sn : cs)};
-}
-
 }  // namespace
 
 void sample_solid_angle4(const SphereLuminaire& s, const glm::vec3 (&x)[4], const glm::vec2 (&u)[4],
@@ -167,8 +152,8 @@ void sample_solid_angle4(const SphereLuminaire& s, const glm::vec3 (&x)[4], cons
   const f4 one_minus_cos = sin_max * sin_max / (1.0f + sqrt4(cos2_max));
   const float inv_r = 1.0f / s.radius;
   const V4 axis = to_x * inv_D;
-  const DiscPoint4 d = concentric_disc4(f4{u[0].x, u[1].x, u[2].x, u[3].x},
-                                        f4{u[0].y, u[1].y, u[2].y, u[3].y});
+  const DiscPointOf<f4> d = concentric_disc(f4{u[0].x, u[1].x, u[2].x, u[3].x},
+                                             f4{u[0].y, u[1].y, u[2].y, u[3].y});
   const f4 omc_t = d.r2 * one_minus_cos;
   const f4 cos_t = 1.0f - omc_t;
   const f4 sin2_t = std_max4(splat4(0.0f), omc_t * (2.0f - omc_t));
