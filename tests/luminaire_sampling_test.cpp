@@ -1763,4 +1763,31 @@ TEST(TriangleLanes, AreTheScalarSamplesToTheBit) {
   EXPECT_GT(in_double, 50) << "the double view's lanes were not exercised";
 }
 
+// Cones of half-angles from the sun's 0.27 degrees to 60 degrees about random axes (both signs
+// of z: the basis' two branches), numbers at the square's corners and edges as well as inside.
+TEST(SunLanes, AreTheScalarDirectionsToTheBit) {
+  dl::Rng rng(2026, 14);
+  const float omcs[] = {1.1e-5f, 1e-3f, 0.05f, 0.5f};
+  int compared = 0;
+  for (int trial = 0; trial < 3000; ++trial) {
+    const glm::vec2 a = rng.uniform2();
+    const float z = 1.0f - 2.0f * a.x, r = std::sqrt(std::max(0.0f, 1.0f - z * z));
+    const vec3 axis = glm::normalize(vec3(r * std::cos(6.2831853f * a.y), r * std::sin(6.2831853f * a.y), z));
+    const float omc = omcs[trial % 4];
+    glm::vec2 u[4];
+    for (int k = 0; k < 4; ++k)
+      u[k] = trial % 7 == 0 ? glm::vec2(k % 2 ? 0.0f : 0.9999999f, k < 2 ? 0.5f : 0.0f) : rng.uniform2();
+    const dl::detail::V4 lanes = dl::detail::sample_cone4(axis, omc, dl::detail::f4{u[0].x, u[1].x, u[2].x, u[3].x},
+                                                          dl::detail::f4{u[0].y, u[1].y, u[2].y, u[3].y});
+    for (int k = 0; k < 4; ++k) {
+      const vec3 one = dl::detail::sample_cone(axis, omc, u[k]);
+      const vec3 lane = dl::detail::lane(lanes, k);
+      for (int c = 0; c < 3; ++c)
+        ASSERT_TRUE(same_bits(lane[c], one[c])) << "trial " << trial << ", lane " << k << ", coordinate " << c;
+      ++compared;
+    }
+  }
+  EXPECT_EQ(compared, 12000);
+}
+
 }  // namespace

@@ -9,6 +9,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <limits>
 #include <string>
 
 namespace dl {
@@ -204,7 +205,27 @@ void DirectLighting::sun_rays(const LightSampleContext& ctx, Sampler& sampler, b
   } else {
     glm::vec2 u[kMaxSunRays];
     sampler.get2d_set(std::span<glm::vec2>(u, static_cast<std::size_t>(n)));
-    for (int j = 0; j < n; ++j) sun_ray(u[j], static_cast<float>(n));
+    const auto& s = std::get<SunLuminaire>((*lights_)[sun]);
+    const float count = static_cast<float>(n);
+    int j = 0;
+    if (contributes && s.one_minus_cos > 0.0f) {
+      // Four directions at a time in SIMD lanes (the LightSet's samples to the bit).
+      LightSample sample;
+      sample.distance = std::numeric_limits<float>::infinity();
+      sample.Le = s.radiance;
+      sample.pdf = 1.0f / (2.0f * detail::kPi * s.one_minus_cos);
+      for (; j + 4 <= n; j += 4) {
+        const detail::V4 wi = detail::sample_cone4(s.direction, s.one_minus_cos,
+                                                   detail::f4{u[j].x, u[j + 1].x, u[j + 2].x, u[j + 3].x},
+                                                   detail::f4{u[j].y, u[j + 1].y, u[j + 2].y, u[j + 3].y});
+        for (int l = 0; l < 4; ++l) {
+          sample.wi = detail::lane(wi, l);
+          sample.normal = -sample.wi;
+          emit([&](ShadowRay& q) { return shadow_ray(sun, ctx, sample, 1.0f / count, q, mis ? count : 0.0f); });
+        }
+      }
+    }
+    for (; j < n; ++j) sun_ray(u[j], count);
   }
 }
 

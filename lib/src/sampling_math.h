@@ -150,6 +150,19 @@ inline glm::vec3 sample_cone(const glm::vec3& axis, float one_minus_cos, glm::ve
   return about_axis(axis, sin_t, cos_t, d.cos_phi, d.sin_phi);
 }
 
+// sample_cone for four numbers at once: lane by lane the same directions (tests: SunLanes).
+inline V4 sample_cone4(const glm::vec3& axis, float one_minus_cos, f4 ux, f4 uy) {
+  const DiscPointOf<f4> d = concentric_disc(ux, uy);
+  const f4 omc_t = d.r2 * one_minus_cos;
+  const f4 cos_t = 1.0f - omc_t;
+  const f4 sin_t = sqrt4(std_max4(splat4(0.0f), omc_t * (2.0f - omc_t)));
+  glm::vec3 t, b;
+  orthonormal_basis(axis, t, b);
+  // about_axis: glm::normalize is v * (1 / sqrt(v . v)).
+  const V4 v = splat4(t) * (sin_t * d.cos_phi) + splat4(b) * (sin_t * d.sin_phi) + splat4(axis) * cos_t;
+  return v * (1.0f / sqrt4(dot(v, v)));
+}
+
 // Ray-triangle intersection (Moller-Trumbore); returns t > 0 or a negative value on a miss.
 inline float intersect_triangle(const glm::vec3& o, const glm::vec3& d, const glm::vec3& p0,
                                 const glm::vec3& e1, const glm::vec3& e2) {
