@@ -309,70 +309,65 @@ void DirectLighting::shadow_rays(std::span<const ShadingPoint> points, std::span
   const bool sun = options_.mode == EstimatorMode::SunPlusUnion && sun_ >= 0;
   constexpr std::size_t kChunk = 64;
   LightSampleContext ctx[kChunk];
-  std::uint32_t simple[kChunk];  // per-light's Lambertian points, or the union's points
+  bool glossy_at[kChunk];
+  std::uint32_t simple[kChunk];  // per-light's Lambertian points
   float u_select[kChunk];
   glm::vec2 u_point[kChunk];
   SampledLight chosen[kChunk];
-  LightSampleContext chosen_ctx[kChunk];
+  // The emitter of point j's rays: each written in its place in `out` (copied there from a
+  // local, it was read back in 16-byte pieces just after being stored field by field: a stall
+  // per ray), and kept with j beside it if it carries anything.
+  const auto emitter = [&](std::uint32_t j) {
+    return [&out, &owners, j](auto&& write) {
+      if (write(out.emplace_back()))
+        owners.push_back(j);
+      else
+        out.pop_back();
+    };
+  };
   for (std::size_t j0 = 0; j0 < points.size(); j0 += kChunk) {
     const std::size_t m = std::min(kChunk, points.size() - j0);
     std::size_t n = 0;
-    for (std::size_t j = j0; j < j0 + m; ++j) {
-      const auto emit = [&](auto&& write) {
-        if (write(out.emplace_back()))
-          owners.push_back(static_cast<std::uint32_t>(j));
-        else
-          out.pop_back();
-      };
-      LightSampleContext& c = ctx[j - j0];  // context(points[j]), field by field: no copy
+    for (std::size_t k = 0; k < m; ++k) {
+      const auto j = static_cast<std::uint32_t>(j0 + k);
+      LightSampleContext& c = ctx[k];  // context(points[j]), field by field: no copy
       c.p = points[j].point;
       c.n = points[j].normal;
       c.wo = points[j].wo;
       c.bsdf = points[j].bsdf;
-      if (per_light && !glossy(c)) {
-        simple[n++] = static_cast<std::uint32_t>(j);
+      glossy_at[k] = glossy(c);
+      if (per_light && !glossy_at[k]) {
+        simple[n++] = j;
       } else if (one_choice) {
         // generate()'s first steps: the sun's rays and the union's numbers, drawn in its order.
-        if (sun) sun_rays(c, *samplers[j], glossy(c), options_.mis && glossy(c), emit);
+        if (sun) sun_rays(c, *samplers[j], glossy_at[k], options_.mis && glossy_at[k], emitter(j));
         const glm::vec3 u = samplers[j]->get3d();
-        chosen_ctx[n] = c;
-        u_select[n] = u.x;
-        u_point[n] = {u.y, u.z};
-        simple[n++] = static_cast<std::uint32_t>(j);
+        u_select[k] = u.x;
+        u_point[k] = {u.y, u.z};
       } else {
-        resolved[j] += generate(points[j], *samplers[j], traced, emit);
+        resolved[j] += generate(points[j], *samplers[j], traced, emitter(j));
       }
     }
-    if (n == 0) continue;
     if (one_choice) {
       // ... and its last: the union's ray (weighed as generate() weighs it), the BSDF samples.
-      sampler_->sample_points(std::span<const LightSampleContext>(chosen_ctx, n),
-                              std::span<const float>(u_select, n), std::span<SampledLight>(chosen, n));
-      for (std::size_t k = 0; k < n; ++k) {
-        const std::uint32_t j = simple[k];
-        const LightSampleContext& c = ctx[j - j0];
-        const bool mis = options_.mis && glossy(c);
-        union_ray(c, chosen[k], u_point[k], 1.0f, mis ? 1.0f : 0.0f, [&](auto&& write) {
-          if (write(out.emplace_back()))
-            owners.push_back(j);
-          else
-            out.pop_back();
-        });
-        if (mis) resolved[j] += bsdf_samples(c, *samplers[j], traced);
+      // (Every point of the chunk takes this path.)
+      sampler_->sample_points(std::span<const LightSampleContext>(ctx, m),
+                              std::span<const float>(u_select, m), std::span<SampledLight>(chosen, m));
+      for (std::size_t k = 0; k < m; ++k) {
+        const auto j = static_cast<std::uint32_t>(j0 + k);
+        const bool mis = options_.mis && glossy_at[k];
+        union_ray(ctx[k], chosen[k], u_point[k], 1.0f, mis ? 1.0f : 0.0f, emitter(j));
+        if (mis) resolved[j] += bsdf_samples(ctx[k], *samplers[j], traced);
       }
       continue;
     }
+    if (n == 0) continue;
     // Eq. 6 as generate() evaluates it at these points, luminaire by luminaire: each point draws
     // its luminaires' numbers in the same order, and a triangle's samples (area, spherical) and
     // a sphere's solid-angle ones are taken four points at a time in SIMD lanes (the same samples
     // to the bit).
-    // Each ray is written in its place in `out` (copied there from a local, it was read back
-    // in 16-byte pieces just after being stored field by field: a stall per ray).
     const auto finish = [&](std::size_t i, std::uint32_t j, const LightSample& s) {
-      if (shadow_ray(i, ctx[j - j0], s, 1.0f, out.emplace_back(), 0.0f))
-        owners.push_back(j);
-      else
-        out.pop_back();
+      emitter(j)([&](ShadowRay& q) { return shadow_ray(i, ctx[j - j0], s, 1.0f, q, 0.0f); });
     };
     constexpr int kLanes = 4;  // sample_triangle4's and sample_solid_angle4's
     for (std::size_t i = 0; i < lights.size(); ++i) {

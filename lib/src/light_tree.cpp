@@ -296,15 +296,15 @@ class TreeSampler final : public LightSampler {
                      std::span<SampledLight> out) const override {
     for (std::size_t j0 = 0; j0 < ctx.size(); j0 += kWidth) {
       const std::size_t m = std::min<std::size_t>(kWidth, ctx.size() - j0);
-      const auto at = [&](std::size_t k) { return j0 + std::min(k, m - 1); };  // a short group repeats its last
+      const auto at = [&](std::size_t k) { return j0 + std::min(k, m - 1); };  // a short group: unused walks
       Walk walk[kWidth] = {Walk(ctx[at(0)]), Walk(ctx[at(1)]), Walk(ctx[at(2)]), Walk(ctx[at(3)])};
-      for (std::size_t k = 0; k < kWidth; ++k) start(walk[k], u[at(k)]);
+      for (std::size_t k = 0; k < m; ++k) start(walk[k], u[j0 + k]);  // a short group's rest idle
       for (bool busy = true; busy;) {
         busy = false;
-        for (Walk& k : walk)
-          if (!k.done) {
-            step(k);
-            busy |= !k.done;
+        for (std::size_t k = 0; k < m; ++k)
+          if (!walk[k].done) {
+            step(walk[k]);
+            busy |= !walk[k].done;
           }
       }
       for (std::size_t k = 0; k < m; ++k) out[j0 + k] = walk[k].result.value_or(SampledLight{});
