@@ -1347,8 +1347,14 @@ TEST(ShadowRays, OfManyPointsAreEachPointsOwn) {
     for_each_two_step_config(scene, [&](const dl::DirectLighting& direct, bool) {
       std::vector<dl::Sampler> batch(points.size(), dl::Sampler(dl::SamplerType::Sobol, 9));
       std::vector<dl::Sampler*> samplers;
+      // Four points a pixel (whose dimensions share their seeds), every other pixel's points
+      // with the jitter that per-light's Lambertian points pair their numbers with.
+      const auto start = [](dl::Sampler& s, std::size_t p) {
+        s.start_pixel_sample(p / 4, static_cast<std::uint32_t>(p % 4 + 2));
+        if (p / 4 % 2 == 0) s.get2d_paired_first();
+      };
       for (std::size_t p = 0; p < points.size(); ++p) {
-        batch[p].start_pixel_sample(p, 2);
+        start(batch[p], p);
         samplers.push_back(&batch[p]);
       }
       std::vector<dl::ShadowRay> all;
@@ -1360,7 +1366,7 @@ TEST(ShadowRays, OfManyPointsAreEachPointsOwn) {
       std::size_t rays = 0;
       for (std::size_t p = 0; p < points.size(); ++p) {
         dl::Sampler one(dl::SamplerType::Sobol, 9);
-        one.start_pixel_sample(p, 2);
+        start(one, p);
         std::vector<dl::ShadowRay> own;
         const vec3 value = direct.shadow_rays(points[p], one, own, traced_one);
         std::vector<const dl::ShadowRay*> mine;

@@ -1,6 +1,8 @@
 // Rendering and image output: determinism across thread counts, luminaires seen directly, a pixel
 // against Lambert's formula within the render's own confidence bound, EXR/PNG files read back.
 
+#include <directlight/camera.h>
+#include <directlight/direct_lighting.h>
 #include <directlight/error.h>
 #include <directlight/image_io.h>
 #include <directlight/render.h>
@@ -64,6 +66,51 @@ TEST(Render, SameImageAtAnyThreadCount) {
   EXPECT_TRUE(a.mean_variance == c.mean_variance);
   o.seed = 10;
   EXPECT_FALSE(a.mean == dl::render(scene, o).mean);  // the seed matters
+}
+
+// The render loop's batches (many samples' numbers at once, their rays in streams) give each
+// pixel the mean of its samples' estimates taken one at a time with the public API, to the bit:
+// 40 spp, so that batches of 64 samples span pixels, on triangles, spheres and a sun, in every
+// mode, with both samplers.
+TEST(Render, PixelsAreTheMeanOfEachSamplesOwnEstimate) {
+  for (const char* file : {"cornell2.json", "spheres.json", "sunroom.json"}) {
+    const dl::Scene scene(dltest::paper_scene(file, {6, 4}));
+    const dl::PinholeCamera camera(scene.camera());
+    for (const dl::EstimatorMode mode : {dl::EstimatorMode::PerLight, dl::EstimatorMode::Union,
+                                         dl::EstimatorMode::SunPlusUnion})
+      for (const dl::SamplerType type : {dl::SamplerType::Sobol, dl::SamplerType::Independent}) {
+        dl::RenderOptions o;
+        o.spp = 40;
+        o.seed = 5;
+        o.sampler = type;
+        o.threads = 2;
+        o.emitted = false;
+        o.estimator.mode = mode;
+        const dl::Film film = dl::render(scene, o);
+        const dl::DirectLighting direct(scene, o.estimator);
+        // Per-light pairs the jitter with the luminaires' points from 32 spp (render.cpp).
+        const bool paired = mode == dl::EstimatorMode::PerLight;
+        for (int y = 0; y < camera.height(); ++y)
+          for (int x = 0; x < camera.width(); ++x) {
+            const std::size_t pixel = std::size_t(y) * camera.width() + x;
+            glm::dvec3 sum(0.0);
+            for (int k = 0; k < o.spp; ++k) {
+              dl::Sampler s(type, o.seed);
+              s.start_pixel_sample(pixel, static_cast<std::uint32_t>(k));
+              const glm::vec2 j = paired ? s.get2d_paired_first() : s.get2d();
+              const glm::vec3 dir = camera.direction(static_cast<float>(x) + j.x, static_cast<float>(y) + j.y);
+              const std::optional<dl::SurfaceHit> hit = scene.intersect(dl::Ray{camera.origin(), dir});
+              if (!hit) continue;
+              const dl::ShadingPoint sp{hit->point, glm::dot(hit->normal, dir) <= 0.0f ? hit->normal : -hit->normal,
+                                        -dir, hit->bsdf};
+              std::uint64_t rays = 0;
+              sum += glm::dvec3(direct.estimate(sp, s, rays));
+            }
+            EXPECT_EQ(film.mean[pixel], glm::vec3(sum / double(o.spp)))
+                << file << ", " << to_string(mode) << ", " << to_string(type) << ", pixel " << x << ", " << y;
+          }
+      }
+  }
 }
 
 TEST(Render, LuminaireSeenDirectlyShowsItsRadiance) {

@@ -2,6 +2,7 @@
 #include <directlight/error.h>
 
 #include "light_estimates.h"
+#include "sampler_batch.h"
 #include "sphere_sampling.h"
 #include "triangle_sampling.h"
 #include "sampling_math.h"
@@ -381,10 +382,12 @@ void DirectLighting::shadow_rays(std::span<const ShadingPoint> points, std::span
       TriangleSampling kind[kLanes];
       std::uint32_t at[kLanes];
       int pending = 0;
+      glm::vec2 drawn[kChunk];  // every point's, even those skipped: dimensions stay put
+      detail::SamplerBatch::get2d_paired(samplers.data(), simple, n, drawn);
       for (std::size_t k = 0; k < n; ++k) {
         const std::uint32_t j = simple[k];
         const LightSampleContext& c = ctx[j - j0];
-        const glm::vec2 uj = samplers[j]->get2d_paired();  // drawn even when skipped
+        const glm::vec2 uj = drawn[k];
         if (!lights.can_contribute(i, c.p, c.n)) continue;
         if (!lanes) {
           finish(i, j, lights.sample(i, c.p, c.n, uj));

@@ -4,6 +4,7 @@
 #include <directlight/camera.h>
 
 #include "render_loop.h"
+#include "sampler_batch.h"
 
 #include <tbb/enumerable_thread_specific.h>
 
@@ -43,11 +44,13 @@ class Batch {
     camera_rays.reserve(kBatch);
   }
 
-  // A new sample of pixel column x: its sampler, to start; its camera ray is camera_rays.back().
-  Sampler& add(int column) {
-    x.push_back(column);
-    camera_rays.emplace_back();
-    return samplers_[x.size() - 1];
+  // n new samples of pixel column x (n <= kBatch - size()): their samplers, to start; their
+  // camera rays are the last n of camera_rays.
+  Sampler* add(int column, std::size_t n) {
+    const std::size_t first = x.size();
+    x.resize(first + n, column);
+    camera_rays.resize(first + n);
+    return &samplers_[first];
   }
   std::size_t size() const { return x.size(); }
   bool full() const { return x.size() == kBatch; }
@@ -178,13 +181,15 @@ Film render(const Scene& scene, const RenderOptions& options, RenderStats* stats
       };
       for (int x = 0; x < w; ++x) {
         const std::size_t pixel = std::size_t(y) * w + x;
-        for (int k = 0; k < spp; ++k) {
-          Sampler& sampler = batch.add(x);
-          sampler.start_pixel_sample(pixel, static_cast<std::uint32_t>(k));
-          const glm::vec2 jitter = paired ? sampler.get2d_paired_first() : sampler.get2d();
-          const glm::vec3 dir = camera.direction(static_cast<float>(x) + jitter.x,
-                                                 static_cast<float>(y) + jitter.y);
-          batch.camera_rays.back() = Ray{camera.origin(), dir};
+        for (int k = 0; k < spp;) {
+          const std::size_t n = std::min<std::size_t>(spp - k, Batch::kBatch - batch.size());
+          Ray* first = batch.camera_rays.data() + batch.size();
+          glm::vec2 jitter[Batch::kBatch];
+          detail::SamplerBatch::start(batch.add(x, n), n, pixel, static_cast<std::uint32_t>(k), paired, jitter);
+          for (std::size_t l = 0; l < n; ++l)
+            first[l] = Ray{camera.origin(), camera.direction(static_cast<float>(x) + jitter[l].x,
+                                                            static_cast<float>(y) + jitter[l].y)};
+          k += static_cast<int>(n);
           if (batch.full()) trace();
         }
       }

@@ -2,6 +2,8 @@
 
 #include <directlight/sampler.h>
 
+#include "sampler_batch.h"
+
 #include "sampling_math.h"
 #include "strategy_names.h"
 
@@ -96,15 +98,31 @@ constexpr ByteTables kSobol1 = sobol1_tables(), kSobol2 = sobol2_tables(), kSobo
 }
 
 // Sobol's dimensions 0 and 1, or 2 and 3, at the shuffled index i, each Owen-scrambled with its
-// own seed from the dimension's h. Sobol's first dimension at index i is reverse_bits(i): its
-// bit-reversed value is i itself.
+// own seed (from the dimension's h: h >> 32 and scramble_seed_y(h)). Sobol's first dimension at
+// index i is reverse_bits(i): its bit-reversed value is i itself.
+[[gnu::always_inline]] inline std::uint32_t scramble_seed_y(std::uint64_t h) {
+  return static_cast<std::uint32_t>(detail::mix64(h));
+}
+[[gnu::always_inline]] inline glm::vec2 sobol01(std::uint32_t i, std::uint64_t h, std::uint32_t seed_y) {
+  return {scramble(i, static_cast<std::uint32_t>(h >> 32)), scramble(lookup(kSobol1, i), seed_y)};
+}
+[[gnu::always_inline]] inline glm::vec2 sobol23(std::uint32_t i, std::uint64_t h, std::uint32_t seed_y) {
+  return {scramble(lookup(kSobol2, i), static_cast<std::uint32_t>(h >> 32)),
+          scramble(lookup(kSobol3, i), seed_y)};
+}
 [[gnu::always_inline]] inline glm::vec2 sobol01(std::uint32_t i, std::uint64_t h) {
-  return {scramble(i, static_cast<std::uint32_t>(h >> 32)),
-          scramble(lookup(kSobol1, i), static_cast<std::uint32_t>(detail::mix64(h)))};
+  return sobol01(i, h, scramble_seed_y(h));
 }
 [[gnu::always_inline]] inline glm::vec2 sobol23(std::uint32_t i, std::uint64_t h) {
-  return {scramble(lookup(kSobol2, i), static_cast<std::uint32_t>(h >> 32)),
-          scramble(lookup(kSobol3, i), static_cast<std::uint32_t>(detail::mix64(h)))};
+  return sobol23(i, h, scramble_seed_y(h));
+}
+
+[[gnu::always_inline]] inline std::uint64_t pixel_seed(std::uint64_t seed, std::uint64_t pixel) {
+  return detail::mix64(seed ^ detail::mix64(pixel + 0x9e3779b97f4a7c15ull));
+}
+// Every dimension of a pixel has its own seeds, so dimensions are independent of one another.
+[[gnu::always_inline]] inline std::uint64_t dimension_seed(std::uint64_t pixel_seed, std::uint32_t dimension) {
+  return detail::mix64(pixel_seed + 0xd1b54a32d192ed03ull * dimension);
 }
 
 }  // namespace
@@ -123,17 +141,14 @@ void Sampler::start_pixel_sample(std::uint64_t pixel, std::uint32_t index) {
     rng_ = Rng::for_sample(seed_, pixel, index);
     return;
   }
-  pixel_seed_ = detail::mix64(seed_ ^ detail::mix64(pixel + 0x9e3779b97f4a7c15ull));
+  pixel_seed_ = pixel_seed(seed_, pixel);
   reversed_index_ = reverse_bits(index);
   dimension_ = 0;
   first_is_2d_ = false;
   first_is_paired_ = false;
 }
 
-// Every dimension of a pixel has its own seeds, so dimensions are independent of one another.
-std::uint64_t Sampler::dimension_seed() {
-  return detail::mix64(pixel_seed_ + 0xd1b54a32d192ed03ull * ++dimension_);
-}
+std::uint64_t Sampler::dimension_seed() { return dl::dimension_seed(pixel_seed_, ++dimension_); }
 
 // A dimension shuffles the sample index (a nested scramble of its bits: the first 2^m indices
 // stay one aligned block of the sequence, a (0, m, 2)-net), then Owen-scrambles the Sobol points
@@ -207,5 +222,59 @@ glm::vec3 Sampler::get3d() {
           scramble(lookup(kSobol1, i), static_cast<std::uint32_t>(h2)),
           scramble(lookup(kSobol2, i), static_cast<std::uint32_t>(h2 >> 32))};
 }
+
+namespace detail {
+
+// What the methods above do sample by sample, with the seeds of a pixel's dimension computed once
+// for all its samples (they depend on the pixel and the dimension alone) and no call per sample:
+// the same numbers to the bit.
+void SamplerBatch::start(Sampler* samplers, std::size_t n, std::uint64_t pixel,
+                         std::uint32_t first_index, bool paired, glm::vec2* jitter) {
+  if (n == 0) return;
+  if (samplers[0].type_ == SamplerType::Independent) {
+    for (std::size_t k = 0; k < n; ++k) {
+      samplers[k].start_pixel_sample(pixel, first_index + static_cast<std::uint32_t>(k));
+      jitter[k] = samplers[k].get2d();
+    }
+    return;
+  }
+  const std::uint64_t ps = pixel_seed(samplers[0].seed_, pixel);
+  const std::uint64_t h = dl::dimension_seed(ps, 1);
+  const std::uint32_t seed_y = scramble_seed_y(h);
+  for (std::size_t k = 0; k < n; ++k) {
+    Sampler& s = samplers[k];
+    s.pixel_seed_ = ps;
+    s.reversed_index_ = reverse_bits(first_index + static_cast<std::uint32_t>(k));
+    s.dimension_ = 1;
+    const std::uint32_t i = shuffle(s.reversed_index_, static_cast<std::uint32_t>(h));
+    s.first_index_ = i;
+    s.first_is_2d_ = true;
+    s.first_is_paired_ = paired;
+    jitter[k] = paired ? sobol23(i, h, seed_y) : sobol01(i, h, seed_y);
+  }
+}
+
+void SamplerBatch::get2d_paired(Sampler* const* samplers, const std::uint32_t* which, std::size_t n,
+                                glm::vec2* out) {
+  std::uint64_t last_pixel = 0, h = 0;
+  std::uint32_t last_dimension = 0, seed_y = 0;  // dimension 0 is never drawn: no match at first
+  for (std::size_t k = 0; k < n; ++k) {
+    Sampler& s = *samplers[which[k]];
+    if (s.type_ == SamplerType::Independent || !s.first_is_paired_) {
+      out[k] = s.get2d();
+      continue;
+    }
+    const std::uint32_t d = ++s.dimension_;
+    if (d != last_dimension || s.pixel_seed_ != last_pixel) {
+      last_dimension = d;
+      last_pixel = s.pixel_seed_;
+      h = dl::dimension_seed(last_pixel, d);
+      seed_y = scramble_seed_y(h);
+    }
+    out[k] = sobol01(s.first_index_, h, seed_y);
+  }
+}
+
+}  // namespace detail
 
 }  // namespace dl

@@ -32,6 +32,10 @@
 
 namespace dl {
 
+namespace detail {
+struct SamplerBatch;  // the render loop's samplers, many at once (internal)
+}
+
 enum class SamplerType { Independent, Sobol };
 
 DL_API SamplerType parse_sampler_type(std::string_view name);  // "independent", "sobol"
@@ -77,6 +81,7 @@ class DL_API Sampler {
   void get2d_set(std::span<glm::vec2> out);
 
  private:
+  friend struct detail::SamplerBatch;
   std::uint64_t dimension_seed();
   std::uint32_t index_2d(std::uint64_t h, bool paired);
 

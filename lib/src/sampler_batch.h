@@ -1,0 +1,24 @@
+#pragma once
+// Sampler's methods for many samples at once (internal, for the render loop's batches): the same
+// numbers to the bit as sample by sample, the seeds of a pixel's dimension computed once for all
+// the samples of that pixel, and no call per sample.
+
+#include <directlight/sampler.h>
+
+#include <cstddef>
+#include <cstdint>
+
+namespace dl::detail {
+
+struct SamplerBatch {
+  // For each k < n: samplers[k].start_pixel_sample(pixel, first_index + k), then its first
+  // dimension, get2d_paired_first() if `paired` else get2d(), into jitter[k]. All of one type
+  // and seed.
+  static void start(Sampler* samplers, std::size_t n, std::uint64_t pixel, std::uint32_t first_index,
+                    bool paired, glm::vec2* jitter);
+  // For each k < n: out[k] = samplers[which[k]]->get2d_paired().
+  static void get2d_paired(Sampler* const* samplers, const std::uint32_t* which, std::size_t n,
+                           glm::vec2* out);
+};
+
+}  // namespace dl::detail
