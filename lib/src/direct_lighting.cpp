@@ -2,6 +2,7 @@
 #include <directlight/error.h>
 
 #include "light_estimates.h"
+#include "ray_offset.h"
 #include "sampler_batch.h"
 #include "sphere_sampling.h"
 #include "triangle_sampling.h"
@@ -113,8 +114,8 @@ bool DirectLighting::shadow_ray(std::size_t i, const LightSampleContext& ctx, co
     const float k = static_cast<float>(options_.shadow_rays);
     weight *= power_heuristic(strategy * s.pdf, k * f.pdf(ctx.n, s.wi, ctx.wo));
   }
-  out.ray = std::isinf(s.distance) ? Scene::spawn(ctx.p, ctx.n, s.wi)
-                                   : Scene::spawn_to(ctx.p, ctx.n, s.point, s.normal);
+  out.ray = std::isinf(s.distance) ? detail::spawn(ctx.p, ctx.n, s.wi)
+                                   : detail::spawn_to(ctx.p, ctx.n, s.point, s.normal);
   out.value = value * weight;
   out.light = static_cast<std::uint32_t>(i);
   return true;
@@ -388,7 +389,7 @@ void DirectLighting::shadow_rays(std::span<const ShadingPoint> points, std::span
         const std::uint32_t j = simple[k];
         const LightSampleContext& c = ctx[j - j0];
         const glm::vec2 uj = drawn[k];
-        if (!lights.can_contribute(i, c.p, c.n)) continue;
+        if (!(triangle ? detail::can_contribute(*triangle, c.p, c.n) : lights.can_contribute(i, c.p, c.n))) continue;
         if (!lanes) {
           finish(i, j, lights.sample(i, c.p, c.n, uj));
           continue;

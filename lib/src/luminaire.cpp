@@ -137,14 +137,7 @@ glm::vec3 LightSet::power(std::size_t i) const {
 
 bool LightSet::can_contribute(std::size_t i, const glm::vec3& x, const glm::vec3& n) const {
   const LuminaireShape& l = (*luminaires_)[i];
-  if (const auto* t = std::get_if<TriangleLuminaire>(&l)) {
-    // The triangle is the hull of its vertices: some point is above the plane iff a vertex is.
-    // A one-sided triangle faces x iff x is in front of its plane (then all of it faces x).
-    const glm::vec3 v[3] = {t->p0, t->p0 + t->e1, t->p0 + t->e2};
-    const bool above = glm::dot(v[0] - x, n) > 0 || glm::dot(v[1] - x, n) > 0 ||
-                       glm::dot(v[2] - x, n) > 0;
-    return above && (t->emission.two_sided || glm::dot(x - t->p0, t->normal) > 0);
-  }
+  if (const auto* t = std::get_if<TriangleLuminaire>(&l)) return detail::can_contribute(*t, x, n);
   if (const auto* s = std::get_if<SphereLuminaire>(&l)) {
     // The part facing x is seen in the cone towards the sphere; it reaches above the plane iff
     // the sphere itself does.

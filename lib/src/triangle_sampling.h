@@ -29,6 +29,15 @@ inline TriangleSampling resolve_auto(const glm::vec4& reach, TriangleSampling s,
   return glm::dot(d, d) > reach.w ? TriangleSampling::Area : TriangleSampling::Spherical;
 }
 
+// LightSet::can_contribute for a triangle, inline for the loops over many points. The triangle is
+// the hull of its vertices: some point is above x's tangent plane iff a vertex is. A one-sided
+// triangle faces x iff x is in front of its plane (then all of it faces x).
+inline bool can_contribute(const TriangleLuminaire& t, const glm::vec3& x, const glm::vec3& n) {
+  const glm::vec3 v[3] = {t.p0, t.p0 + t.e1, t.p0 + t.e2};
+  const bool above = glm::dot(v[0] - x, n) > 0 || glm::dot(v[1] - x, n) > 0 || glm::dot(v[2] - x, n) > 0;
+  return above && (t.emission.two_sided || glm::dot(x - t.p0, t.normal) > 0);
+}
+
 // `auto` is resolved here (by auto_reach(t)) unless the caller has resolved it.
 LightSample sample_triangle(const TriangleLuminaire& t, TriangleSampling s, const glm::vec3& x,
                             glm::vec2 u);
