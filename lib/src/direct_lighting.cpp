@@ -114,8 +114,10 @@ bool DirectLighting::shadow_ray(std::size_t i, const LightSampleContext& ctx, co
     const float k = static_cast<float>(options_.shadow_rays);
     weight *= power_heuristic(strategy * s.pdf, k * f.pdf(ctx.n, s.wi, ctx.wo));
   }
-  out.ray = std::isinf(s.distance) ? detail::spawn(ctx.p, ctx.n, s.wi)
-                                   : detail::spawn_to(ctx.p, ctx.n, s.point, s.normal);
+  if (std::isinf(s.distance))
+    detail::spawn(ctx.p, ctx.n, s.wi, out.ray);
+  else
+    detail::spawn_to(ctx.p, ctx.n, s.point, s.normal, out.ray);
   out.value = value * weight;
   out.light = static_cast<std::uint32_t>(i);
   return true;
@@ -372,6 +374,7 @@ void DirectLighting::shadow_rays(std::span<const ShadingPoint> points, std::span
       emitter(j)([&](ShadowRay& q) { return shadow_ray(i, ctx[j - j0], s, 1.0f, q, 0.0f); });
     };
     constexpr int kLanes = 4;  // sample_triangle4's and sample_solid_angle4's
+    LightSample drawn_samples[kLanes];  // here, not in the loop: its initializers are a memset
     for (std::size_t i = 0; i < lights.size(); ++i) {
       const auto* triangle = std::get_if<TriangleLuminaire>(&lights[i]);
       const auto* sphere = std::get_if<SphereLuminaire>(&lights[i]);
@@ -399,12 +402,11 @@ void DirectLighting::shadow_rays(std::span<const ShadingPoint> points, std::span
         if (triangle) kind[pending] = detail::resolve_auto(reach, density, c.p);
         at[pending++] = j;
         if (pending == kLanes) {
-          LightSample s[kLanes];
           if (triangle)
-            detail::sample_triangle4(*triangle, kind, x, u, s);
+            detail::sample_triangle4(*triangle, kind, x, u, drawn_samples);
           else
-            detail::sample_solid_angle4(*sphere, x, u, s);
-          for (int l = 0; l < kLanes; ++l) finish(i, at[l], s[l]);
+            detail::sample_solid_angle4(*sphere, x, u, drawn_samples);
+          for (int l = 0; l < kLanes; ++l) finish(i, at[l], drawn_samples[l]);
           pending = 0;
         }
       }

@@ -350,11 +350,17 @@ void Scene::occluded(std::span<const Ray> rays, std::span<bool> blocked, bool co
   }
 }
 
-Ray Scene::spawn(const glm::vec3& p, const glm::vec3& n, const glm::vec3& dir) { return detail::spawn(p, n, dir); }
+Ray Scene::spawn(const glm::vec3& p, const glm::vec3& n, const glm::vec3& dir) {
+  Ray r;
+  detail::spawn(p, n, dir, r);
+  return r;
+}
 
 Ray Scene::spawn_to(const glm::vec3& p, const glm::vec3& n, const glm::vec3& target,
                     const glm::vec3& target_normal) {
-  return detail::spawn_to(p, n, target, target_normal);
+  Ray r;
+  detail::spawn_to(p, n, target, target_normal, r);
+  return r;
 }
 
 glm::vec3 Scene::emitted(const SurfaceHit& hit, const glm::vec3& ray_direction) const {
