@@ -1243,7 +1243,7 @@ TEST(EstimatorVariance, FourShadowRaysBeatOneAndEstimatedAlphaBeatsUniform) {
 template <typename F>
 void for_each_two_step_config(const dl::Scene& scene, F&& f) {
   for (EstimatorMode mode : {EstimatorMode::PerLight, EstimatorMode::Union, EstimatorMode::SunPlusUnion})
-    for (int k : {1, 3})
+    for (int k : {1, 3, 64, 65})  // 64: a chunk of one point; 65: beyond the batched choices
       for (bool mis : {false, true}) {
         dl::EstimatorOptions options = estimator(mode, AlphaStrategy::Tree, true, k);
         options.mis = mis;

@@ -71,13 +71,14 @@ TEST(Render, SameImageAtAnyThreadCount) {
 // The render loop's batches (many samples' numbers at once, their rays in streams) give each
 // pixel the mean of its samples' estimates taken one at a time with the public API, to the bit:
 // 40 spp, so that batches of 64 samples span pixels, on triangles, spheres and a sun, in every
-// mode, with both samplers.
+// mode, with one and two shadow rays per viewing ray, with both samplers.
 TEST(Render, PixelsAreTheMeanOfEachSamplesOwnEstimate) {
   for (const char* file : {"cornell2.json", "spheres.json", "sunroom.json"}) {
     const dl::Scene scene(dltest::paper_scene(file, {6, 4}));
     const dl::PinholeCamera camera(scene.camera());
     for (const dl::EstimatorMode mode : {dl::EstimatorMode::PerLight, dl::EstimatorMode::Union,
                                          dl::EstimatorMode::SunPlusUnion})
+      for (const int rays_k : {1, 2})
       for (const dl::SamplerType type : {dl::SamplerType::Sobol, dl::SamplerType::Independent}) {
         dl::RenderOptions o;
         o.spp = 40;
@@ -86,6 +87,7 @@ TEST(Render, PixelsAreTheMeanOfEachSamplesOwnEstimate) {
         o.threads = 2;
         o.emitted = false;
         o.estimator.mode = mode;
+        o.estimator.shadow_rays = rays_k;
         const dl::Film film = dl::render(scene, o);
         const dl::DirectLighting direct(scene, o.estimator);
         // Per-light pairs the jitter with the luminaires' points from 32 spp (render.cpp).
@@ -107,7 +109,7 @@ TEST(Render, PixelsAreTheMeanOfEachSamplesOwnEstimate) {
               sum += glm::dvec3(direct.estimate(sp, s, rays));
             }
             EXPECT_EQ(film.mean[pixel], glm::vec3(sum / double(o.spp)))
-                << file << ", " << to_string(mode) << ", " << to_string(type) << ", pixel " << x << ", " << y;
+                << file << ", " << to_string(mode) << ", K " << rays_k << ", " << to_string(type) << ", pixel " << x << ", " << y;
           }
       }
   }

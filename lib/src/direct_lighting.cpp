@@ -308,10 +308,19 @@ void DirectLighting::shadow_rays(std::span<const ShadingPoint> points, std::span
                                  std::span<glm::vec3> resolved, std::uint64_t& traced) const {
   const LightSet& lights = *lights_;
   const bool per_light = options_.mode == EstimatorMode::PerLight && options_.shadow_rays == 1;
-  // The union's one choice (K = 1) of all points at once: the tree's descents interleaved.
-  const bool one_choice = options_.mode != EstimatorMode::PerLight && options_.shadow_rays == 1;
-  const bool sun = options_.mode == EstimatorMode::SunPlusUnion && sun_ >= 0;
   constexpr std::size_t kChunk = 64;
+  // The union's K choices of all points at once: the tree's descents interleaved. K > 1 only for
+  // the strategies without a table per point (sample_many builds an O(N) one once for K).
+  const int k_rays = options_.shadow_rays;
+  const AlphaStrategy alpha = options_.alpha;
+  const bool cheap_choice = alpha == AlphaStrategy::Tree || alpha == AlphaStrategy::Uniform ||
+                            alpha == AlphaStrategy::Power;
+  const bool choices = options_.mode != EstimatorMode::PerLight &&
+                       (k_rays == 1 || (cheap_choice && k_rays <= static_cast<int>(kChunk)));
+  const auto kc = static_cast<std::size_t>(k_rays);
+  const std::size_t chunk = choices ? kChunk / kc : kChunk;  // points per chunk
+  const float kf = static_cast<float>(k_rays), inv_k = 1.0f / kf;
+  const bool sun = options_.mode == EstimatorMode::SunPlusUnion && sun_ >= 0;
   LightSampleContext ctx[kChunk];
   bool glossy_at[kChunk];
   std::uint32_t simple[kChunk];  // per-light's Lambertian points
@@ -329,8 +338,8 @@ void DirectLighting::shadow_rays(std::span<const ShadingPoint> points, std::span
         out.pop_back();
     };
   };
-  for (std::size_t j0 = 0; j0 < points.size(); j0 += kChunk) {
-    const std::size_t m = std::min(kChunk, points.size() - j0);
+  for (std::size_t j0 = 0; j0 < points.size(); j0 += chunk) {
+    const std::size_t m = std::min(chunk, points.size() - j0);
     std::size_t n = 0;
     for (std::size_t k = 0; k < m; ++k) {
       const auto j = static_cast<std::uint32_t>(j0 + k);
@@ -342,25 +351,36 @@ void DirectLighting::shadow_rays(std::span<const ShadingPoint> points, std::span
       glossy_at[k] = glossy(c);
       if (per_light && !glossy_at[k]) {
         simple[n++] = j;
-      } else if (one_choice) {
+      } else if (choices) {
         // generate()'s first steps: the sun's rays and the union's numbers, drawn in its order.
         if (sun) sun_rays(c, *samplers[j], glossy_at[k], options_.mis && glossy_at[k], emitter(j));
-        const glm::vec3 u = samplers[j]->get3d();
-        u_select[k] = u.x;
-        u_point[k] = {u.y, u.z};
+        for (std::size_t r = 0; r < kc; ++r) {
+          const glm::vec3 u = samplers[j]->get3d();
+          u_select[k * kc + r] = u.x;
+          u_point[k * kc + r] = {u.y, u.z};
+        }
       } else {
         resolved[j] += generate(points[j], *samplers[j], traced, emitter(j));
       }
     }
-    if (one_choice) {
-      // ... and its last: the union's ray (weighed as generate() weighs it), the BSDF samples.
+    if (choices) {
+      // ... and its last: the union's rays (weighed as generate() weighs them), the BSDF samples.
       // (Every point of the chunk takes this path.)
-      sampler_->sample_points(std::span<const LightSampleContext>(ctx, m),
-                              std::span<const float>(u_select, m), std::span<SampledLight>(chosen, m));
+      const std::size_t n_choices = m * kc;
+      const std::span<const float> u(u_select, n_choices);
+      const std::span<SampledLight> out_choices(chosen, n_choices);
+      if (kc == 1) {
+        sampler_->sample_points(std::span<const LightSampleContext>(ctx, m), u, out_choices);
+      } else {
+        LightSampleContext repeated[kChunk];  // each point's context once per choice
+        for (std::size_t k = 0; k < n_choices; ++k) repeated[k] = ctx[k / kc];
+        sampler_->sample_points(std::span<const LightSampleContext>(repeated, n_choices), u, out_choices);
+      }
       for (std::size_t k = 0; k < m; ++k) {
         const auto j = static_cast<std::uint32_t>(j0 + k);
         const bool mis = options_.mis && glossy_at[k];
-        union_ray(ctx[k], chosen[k], u_point[k], 1.0f, mis ? 1.0f : 0.0f, emitter(j));
+        for (std::size_t r = 0; r < kc; ++r)
+          union_ray(ctx[k], chosen[k * kc + r], u_point[k * kc + r], inv_k, mis ? kf : 0.0f, emitter(j));
         if (mis) resolved[j] += bsdf_samples(ctx[k], *samplers[j], traced);
       }
       continue;
