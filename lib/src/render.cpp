@@ -183,9 +183,10 @@ Film render(const Scene& scene, const RenderOptions& options, RenderStats* stats
         const std::size_t pixel = std::size_t(y) * w + x;
         for (int k = 0; k < spp;) {
           const std::size_t n = std::min<std::size_t>(spp - k, Batch::kBatch - batch.size());
-          Ray* first = batch.camera_rays.data() + batch.size();
+          Sampler* samplers = batch.add(x, n);
+          Ray* first = batch.camera_rays.data() + (batch.size() - n);
           glm::vec2 jitter[Batch::kBatch];
-          detail::SamplerBatch::start(batch.add(x, n), n, pixel, static_cast<std::uint32_t>(k), paired, jitter);
+          detail::SamplerBatch::start(samplers, n, pixel, static_cast<std::uint32_t>(k), paired, jitter);
           for (std::size_t l = 0; l < n; ++l)
             first[l] = Ray{camera.origin(), camera.direction(static_cast<float>(x) + jitter[l].x,
                                                             static_cast<float>(y) + jitter[l].y)};
