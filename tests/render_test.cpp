@@ -79,39 +79,39 @@ TEST(Render, PixelsAreTheMeanOfEachSamplesOwnEstimate) {
     for (const dl::EstimatorMode mode : {dl::EstimatorMode::PerLight, dl::EstimatorMode::Union,
                                          dl::EstimatorMode::SunPlusUnion})
       for (const int rays_k : {1, 2})
-      for (const dl::SamplerType type : {dl::SamplerType::Sobol, dl::SamplerType::Independent}) {
-        dl::RenderOptions o;
-        o.spp = 40;
-        o.seed = 5;
-        o.sampler = type;
-        o.threads = 2;
-        o.emitted = false;
-        o.estimator.mode = mode;
-        o.estimator.shadow_rays = rays_k;
-        const dl::Film film = dl::render(scene, o);
-        const dl::DirectLighting direct(scene, o.estimator);
-        // Per-light pairs the jitter with the luminaires' points from 32 spp (render.cpp).
-        const bool paired = mode == dl::EstimatorMode::PerLight;
-        for (int y = 0; y < camera.height(); ++y)
-          for (int x = 0; x < camera.width(); ++x) {
-            const std::size_t pixel = std::size_t(y) * camera.width() + x;
-            glm::dvec3 sum(0.0);
-            for (int k = 0; k < o.spp; ++k) {
-              dl::Sampler s(type, o.seed);
-              s.start_pixel_sample(pixel, static_cast<std::uint32_t>(k));
-              const glm::vec2 j = paired ? s.get2d_paired_first() : s.get2d();
-              const glm::vec3 dir = camera.direction(static_cast<float>(x) + j.x, static_cast<float>(y) + j.y);
-              const std::optional<dl::SurfaceHit> hit = scene.intersect(dl::Ray{camera.origin(), dir});
-              if (!hit) continue;
-              const dl::ShadingPoint sp{hit->point, glm::dot(hit->normal, dir) <= 0.0f ? hit->normal : -hit->normal,
-                                        -dir, hit->bsdf};
-              std::uint64_t rays = 0;
-              sum += glm::dvec3(direct.estimate(sp, s, rays));
+        for (const dl::SamplerType type : {dl::SamplerType::Sobol, dl::SamplerType::Independent}) {
+          dl::RenderOptions o;
+          o.spp = 40;
+          o.seed = 5;
+          o.sampler = type;
+          o.threads = 2;
+          o.emitted = false;
+          o.estimator.mode = mode;
+          o.estimator.shadow_rays = rays_k;
+          const dl::Film film = dl::render(scene, o);
+          const dl::DirectLighting direct(scene, o.estimator);
+          // Per-light pairs the jitter with the luminaires' points from 32 spp (render.cpp).
+          const bool paired = mode == dl::EstimatorMode::PerLight;
+          for (int y = 0; y < camera.height(); ++y)
+            for (int x = 0; x < camera.width(); ++x) {
+              const std::size_t pixel = std::size_t(y) * camera.width() + x;
+              glm::dvec3 sum(0.0);
+              for (int k = 0; k < o.spp; ++k) {
+                dl::Sampler s(type, o.seed);
+                s.start_pixel_sample(pixel, static_cast<std::uint32_t>(k));
+                const glm::vec2 j = paired ? s.get2d_paired_first() : s.get2d();
+                const glm::vec3 dir = camera.direction(static_cast<float>(x) + j.x, static_cast<float>(y) + j.y);
+                const std::optional<dl::SurfaceHit> hit = scene.intersect(dl::Ray{camera.origin(), dir});
+                if (!hit) continue;
+                const dl::ShadingPoint sp{hit->point, glm::dot(hit->normal, dir) <= 0.0f ? hit->normal : -hit->normal,
+                                          -dir, hit->bsdf};
+                std::uint64_t rays = 0;
+                sum += glm::dvec3(direct.estimate(sp, s, rays));
+              }
+              EXPECT_EQ(film.mean[pixel], glm::vec3(sum / double(o.spp)))
+                  << file << ", " << to_string(mode) << ", K " << rays_k << ", " << to_string(type) << ", pixel " << x << ", " << y;
             }
-            EXPECT_EQ(film.mean[pixel], glm::vec3(sum / double(o.spp)))
-                << file << ", " << to_string(mode) << ", K " << rays_k << ", " << to_string(type) << ", pixel " << x << ", " << y;
-          }
-      }
+        }
   }
 }
 

@@ -406,12 +406,12 @@ void DirectLighting::shadow_rays(std::span<const ShadingPoint> points, std::span
       TriangleSampling kind[kLanes];
       std::uint32_t at[kLanes];
       int pending = 0;
-      glm::vec2 drawn[kChunk];  // every point's, even those skipped: dimensions stay put
-      detail::SamplerBatch::get2d_paired(samplers.data(), simple, n, drawn);
+      glm::vec2 numbers[kChunk];  // every point's, even those skipped: dimensions stay put
+      detail::SamplerBatch::get2d_paired(samplers.data(), simple, n, numbers);
       for (std::size_t k = 0; k < n; ++k) {
         const std::uint32_t j = simple[k];
         const LightSampleContext& c = ctx[j - j0];
-        const glm::vec2 uj = drawn[k];
+        const glm::vec2 uj = numbers[k];
         if (!(triangle ? detail::can_contribute(*triangle, c.p, c.n) : lights.can_contribute(i, c.p, c.n))) continue;
         if (!lanes) {
           finish(i, j, lights.sample(i, c.p, c.n, uj));

@@ -49,9 +49,6 @@
 #include <tbb/parallel_invoke.h>
 #include <tbb/task_arena.h>
 
-#if defined(__SSE__)
-#endif
-
 namespace dl::detail {
 namespace {
 
