@@ -21,7 +21,11 @@ add_library(directlight_core
   src/sphere_sampling.cpp
   src/temporary_file.cpp
   src/triangle_sampling.cpp
+  src/tree_importance_avx2.cpp
+  src/tree_importance_sse.cpp
 )
+# The light tree's AVX2 kernel (tree_importance.h: called only where the CPU has AVX2).
+set_source_files_properties(src/tree_importance_avx2.cpp PROPERTIES COMPILE_OPTIONS -mavx2)
 add_library(directlight::core ALIAS directlight_core)
 add_library(directlight_io
   src/display_transform.cpp

@@ -9,14 +9,17 @@
 // and below `tree_leaf_size` luminaires the cluster's luminaire by the paper's estimate (Eq. 3
 // with V = 1), with the false-zero guard. The build is top-down over 12 bins per axis with the
 // surface-area-orientation cost, O(N log N), its top levels in parallel on the caller's arena's
-// threads (the same tree on any number), into a binary tree that is then collapsed into a
-// 4-wide one: a descent evaluates the four children of a node at once in SIMD lanes (the scalar
-// importance is a chain of dependent square roots and divisions, latency-bound), and there are
-// half as many levels.
+// threads (the same tree on any number), into a binary tree that is then collapsed into a wide
+// one: 4 children per node at the two top levels (the visibility hook's lanes), 8 below. A
+// descent evaluates a node's children at once in SIMD lanes (tree_importance.h: 8 lanes in one
+// AVX2 instruction where the CPU has it, the same floats in two SSE ones where not), and there
+// are about a third as many levels as in the binary tree. Against the 4-wide tree of before, on
+// manylights: 0.78x the levels, 0.72x the tree's instructions, 0.88x the variance (fewer levels
+// to lose the descent floor's mass over, and a choice among eight tighter bounds at once).
 //
 // The false-zero rule: a node's importance is "impossible" only where its bounds prove that none
 // of its luminaires can contribute (the whole box behind the tangent plane, or every normal of
-// the cone facing away from x); every other child keeps at least kDescentFloor / m of its
+// the cone facing away from x); every other child keeps at least kDescentFloorF / m of its
 // parent's probability (m: the node's children that can contribute), so every luminaire that can
 // contribute has pmf > 0.
 //
@@ -30,6 +33,7 @@
 #include "light_estimates.h"
 #include "lanes.h"
 #include "light_tree.h"
+#include "tree_importance.h"
 #include "sampling_math.h"
 
 #include <algorithm>
@@ -52,9 +56,6 @@
 namespace dl::detail {
 namespace {
 
-// The share of a parent's probability each possible child keeps however unimportant: small, as
-// it compounds over the ~log2(N) levels (0.99^17 of the mass follows the importances at 10^6).
-constexpr double kDescentFloor = kTreeDescentFloor;  // visibility_grid.h's, which the fit uses
 constexpr int kBins = 12;
 constexpr int kMaxSahDepth = 48;  // below it, median splits: the depth stays below 128
 // The build's parallel top splits ranges of more luminaires than this; a smaller range is one
@@ -87,18 +88,6 @@ struct Node {
                              // leaf: its first luminaire in order_
   std::uint16_t count;       // leaf: number of luminaires; 0 for interior nodes
   std::uint16_t two_sided;   // 1 if some luminaire emits from both sides
-};
-
-// A node of the 4-wide tree: the bounds of up to four children (Node's fields, one lane each),
-// read by one SIMD evaluation. An empty lane has child kNoChild.
-struct alignas(64) WideNode {
-  f4 cx, cy, cz, radius, hx, hy, hz, intensity, ax, ay, az, cos_spread, sin_spread, exponent;
-  m4 two_sided;                        // -1 where some luminaire of the child emits both ways
-  std::array<std::uint32_t, kWidth> child;  // interior: a WideNode; leaf: first in order_
-  std::array<std::uint16_t, kWidth> count;  // leaf: number of luminaires; 0: interior
-  std::uint8_t width = 0;              // lanes in use, 1 to 4, the first ones
-  bool any_exponent = false;           // some lane's exponent is not 0 (cos^m emission)
-  std::int16_t weights = -1;           // the first of its lanes' visibility weights; -1: none
 };
 
 // cos(max(0, a - b)) from the cosines and sines of a and b, both in [0, pi].
@@ -270,7 +259,7 @@ class TreeSampler final : public LightSampler {
       wide_.reserve(binary_.size() / 2 + 1);
       wide_.emplace_back();
       up_.push_back(Slot{kNone, 0});
-      collapse(0, 0);
+      collapse(0, 0, 0);
       binary_ = {};
       number_lanes();
     }
@@ -320,7 +309,12 @@ class TreeSampler final : public LightSampler {
     int depth = 0;
     for (Slot s = leaf; s.node != kNone; s = up_[s.node]) {
       const WideNode& node = wide_[s.node];
-      path[depth++] = double(weights(s.node == 0 ? top.root : weigh(importance(node, sh), node, f), node.width).share(int(s.slot)));
+      f8 v = top.root;
+      if (s.node != 0) {
+        importance(node, sh, v);
+        weigh(v, node, f);
+      }
+      path[depth++] = double(share(v, node.width, int(s.slot)));
     }
     double p = 1.0 - top.p_sun;
     while (depth > 0) p *= path[--depth];
@@ -344,7 +338,8 @@ class TreeSampler final : public LightSampler {
     for (std::uint32_t w = 0; w < wide_.size(); ++w) {
       const WideNode& node = wide_[w];
       if (node.weights < 0) continue;
-      const f4 v = importance(node, sh);
+      f8 v;
+      importance(node, sh, v);
       for (int k = 0; k < node.width; ++k) out[1 + static_cast<std::size_t>(node.weights + k)] = v[k];
     }
   }
@@ -359,24 +354,28 @@ class TreeSampler final : public LightSampler {
     std::uint32_t slot;
   };
 
-  // What the lobe bound needs of the shading point, computed once per call.
+  // What the importance needs of the shading point, computed once per call.
   struct Shading {
+    ShadingLanes lanes;     // the point and normal splat for every level, the lobe's peak
     float diffuse = 1.0f;   // the bound's (bsdf.h), or 1 without one
     float specular = 0.0f;  // the lobe's peak; 0: no lobe
     float exponent = 0.0f;
     glm::vec3 mirror{0.0f};  // wo mirrored about n
-    // The point, its normal and the normal's absolute value, splat once for every level.
-    f4 px, py, pz, nx, ny, nz, abs_nx, abs_ny, abs_nz;
-    explicit Shading(const LightSampleContext& ctx)
-        : px(splat4(ctx.p.x)), py(splat4(ctx.p.y)), pz(splat4(ctx.p.z)), nx(splat4(ctx.n.x)),
-          ny(splat4(ctx.n.y)), nz(splat4(ctx.n.z)), abs_nx(abs4(nx)), abs_ny(abs4(ny)), abs_nz(abs4(nz)) {
+    explicit Shading(const LightSampleContext& ctx) {
+      lanes.px = splat8(ctx.p.x), lanes.py = splat8(ctx.p.y), lanes.pz = splat8(ctx.p.z);
+      lanes.nx = splat8(ctx.n.x), lanes.ny = splat8(ctx.n.y), lanes.nz = splat8(ctx.n.z);
+      lanes.abs_nx = abs8(lanes.nx), lanes.abs_ny = abs8(lanes.ny), lanes.abs_nz = abs8(lanes.nz);
       const std::optional<ReflectionBound> b = ctx.bsdf ? ctx.bsdf->bound() : std::nullopt;
-      if (!b) return;
-      diffuse = b->diffuse;
-      if (b->specular <= 0.0f || ctx.wo == glm::vec3(0.0f)) return;
-      exponent = b->exponent;
-      specular = b->specular;
-      mirror = 2.0f * glm::dot(ctx.wo, ctx.n) * ctx.n - ctx.wo;
+      if (b) {
+        diffuse = b->diffuse;
+        if (b->specular > 0.0f && ctx.wo != glm::vec3(0.0f)) {
+          exponent = b->exponent;
+          specular = b->specular;
+          mirror = 2.0f * glm::dot(ctx.wo, ctx.n) * ctx.n - ctx.wo;
+        }
+      }
+      lanes.diffuse = diffuse;
+      lanes.peak = diffuse + specular;
     }
     // A bound of the BRDF over the directions within the angle (cos_b, sin_b) of unit wi.
     float bound(const glm::vec3& wi, float cos_b, float sin_b) const {
@@ -388,123 +387,62 @@ class TreeSampler final : public LightSampler {
     }
   };
 
-  // Whether the tree is larger than a core's share of the cache (where prefetching pays).
-  bool beyond_cache() const { return wide_.size() * sizeof(WideNode) > (std::size_t(256) << 10); }
-  static void prefetch(const WideNode& node) {
-    const char* bytes = reinterpret_cast<const char*>(&node);
-    for (std::size_t line = 0; line < sizeof(WideNode); line += 64) __builtin_prefetch(bytes + line);
-  }
 
   // The importances at ctx of the node's children, lane by lane: >= 0, or -1 where the child's
-  // bounds prove that none of its luminaires can contribute. Lanes past node.width are garbage.
-  static f4 importance(const WideNode& node, const Shading& sh) {
-    const f4 dx = node.cx - sh.px, dy = node.cy - sh.py, dz = node.cz - sh.pz;
-    const f4 d2 = dx * dx + dy * dy + dz * dz, r2 = node.radius * node.radius;
-    // Receiver: the highest point of the box over the tangent plane (exact for a box). The margin
-    // keeps rounding from ever refusing what can_contribute() would accept.
-    const f4 highest = dx * sh.nx + dy * sh.ny + dz * sh.nz + node.hx * sh.abs_nx + node.hy * sh.abs_ny +
-                       node.hz * sh.abs_nz;
-    m4 impossible = highest < -1e-5f * (abs4(dx) + abs4(dy) + abs4(dz) + node.radius);
-    // x inside the child's bounding sphere: no angle bounds (the lobe's peak, over r^2).
-    const m4 inside = d2 <= r2;
-    const f4 near = lanes_set(inside) ? node.intensity * (sh.diffuse + sh.specular) / max4(d2, r2) : splat4(0.0f);
-    // Angles as (cos, sin) pairs, each side taken from d (d2 = |d|^2) and scaled by 1 / |d| at
-    // the end: the square roots then wait only for d2 and one dot product each, not for
-    // 1 / |d| (a square root and a division before them). theta_b bounds the child seen from x.
-    const f4 inv_distance = 1.0f / sqrt4(d2);  // inf in an inside lane at the centre: unused
-    const f4 zero = splat4(0.0f);
-    const f4 sin_b = node.radius * inv_distance, cos_b = sqrt4(max4(d2 - r2, zero)) * inv_distance;
-    // Emitter: the smallest angle between a normal of the cone and a direction from the child to
-    // x, theta' = max(0, theta_w - theta_o - theta_b).
-    f4 ad = -(node.ax * dx + node.ay * dy + node.az * dz);
-    ad = node.two_sided ? abs4(ad) : ad;
-    const f4 cos_w = ad * inv_distance, sin_w = sqrt4(max4(d2 - ad * ad, zero)) * inv_distance;
-    const f4 cos_x = cos_w * node.cos_spread + sin_w * node.sin_spread;
-    const f4 sin_x = sin_w * node.cos_spread - cos_w * node.sin_spread;
-    const m4 bent = (cos_w < node.cos_spread) & (cos_x < cos_b);
-    const f4 cos_e = bent ? cos_x * cos_b + sin_x * sin_b : splat4(1.0f);
-    impossible |= ~inside & bent & (cos_e < -1e-4f);  // every normal faces away from x
-    f4 falloff = max4(cos_e, splat4(0.0f));
+  // bounds prove that none of its luminaires can contribute (tree_importance.h); lanes past
+  // node.width are garbage. The kernel finishes the common case (no cos^m emission, no lobe);
+  // the rest is finished here, lane by lane.
+  void importance(const WideNode& node, const Shading& sh, f8& out) const {
+    ImportanceParts q;
+    const bool finished = !node.any_exponent && sh.specular <= 0.0f;
+    kernel_.importance(node, sh.lanes, finished, q);
+    if (finished) {
+      out = q.value;
+      return;
+    }
     if (node.any_exponent)
       for (int k = 0; k < node.width; ++k)
-        if (node.exponent[k] != 0.0f) falloff[k] = std::pow(falloff[k], node.exponent[k] + 1.0f);
-    // Receiver cosine at the most favourable direction of the child.
-    const f4 nd = sh.nx * dx + sh.ny * dy + sh.nz * dz;
-    const f4 cos_i = nd * inv_distance, sin_i = sqrt4(max4(d2 - nd * nd, zero)) * inv_distance;
-    const f4 receive = cos_i < cos_b ? max4(cos_i * cos_b + sin_i * sin_b, splat4(0.0f)) : splat4(1.0f);
-    f4 lobe = splat4(sh.diffuse);
+        if (node.exponent[k] != 0.0f) q.falloff[k] = std::pow(q.falloff[k], node.exponent[k] + 1.0f);
+    f8 lobe = splat8(sh.diffuse);
     if (sh.specular > 0.0f)
       for (int k = 0; k < node.width; ++k)
-        lobe[k] = sh.bound(glm::vec3(dx[k], dy[k], dz[k]) * inv_distance[k], cos_b[k], sin_b[k]);
-    f4 value = inside ? near : node.intensity * falloff * receive * lobe * (inv_distance * inv_distance);
-    // Overflow or 0/0 (a child of no extent at x) weighs as much as anything can.
-    constexpr float kMax = std::numeric_limits<float>::max();
-    value = max4(_mm_min_ps(value, splat4(kMax)), splat4(0.0f));  // _mm_min_ps: kMax for NaN
-    return impossible ? splat4(-1.0f) : value;
+        lobe[k] = sh.bound(glm::vec3(q.dx[k], q.dy[k], q.dz[k]) * q.inv_distance[k], q.cos_b[k], q.sin_b[k]);
+    kernel_.finish(node, lobe, q);
+    out = q.value;
   }
   static float bounded(float v) {
     return std::isfinite(v) ? std::max(v, 0.0f) : std::numeric_limits<float>::max();
   }
 
-  // The choice among the first `width` lanes of the given importances (-1: impossible): lane k
-  // has the probability w[k] / total (0 past `width`). A floor of kDescentFloor / m of the total
-  // for each of the m possible lanes, the rest by importance; even shares where every
-  // importance is 0 (or all are below float's normal range), and among all `width` lanes where
-  // none is possible (the mass that reached here needs a place to go).
-  struct Weights {
-    f4 w;
-    float total;
-    float share(int k) const { return std::min(1.0f, w[k] / total); }  // a lone lane's: 1 + ulp
-  };
-  // The lanes among the first `width` whose importance is not -1.
-  static m4 possible_lanes(const f4& importances, int width) {
-    return (m4{0, 1, 2, 3} < width) & (importances >= 0.0f);
-  }
-  static Weights weights(const f4& importances, int width) {
-    static constexpr float kEven[kWidth + 1] = {0.0f, 1.0f, 1.0f / 2, 1.0f / 3, 1.0f / 4};  // 1/m
-    static constexpr int kBits[16] = {0, 1, 1, 2, 1, 2, 2, 3, 1, 2, 2, 3, 2, 3, 3, 4};  // no popcnt in x86-64
-    const m4 used = m4{0, 1, 2, 3} < width;
-    const m4 possible = possible_lanes(importances, width);
-    const int count = kBits[lanes_set(possible)];
-    const f4 one = splat4(1.0f), zero = splat4(0.0f);
-    if (count == 0) return {used ? one : zero, float(width)};
-    // Scaled by 1/16, so that four lanes of up to FLT_MAX (bounded importances) sum finitely.
-    const f4 v = possible ? importances * 0.0625f : zero;
-    const float total = (v[0] + v[1]) + (v[2] + v[3]);
-    if (!(total >= std::numeric_limits<float>::min())) return {possible ? one : zero, float(count)};
-    const float floor = float(kDescentFloor) * kEven[count] * total;
-    return {possible ? floor + float(1.0 - kDescentFloor) * v : zero, total};
-  }
-  // {a0, a0 + a1, a0 + a1 + a2, a0 + a1 + a2 + a3}.
-  static f4 prefix_sum(f4 a) {
-    const f4 zero = splat4(0.0f);
-    a += __builtin_shufflevector(zero, a, 0, 4, 5, 6);
-    return a + __builtin_shufflevector(zero, a, 0, 1, 4, 5);
+  // The choice among the first `width` lanes of the given importances (tree_importance.h).
+  float share(const f8& importances, int width, int k) const {
+    LaneWeights c;
+    kernel_.weights(importances, width, c);
+    return std::min(1.0f, c.w[k] / c.total);  // a lone lane's: 1 + ulp
   }
 
   // The root's children's importances, whether any of them can contribute, and the sun's share.
   struct Top {
-    f4 root;
+    f8 root;
     bool tree_can_contribute = false;
     double p_sun = 0;
   };
   Top top(const LightSampleContext& ctx, const Shading& sh, const float* f) const {
-    Top t{splat4(-1.0f)};
+    Top t{splat8(-1.0f)};
     float tree = -1.0f;  // the tree's importance for the sun's share: its children's sum
     if (!wide_.empty()) {
-      t.root = weigh(importance(wide_[0], sh), wide_[0], f);
-      const f4 r = t.root;
-      const m4 possible = possible_lanes(r, wide_[0].width);
-      if (lanes_set(possible)) {
-        const f4 v = possible ? r : splat4(0.0f);
-        tree = ((v[0] + v[1]) + v[2]) + v[3];
-      }
+      importance(wide_[0], sh, t.root);
+      weigh(t.root, wide_[0], f);
+      float sum = 0.0f;
+      for (int k = 0; k < wide_[0].width; ++k)
+        if (t.root[k] >= 0.0f) sum += t.root[k], tree = sum;
       t.tree_can_contribute = tree >= 0;
     }
     float sun = sun_value(ctx, sh);
     if (f && sun >= 0.0f) sun = std::min(sun * f[lane_parent_.size()], std::numeric_limits<float>::max());
     if (sun >= 0.0f) {
-      t.p_sun = double(weights(f4{sun, tree < 0 ? tree : bounded(tree), -1.0f, -1.0f}, 2).share(0));
+      const f8 both{sun, tree < 0 ? tree : bounded(tree), -1.0f, -1.0f, -1.0f, -1.0f, -1.0f, -1.0f};
+      t.p_sun = double(share(both, 2, 0));
     }
     return t;
   }
@@ -535,7 +473,7 @@ class TreeSampler final : public LightSampler {
     const float* f = nullptr;
     double a = 0, width = 0, p = 0;
     std::uint32_t w = 0;
-    f4 importances{};
+    f8 importances{};
     bool done = false;
     std::optional<SampledLight> result;
   };
@@ -568,34 +506,23 @@ class TreeSampler final : public LightSampler {
   }
   [[gnu::always_inline]] void step(Walk& k) const {
     const WideNode& node = wide_[k.w];
-    // The next level is one of these children: fetch them all while this one is weighed, in a
-    // tree too large for the cache.
-    if (beyond_cache())
-      for (int j = 0; j < node.width; ++j)
-        if (node.count[j] == 0) prefetch(wide_[node.child[j]]);
-    // Child j takes [r cdf[j - 1], r cdf[j]) of a (cdf: the running sum of the weights): the
-    // first lane with a share whose end is past a (a total < width cdf[j]), else (rounding of
-    // the sum) the last lane with a share. Without branches: the choice is a coin toss that no
-    // predictor learns.
-    const Weights c = weights(k.importances, node.width);
-    const f4 sum = prefix_sum(c.w);
+    // The kernel's choice compares a total with width cdf (multiplications): the division is
+    // needed only by the next level's a and width.
+    LaneChoice c;
+    kernel_.choose(k.importances, node.width, k.a, k.width, c);
+    const int j = c.lane;
     const double r = k.width / double(c.total);
-    const v2d sum01 = __builtin_convertvector(__builtin_shufflevector(sum, sum, 0, 1), v2d);
-    const v2d sum23 = __builtin_convertvector(__builtin_shufflevector(sum, sum, 2, 3), v2d);
-    const int shared = lanes_set(c.w > 0.0f);
-    const double at = k.a * double(c.total);
-    const int past = shared & lanes_set(v2d(at < k.width * sum01), v2d(at < k.width * sum23));
-    const int j = past ? __builtin_ctz(unsigned(past)) : 31 - __builtin_clz(unsigned(shared));
-    k.a -= j > 0 ? r * double(sum[j - 1]) : 0.0;
-    k.width = r * double(c.w[j]);
-    k.p *= double(c.share(j));
+    k.a -= r * double(c.before);
+    k.width = r * double(c.weight);
+    k.p *= double(std::min(1.0f, c.weight / c.total));
     if (node.count[j] > 0) {
       k.result = from_cluster(node.child[j], node.count[j], *k.ctx, std::clamp(k.a / k.width, 0.0, kOneBelow), k.p);
       k.done = true;
       return;
     }
     k.w = node.child[j];
-    k.importances = weigh(importance(wide_[k.w], k.sh), wide_[k.w], k.f);
+    importance(wide_[k.w], k.sh, k.importances);
+    weigh(k.importances, wide_[k.w], k.f);
   }
 
   const float* factors(const LightSampleContext& ctx) const {
@@ -603,11 +530,10 @@ class TreeSampler final : public LightSampler {
     return factor_.data() + VisibilityGrid::cell(ctx.p, grid_lo_, grid_scale_, grid_cells_) * factor_stride_;
   }
   // The importances of a node's lanes times their weights (impossible lanes stay -1).
-  static f4 weigh(f4 v, const WideNode& node, const float* f) {
-    if (!f || node.weights < 0) return v;
+  static void weigh(f8& v, const WideNode& node, const float* f) {
+    if (!f || node.weights < 0) return;
     for (int k = 0; k < node.width; ++k)
       if (v[k] >= 0.0f) v[k] = std::min(v[k] * f[node.weights + k], std::numeric_limits<float>::max());
-    return v;
   }
   // Numbers the root's lanes, then those of each of its interior children, and finds each
   // luminaire's deepest weighted lane.
@@ -684,11 +610,13 @@ class TreeSampler final : public LightSampler {
                    std::span<double>(alpha.data(), count), /*uniform_if_none=*/true);
   }
 
-  // Fills wide_[w] (already allocated) from the binary node b: its children, and theirs where
-  // that fills the four lanes (the widest interior child opened first), then the wide nodes of
-  // the interior lanes.
-  void collapse(std::uint32_t b, std::uint32_t w) {
-    std::array<std::uint32_t, kWidth> lanes;
+  // Fills wide_[w] (already allocated, at `depth`) from the binary node b: its children, and
+  // theirs where that fills the node's lanes (the widest interior child opened first), then the
+  // wide nodes of the interior lanes. The two top levels have four lanes, the visibility
+  // hook's 4 + 16 weighted lanes (visibility_grid.h); every other level eight.
+  void collapse(std::uint32_t b, std::uint32_t w, int depth) {
+    const int lanes_here = depth < 2 ? 4 : kTreeWidth;
+    std::array<std::uint32_t, kTreeWidth> lanes;
     int width = 0;
     if (binary_[b].count > 0) {
       lanes[width++] = b;  // the whole tree is one cluster
@@ -696,7 +624,7 @@ class TreeSampler final : public LightSampler {
       lanes[width++] = binary_[b].index;
       lanes[width++] = binary_[b].index + 1;
     }
-    while (width < kWidth) {
+    while (width < lanes_here) {
       int open = -1;
       for (int k = 0; k < width; ++k)
         if (binary_[lanes[k]].count == 0 && (open < 0 || binary_[lanes[k]].radius > binary_[lanes[open]].radius))
@@ -734,7 +662,7 @@ class TreeSampler final : public LightSampler {
       wide_.emplace_back();
       up_.push_back(Slot{w, static_cast<std::uint32_t>(k)});
       wide_[w].child[k] = child;
-      collapse(lanes[k], child);
+      collapse(lanes[k], child, depth + 1);
     }
   }
 
@@ -878,6 +806,8 @@ class TreeSampler final : public LightSampler {
 
   const LightSet* lights_;
   LightSamplerOptions options_;
+  // The importance kernel for this CPU (the same floats from either).
+  ImportanceKernel kernel_ = __builtin_cpu_supports("avx2") ? tree_importance_avx2 : tree_importance_sse;
   std::vector<Node> binary_;              // the binary tree, during construction only
   std::vector<WideNode> wide_;            // wide_[0] is the root
   std::vector<Slot> up_;                  // per wide node: its parent's lane (pmf's walk up)
@@ -894,6 +824,8 @@ class TreeSampler final : public LightSampler {
 };
 
 }  // namespace
+
+static_assert(kDescentFloorF == float(kTreeDescentFloor) && kDescentKeep == float(1.0 - kTreeDescentFloor));
 
 std::unique_ptr<LightSampler> create_tree_sampler(const LightSet& lights,
                                                   const LightSamplerOptions& options) {
