@@ -19,7 +19,7 @@ using dl::detail::f8;
 using dl::detail::ImportanceParts;
 using dl::detail::LaneChoice;
 using dl::detail::LaneWeights;
-using dl::detail::ShadingLanes;
+using dl::detail::ShadingPoint;
 using dl::detail::WideNode;
 
 bool same_bits(float a, float b) { return std::memcmp(&a, &b, sizeof a) == 0; }
@@ -52,21 +52,17 @@ WideNode random_node(Random& r) {
   return node;
 }
 
-ShadingLanes random_shading(Random& r, const WideNode& node) {
+ShadingPoint random_shading(Random& r, const WideNode& node) {
   // Near a child's centre at times: inside its bounding sphere.
   const int k = r.integer(0, node.width - 1);
   const bool near = r.coin(0.2);
-  const float p[3] = {near ? node.cx[k] + r.uniform(-0.1f, 0.1f) : r.uniform(-3, 3),
-                      near ? node.cy[k] + r.uniform(-0.1f, 0.1f) : r.uniform(-3, 3),
-                      near ? node.cz[k] + r.uniform(-0.1f, 0.1f) : r.uniform(-3, 3)};
-  float n[3] = {r.uniform(-1, 1), r.uniform(-1, 1), r.uniform(-1, 1)};
+  ShadingPoint sh;
+  sh.px = near ? node.cx[k] + r.uniform(-0.1f, 0.1f) : r.uniform(-3, 3);
+  sh.py = near ? node.cy[k] + r.uniform(-0.1f, 0.1f) : r.uniform(-3, 3);
+  sh.pz = near ? node.cz[k] + r.uniform(-0.1f, 0.1f) : r.uniform(-3, 3);
+  const float n[3] = {r.uniform(-1, 1), r.uniform(-1, 1), r.uniform(-1, 1)};
   const float length = std::sqrt(n[0] * n[0] + n[1] * n[1] + n[2] * n[2]) + 1e-6f;
-  ShadingLanes sh;
-  for (int j = 0; j < dl::detail::kTreeWidth; ++j) {
-    sh.px[j] = p[0], sh.py[j] = p[1], sh.pz[j] = p[2];
-    sh.nx[j] = n[0] / length, sh.ny[j] = n[1] / length, sh.nz[j] = n[2] / length;
-    sh.abs_nx[j] = std::abs(sh.nx[j]), sh.abs_ny[j] = std::abs(sh.ny[j]), sh.abs_nz[j] = std::abs(sh.nz[j]);
-  }
+  sh.nx = n[0] / length, sh.ny = n[1] / length, sh.nz = n[2] / length;
   sh.diffuse = r.uniform(0, 1);
   sh.peak = sh.diffuse + (r.coin(0.3) ? r.uniform(0, 5) : 0.0f);
   return sh;
@@ -88,7 +84,7 @@ TEST(TreeImportance, AvxKernelGivesTheSseKernelsFloats) {
   int impossible = 0, inside = 0, positive = 0, saturated = 0;
   for (int trial = 0; trial < 20000; ++trial) {
     const WideNode node = random_node(r);
-    const ShadingLanes sh = random_shading(r, node);
+    const ShadingPoint sh = random_shading(r, node);
     for (const bool finished : {true, false}) {
       ImportanceParts a{}, b{};
       sse.importance(node, sh, finished, a);
@@ -100,7 +96,6 @@ TEST(TreeImportance, AvxKernelGivesTheSseKernelsFloats) {
           impossible += a.value[k] < 0;
           positive += a.value[k] > 0 && a.value[k] < 3e38f;
           saturated += a.value[k] == __FLT_MAX__;
-          inside += a.inside[k] != 0;
         }
         continue;
       }
@@ -111,6 +106,7 @@ TEST(TreeImportance, AvxKernelGivesTheSseKernelsFloats) {
       for (int k = 0; k < w; ++k) {
         ASSERT_EQ(a.inside[k], b.inside[k]) << "trial " << trial << ", lane " << k;
         ASSERT_EQ(a.impossible[k], b.impossible[k]) << "trial " << trial << ", lane " << k;
+        inside += a.inside[k] != 0;
       }
       f8 lobe{};
       for (int k = 0; k < w; ++k) lobe[k] = r.uniform(0, 3);

@@ -356,15 +356,14 @@ class TreeSampler final : public LightSampler {
 
   // What the importance needs of the shading point, computed once per call.
   struct Shading {
-    ShadingLanes lanes;     // the point and normal splat for every level, the lobe's peak
+    ShadingPoint point;     // what the kernel reads
     float diffuse = 1.0f;   // the bound's (bsdf.h), or 1 without one
     float specular = 0.0f;  // the lobe's peak; 0: no lobe
     float exponent = 0.0f;
     glm::vec3 mirror{0.0f};  // wo mirrored about n
     explicit Shading(const LightSampleContext& ctx) {
-      lanes.px = splat8(ctx.p.x), lanes.py = splat8(ctx.p.y), lanes.pz = splat8(ctx.p.z);
-      lanes.nx = splat8(ctx.n.x), lanes.ny = splat8(ctx.n.y), lanes.nz = splat8(ctx.n.z);
-      lanes.abs_nx = abs8(lanes.nx), lanes.abs_ny = abs8(lanes.ny), lanes.abs_nz = abs8(lanes.nz);
+      point.px = ctx.p.x, point.py = ctx.p.y, point.pz = ctx.p.z;
+      point.nx = ctx.n.x, point.ny = ctx.n.y, point.nz = ctx.n.z;
       const std::optional<ReflectionBound> b = ctx.bsdf ? ctx.bsdf->bound() : std::nullopt;
       if (b) {
         diffuse = b->diffuse;
@@ -374,8 +373,8 @@ class TreeSampler final : public LightSampler {
           mirror = 2.0f * glm::dot(ctx.wo, ctx.n) * ctx.n - ctx.wo;
         }
       }
-      lanes.diffuse = diffuse;
-      lanes.peak = diffuse + specular;
+      point.diffuse = diffuse;
+      point.peak = diffuse + specular;
     }
     // A bound of the BRDF over the directions within the angle (cos_b, sin_b) of unit wi.
     float bound(const glm::vec3& wi, float cos_b, float sin_b) const {
@@ -395,7 +394,7 @@ class TreeSampler final : public LightSampler {
   void importance(const WideNode& node, const Shading& sh, f8& out) const {
     ImportanceParts q;
     const bool finished = !node.any_exponent && sh.specular <= 0.0f;
-    kernel_.importance(node, sh.lanes, finished, q);
+    kernel_.importance(node, sh.point, finished, q);
     if (finished) {
       out = q.value;
       return;

@@ -56,10 +56,10 @@ struct alignas(64) WideNode {
   std::int16_t weights = -1;      // the first of its lanes' visibility weights; -1: none
 };
 
-// The shading point, its normal and the normal's absolute value in every lane, and the
-// BRDF's bound at the lobe's peak (diffuse + specular) and its diffuse part.
-struct ShadingLanes {
-  f8 px, py, pz, nx, ny, nz, abs_nx, abs_ny, abs_nz;
+// The shading point, its normal, and the BRDF's bound: its diffuse part and the lobe's peak
+// (diffuse + specular). The kernel splats them (a broadcast costs what a load does).
+struct ShadingPoint {
+  float px, py, pz, nx, ny, nz;
   float diffuse = 1.0f, peak = 1.0f;
 };
 
@@ -143,8 +143,17 @@ namespace {
 // bounds prove that none of its luminaires can contribute; lanes past node.width are garbage.
 // With `finished` false (some lane's cos^m emission, or a lobe) q.value is the caller's to
 // finish from q (ImportanceKernel::finish).
-inline void importance_kernel(const WideNode& node, const ShadingLanes& sh, bool finished,
-                              ImportanceParts& q) {
+inline void importance_kernel(const WideNode& node, const ShadingPoint& x, bool finished,
+                              ImportanceParts& out) {
+  struct {
+    f8 px, py, pz, nx, ny, nz, abs_nx, abs_ny, abs_nz;
+  } sh;
+  sh.px = splat8(x.px), sh.py = splat8(x.py), sh.pz = splat8(x.pz);
+  sh.nx = splat8(x.nx), sh.ny = splat8(x.ny), sh.nz = splat8(x.nz);
+  sh.abs_nx = abs8(sh.nx), sh.abs_ny = abs8(sh.ny), sh.abs_nz = abs8(sh.nz);
+  // Built here and copied out whole only when the caller finishes: the common case stores the
+  // value alone.
+  ImportanceParts q;
   const f8 dx = node.cx - sh.px, dy = node.cy - sh.py, dz = node.cz - sh.pz;
   const f8 d2 = dx * dx + dy * dy + dz * dz, r2 = node.radius * node.radius;
   // Receiver: the highest point of the box over the tangent plane (exact for a box). The margin
@@ -154,7 +163,7 @@ inline void importance_kernel(const WideNode& node, const ShadingLanes& sh, bool
   m8 impossible = highest < -1e-5f * (abs8(dx) + abs8(dy) + abs8(dz) + node.radius);
   // x inside the child's bounding sphere: no angle bounds (the lobe's peak, over r^2).
   q.inside = d2 <= r2;
-  q.near = lanes_set8(q.inside) ? node.intensity * sh.peak / max8(d2, r2) : splat8(0.0f);
+  q.near = lanes_set8(q.inside) ? node.intensity * x.peak / max8(d2, r2) : splat8(0.0f);
   // Angles as (cos, sin) pairs, each side taken from d (d2 = |d|^2) and scaled by 1 / |d| at
   // the end: the square roots then wait only for d2 and one dot product each, not for
   // 1 / |d| (a square root and a division before them). theta_b bounds the child seen from x.
@@ -179,10 +188,11 @@ inline void importance_kernel(const WideNode& node, const ShadingLanes& sh, bool
   q.inv_distance = inv_distance;
   q.impossible = impossible;
   if (finished) {
-    q.value = finish_importance(node, q, splat8(sh.diffuse));
+    out.value = finish_importance(node, q, splat8(x.diffuse));
     return;
   }
   q.dx = dx, q.dy = dy, q.dz = dz, q.cos_b = cos_b, q.sin_b = sin_b;
+  out = q;
 }
 
 inline void finish_kernel(const WideNode& node, const f8& lobe, ImportanceParts& q) {
@@ -243,7 +253,7 @@ inline void choose_kernel(const f8& importances, int width, double a, double ran
 // The kernel's entries: the importances (finished, or left in parts), the finish from the parts
 // and a lobe bound per lane, the lanes' weights, and the choice of a lane.
 struct ImportanceKernel {
-  void (*importance)(const WideNode& node, const ShadingLanes& sh, bool finished, ImportanceParts& q);
+  void (*importance)(const WideNode& node, const ShadingPoint& sh, bool finished, ImportanceParts& q);
   void (*finish)(const WideNode& node, const f8& lobe, ImportanceParts& q);
   void (*weights)(const f8& importances, int width, LaneWeights& out);
   void (*choose)(const f8& importances, int width, double a, double range, LaneChoice& out);
