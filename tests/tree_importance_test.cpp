@@ -85,35 +85,34 @@ TEST(TreeImportance, AvxKernelGivesTheSseKernelsFloats) {
   for (int trial = 0; trial < 20000; ++trial) {
     const WideNode node = random_node(r);
     const ShadingPoint sh = random_shading(r, node);
-    for (const bool finished : {true, false}) {
-      ImportanceParts a{}, b{};
-      sse.importance(node, sh, finished, a);
-      avx.importance(node, sh, finished, b);
-      const int w = node.width;
-      if (finished) {
-        ASSERT_TRUE(same_lanes(a.value, b.value, w, "value")) << "trial " << trial;
-        for (int k = 0; k < w; ++k) {
-          impossible += a.value[k] < 0;
-          positive += a.value[k] > 0 && a.value[k] < 3e38f;
-          saturated += a.value[k] == __FLT_MAX__;
-        }
-        continue;
-      }
-      for (const auto& [x, y, what] : {std::tuple{a.falloff, b.falloff, "falloff"}, {a.receive, b.receive, "receive"},
-                                       {a.inv_distance, b.inv_distance, "inv_distance"}, {a.cos_b, b.cos_b, "cos_b"},
-                                       {a.sin_b, b.sin_b, "sin_b"}, {a.near, b.near, "near"}})
-        ASSERT_TRUE(same_lanes(x, y, w, what)) << "trial " << trial;
-      for (int k = 0; k < w; ++k) {
-        ASSERT_EQ(a.inside[k], b.inside[k]) << "trial " << trial << ", lane " << k;
-        ASSERT_EQ(a.impossible[k], b.impossible[k]) << "trial " << trial << ", lane " << k;
-        inside += a.inside[k] != 0;
-      }
-      f8 lobe{};
-      for (int k = 0; k < w; ++k) lobe[k] = r.uniform(0, 3);
-      sse.finish(node, lobe, a);
-      avx.finish(node, lobe, b);
-      ASSERT_TRUE(same_lanes(a.value, b.value, w, "finished value")) << "trial " << trial;
+    const int w = node.width;
+    f8 va{}, vb{};
+    sse.importance(node, sh, va, nullptr);
+    avx.importance(node, sh, vb, nullptr);
+    ASSERT_TRUE(same_lanes(va, vb, w, "value")) << "trial " << trial;
+    for (int k = 0; k < w; ++k) {
+      impossible += va[k] < 0;
+      positive += va[k] > 0 && va[k] < 3e38f;
+      saturated += va[k] == __FLT_MAX__;
     }
+    // The parts a caller finishes (cos^m emission, a lobe), and the finish.
+    ImportanceParts a{}, b{};
+    sse.importance(node, sh, va, &a);
+    avx.importance(node, sh, vb, &b);
+    for (const auto& [x, y, what] : {std::tuple{a.falloff, b.falloff, "falloff"}, {a.receive, b.receive, "receive"},
+                                     {a.inv_distance, b.inv_distance, "inv_distance"}, {a.cos_b, b.cos_b, "cos_b"},
+                                     {a.sin_b, b.sin_b, "sin_b"}, {a.near, b.near, "near"}})
+      ASSERT_TRUE(same_lanes(x, y, w, what)) << "trial " << trial;
+    for (int k = 0; k < w; ++k) {
+      ASSERT_EQ(a.inside[k], b.inside[k]) << "trial " << trial << ", lane " << k;
+      ASSERT_EQ(a.impossible[k], b.impossible[k]) << "trial " << trial << ", lane " << k;
+      inside += a.inside[k] != 0;
+    }
+    f8 lobe{};
+    for (int k = 0; k < w; ++k) lobe[k] = r.uniform(0, 3);
+    sse.finish(node, a, lobe, va);
+    avx.finish(node, b, lobe, vb);
+    ASSERT_TRUE(same_lanes(va, vb, w, "finished value")) << "trial " << trial;
   }
   // Every path was taken.
   EXPECT_GT(impossible, 1000);

@@ -300,7 +300,8 @@ class TreeSampler final : public LightSampler {
   float pmf(const LightSampleContext& ctx, std::size_t i) const override {
     const Shading sh(ctx);
     const float* f = factors(ctx);
-    const Top top = this->top(ctx, sh, f);
+    f8 root;
+    const Top top = this->top(ctx, sh, f, root);
     if (static_cast<std::ptrdiff_t>(i) == sun_) return static_cast<float>(top.p_sun);
     const Slot leaf = leaf_of_[i];
     if (leaf.node == kNone || !top.tree_can_contribute || top.p_sun >= 1.0) return 0.0f;
@@ -309,12 +310,12 @@ class TreeSampler final : public LightSampler {
     int depth = 0;
     for (Slot s = leaf; s.node != kNone; s = up_[s.node]) {
       const WideNode& node = wide_[s.node];
-      f8 v = top.root;
+      f8 v;
       if (s.node != 0) {
         importance(node, sh, v);
         weigh(v, node, f);
       }
-      path[depth++] = double(share(v, node.width, int(s.slot)));
+      path[depth++] = double(share(s.node == 0 ? root : v, node.width, int(s.slot)));
     }
     double p = 1.0 - top.p_sun;
     while (depth > 0) p *= path[--depth];
@@ -392,13 +393,12 @@ class TreeSampler final : public LightSampler {
   // node.width are garbage. The kernel finishes the common case (no cos^m emission, no lobe);
   // the rest is finished here, lane by lane.
   void importance(const WideNode& node, const Shading& sh, f8& out) const {
-    ImportanceParts q;
-    const bool finished = !node.any_exponent && sh.specular <= 0.0f;
-    kernel_.importance(node, sh.point, finished, q);
-    if (finished) {
-      out = q.value;
+    if (!node.any_exponent && sh.specular <= 0.0f) {
+      kernel_.importance(node, sh.point, out, nullptr);
       return;
     }
+    ImportanceParts q;
+    kernel_.importance(node, sh.point, out, &q);
     if (node.any_exponent)
       for (int k = 0; k < node.width; ++k)
         if (node.exponent[k] != 0.0f) q.falloff[k] = std::pow(q.falloff[k], node.exponent[k] + 1.0f);
@@ -406,8 +406,7 @@ class TreeSampler final : public LightSampler {
     if (sh.specular > 0.0f)
       for (int k = 0; k < node.width; ++k)
         lobe[k] = sh.bound(glm::vec3(q.dx[k], q.dy[k], q.dz[k]) * q.inv_distance[k], q.cos_b[k], q.sin_b[k]);
-    kernel_.finish(node, lobe, q);
-    out = q.value;
+    kernel_.finish(node, q, lobe, out);
   }
   static float bounded(float v) {
     return std::isfinite(v) ? std::max(v, 0.0f) : std::numeric_limits<float>::max();
@@ -420,21 +419,21 @@ class TreeSampler final : public LightSampler {
     return std::min(1.0f, c.w[k] / c.total);  // a lone lane's: 1 + ulp
   }
 
-  // The root's children's importances, whether any of them can contribute, and the sun's share.
+  // Whether any of the root's children can contribute, and the sun's share; their importances
+  // into root.
   struct Top {
-    f8 root;
     bool tree_can_contribute = false;
     double p_sun = 0;
   };
-  Top top(const LightSampleContext& ctx, const Shading& sh, const float* f) const {
-    Top t{splat8(-1.0f)};
+  Top top(const LightSampleContext& ctx, const Shading& sh, const float* f, f8& root) const {
+    Top t;
     float tree = -1.0f;  // the tree's importance for the sun's share: its children's sum
     if (!wide_.empty()) {
-      importance(wide_[0], sh, t.root);
-      weigh(t.root, wide_[0], f);
+      importance(wide_[0], sh, root);
+      weigh(root, wide_[0], f);
       float sum = 0.0f;
       for (int k = 0; k < wide_[0].width; ++k)
-        if (t.root[k] >= 0.0f) sum += t.root[k], tree = sum;
+        if (root[k] >= 0.0f) sum += root[k], tree = sum;
       t.tree_can_contribute = tree >= 0;
     }
     float sun = sun_value(ctx, sh);
@@ -479,7 +478,7 @@ class TreeSampler final : public LightSampler {
   void start(Walk& k, float u_in) const {
     const double u = static_cast<double>(u_in);
     k.f = factors(*k.ctx);
-    const Top top = this->top(*k.ctx, k.sh, k.f);
+    const Top top = this->top(*k.ctx, k.sh, k.f, k.importances);
     if (u < top.p_sun) {
       k.result = SampledLight{static_cast<std::uint32_t>(sun_), static_cast<float>(top.p_sun)};
       k.done = true;
@@ -501,7 +500,6 @@ class TreeSampler final : public LightSampler {
     k.width = 1.0 - top.p_sun;
     k.p = k.width;
     k.w = 0;
-    k.importances = top.root;
   }
   [[gnu::always_inline]] void step(Walk& k) const {
     const WideNode& node = wide_[k.w];

@@ -78,7 +78,6 @@ struct LaneChoice {
 // What the kernel leaves for the lanes it cannot finish alone (cos^m emission, a Phong lobe):
 // the falloff before its power, and the child's direction and angular radius seen from x.
 struct ImportanceParts {
-  f8 value;                       // the importance: final unless finished by the caller
   f8 near, falloff, receive, inv_distance, dx, dy, dz, cos_b, sin_b;
   m8 inside, impossible;
 };
@@ -131,7 +130,7 @@ namespace {
 // the falloff, the receiver's cosine and the lobe over the squared distance; clamped to
 // [0, FLT_MAX] (overflow and 0/0, a child of no extent at x, weigh as much as anything can);
 // -1 where impossible.
-[[gnu::always_inline]] inline f8 finish_importance(const WideNode& node, const ImportanceParts& q, f8 lobe) {
+[[gnu::always_inline]] inline f8 finish_importance(const WideNode& node, const ImportanceParts& q, const f8& lobe) {
   f8 value = q.inside ? q.near : node.intensity * q.falloff * q.receive * lobe * (q.inv_distance * q.inv_distance);
   const f8 largest = splat8(__FLT_MAX__);
   value = value < largest ? value : largest;  // NaN: largest
@@ -141,10 +140,11 @@ namespace {
 
 // The importances at x of the node's children, lane by lane: >= 0, or -1 where the child's
 // bounds prove that none of its luminaires can contribute; lanes past node.width are garbage.
-// With `finished` false (some lane's cos^m emission, or a lobe) q.value is the caller's to
-// finish from q (ImportanceKernel::finish).
-inline void importance_kernel(const WideNode& node, const ShadingPoint& x, bool finished,
-                              ImportanceParts& out) {
+// Into `value`, or with `parts` (some lane's cos^m emission, or a lobe) into *parts for the
+// caller to finish (ImportanceKernel::finish). Written straight to where the next level reads
+// them: a copy in the caller's SSE code would store the vector in halves, and the kernel's
+// 8-lane load of it would wait for both stores to retire (no store-to-load forwarding).
+inline void importance_kernel(const WideNode& node, const ShadingPoint& x, f8& value, ImportanceParts* parts) {
   struct {
     f8 px, py, pz, nx, ny, nz, abs_nx, abs_ny, abs_nz;
   } sh;
@@ -187,16 +187,16 @@ inline void importance_kernel(const WideNode& node, const ShadingPoint& x, bool 
   q.receive = cos_i < cos_b ? max8(cos_i * cos_b + sin_i * sin_b, zero) : splat8(1.0f);
   q.inv_distance = inv_distance;
   q.impossible = impossible;
-  if (finished) {
-    out.value = finish_importance(node, q, splat8(x.diffuse));
+  if (!parts) {
+    value = finish_importance(node, q, splat8(x.diffuse));
     return;
   }
   q.dx = dx, q.dy = dy, q.dz = dz, q.cos_b = cos_b, q.sin_b = sin_b;
-  out = q;
+  *parts = q;
 }
 
-inline void finish_kernel(const WideNode& node, const f8& lobe, ImportanceParts& q) {
-  q.value = finish_importance(node, q, lobe);
+inline void finish_kernel(const WideNode& node, const ImportanceParts& q, const f8& lobe, f8& value) {
+  value = finish_importance(node, q, lobe);
 }
 
 // The weights of the first `width` lanes of the given importances (-1: impossible): a floor of
@@ -234,11 +234,13 @@ inline void weights_kernel(const f8& importances, int width, LaneWeights& out) {
 inline void choose_kernel(const f8& importances, int width, double a, double range, LaneChoice& out) {
   LaneWeights c;
   weights_kernel(importances, width, c);
+  // The running sum within each half of four lanes (shifts inside 128-bit lanes: one cycle
+  // each), then the first half's total added to the second (the one shuffle across them).
   f8 cdf = c.w;
   const f8 zero = splat8(0.0f);
-  cdf += __builtin_shufflevector(zero, cdf, 0, 8, 9, 10, 11, 12, 13, 14);
-  cdf += __builtin_shufflevector(zero, cdf, 0, 1, 8, 9, 10, 11, 12, 13);
-  cdf += __builtin_shufflevector(zero, cdf, 0, 1, 2, 3, 8, 9, 10, 11);
+  cdf += __builtin_shufflevector(zero, cdf, 0, 8, 9, 10, 4, 12, 13, 14);
+  cdf += __builtin_shufflevector(zero, cdf, 0, 1, 8, 9, 4, 5, 12, 13);
+  cdf += __builtin_shufflevector(zero, cdf, 0, 1, 2, 3, 11, 11, 11, 11);
   const d4 lo = __builtin_convertvector(__builtin_shufflevector(cdf, cdf, 0, 1, 2, 3), d4);
   const d4 hi = __builtin_convertvector(__builtin_shufflevector(cdf, cdf, 4, 5, 6, 7), d4);
   const double at = a * double(c.total);
@@ -253,8 +255,8 @@ inline void choose_kernel(const f8& importances, int width, double a, double ran
 // The kernel's entries: the importances (finished, or left in parts), the finish from the parts
 // and a lobe bound per lane, the lanes' weights, and the choice of a lane.
 struct ImportanceKernel {
-  void (*importance)(const WideNode& node, const ShadingPoint& sh, bool finished, ImportanceParts& q);
-  void (*finish)(const WideNode& node, const f8& lobe, ImportanceParts& q);
+  void (*importance)(const WideNode& node, const ShadingPoint& x, f8& value, ImportanceParts* parts);
+  void (*finish)(const WideNode& node, const ImportanceParts& parts, const f8& lobe, f8& value);
   void (*weights)(const f8& importances, int width, LaneWeights& out);
   void (*choose)(const f8& importances, int width, double a, double range, LaneChoice& out);
 };

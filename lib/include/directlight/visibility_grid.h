@@ -3,9 +3,10 @@
 // with each of its top nodes' importances multiplied by a weight fitted offline per cell of a
 // coarse world-space grid (docs/alpha_fitting.md, "Tree x visibility").
 //
-// The tree descends a 4-wide tree by a bound of each child's unoccluded contribution. Its
-// "weighted lanes" are the children of its two top levels: the root's (up to 4) and those of the
-// root's interior children (up to 16), numbered root first; the sun, if in the union, is weighed
+// The tree descends a wide tree (4 children a node at the two top levels, 8 below) by a bound
+// of each child's unoccluded contribution. Its "weighted lanes" are the children of its two top
+// levels: the root's (up to 4) and those of the root's interior children (up to 16), numbered
+// root first; the sun, if in the union, is weighed
 // against the root as one more. At a shading point x in cell c, lane l's importance I_l(x) is
 // multiplied by exp(w[c][l]) before the tree's choice among siblings,
 //
