@@ -199,55 +199,113 @@ inline void finish_kernel(const WideNode& node, const ImportanceParts& q, const 
   value = finish_importance(node, q, lobe);
 }
 
+// The choice's vectors of N = 4 or 8 lanes: the two top levels' nodes have four children, and
+// their choice in four lanes (no shuffle across 128-bit halves) gives the eight-lane one's floats
+// (the lanes past a node's width weigh +0, which adds nothing).
+using q4 = float __attribute__((vector_size(16)));
+using qm4 = std::int32_t __attribute__((vector_size(16)));
+template <int N> struct ChoiceLanes {
+  using F = f8;
+  using M = m8;
+  static constexpr M kIndex{0, 1, 2, 3, 4, 5, 6, 7};
+  static int bits(M mask) { return lanes_set8(mask); }
+};
+template <> struct ChoiceLanes<4> {
+  using F = q4;
+  using M = qm4;
+  static constexpr M kIndex{0, 1, 2, 3};
+  static int bits(M mask) { return _mm_movemask_ps(__m128(mask)); }
+};
+
 // The weights of the first `width` lanes of the given importances (-1: impossible): a floor of
 // kDescentFloorF / m of the total for each of the m possible lanes, the rest by importance; even
 // shares where every importance is 0 (or all are below float's normal range), and among all
 // `width` lanes where none is possible (the mass that reached here needs a place to go).
-inline void weights_kernel(const f8& importances, int width, LaneWeights& out) {
+template <int N>
+[[gnu::always_inline]] inline void weights_n(const typename ChoiceLanes<N>::F& importances, int width,
+                                             typename ChoiceLanes<N>::F& w, float& total) {
+  using L = ChoiceLanes<N>;
+  using F = typename L::F;
   static constexpr float kEven[kTreeWidth + 1] = {0.0f,     1.0f,     1.0f / 2, 1.0f / 3, 1.0f / 4,
                                                   1.0f / 5, 1.0f / 6, 1.0f / 7, 1.0f / 8};  // 1/m
   static constexpr int kBits[16] = {0, 1, 1, 2, 1, 2, 2, 3, 1, 2, 2, 3, 2, 3, 3, 4};  // no popcnt in x86-64
-  const m8 used = m8{0, 1, 2, 3, 4, 5, 6, 7} < width;
-  const m8 possible = used & (importances >= 0.0f);
-  const int set = lanes_set8(possible), count = kBits[set & 15] + kBits[set >> 4];
-  const f8 one = splat8(1.0f), zero = splat8(0.0f);
+  const typename L::M used = L::kIndex < width;
+  const typename L::M possible = used & (importances >= 0.0f);
+  const int set = L::bits(possible), count = kBits[set & 15] + kBits[set >> 4];
+  const F zero{}, one = zero + 1.0f;
   if (count == 0) {
-    out = {used ? one : zero, float(width)};
+    w = used ? one : zero, total = float(width);
     return;
   }
   // Scaled by 1/16, so that eight lanes of up to FLT_MAX (bounded importances) sum finitely.
-  const f8 v = possible ? importances * 0.0625f : zero;
-  const auto pairs = __builtin_shufflevector(v, v, 0, 1, 2, 3) + __builtin_shufflevector(v, v, 4, 5, 6, 7);
-  const float total = (pairs[0] + pairs[1]) + (pairs[2] + pairs[3]);
+  const F v = possible ? importances * 0.0625f : zero;
+  q4 pairs;
+  if constexpr (N == 8)
+    pairs = __builtin_shufflevector(v, v, 0, 1, 2, 3) + __builtin_shufflevector(v, v, 4, 5, 6, 7);
+  else
+    pairs = v;
+  total = (pairs[0] + pairs[1]) + (pairs[2] + pairs[3]);
   if (!(total >= __FLT_MIN__)) {
-    out = {possible ? one : zero, float(count)};
+    w = possible ? one : zero, total = float(count);
     return;
   }
   const float floor = kDescentFloorF * kEven[count] * total;
-  out = {possible ? floor + kDescentKeep * v : zero, total};
+  w = possible ? floor + kDescentKeep * v : zero;
 }
 
 // The lane whose part of [lo, lo + range) holds lo + a: lane k takes range / total x
 // [cdf[k - 1], cdf[k]) (cdf: the running sum of the weights), the first lane with a share whose
 // end is past a (a total < range cdf[k], compared in double), else (rounding of the sum) the last
 // lane with a share. Without branches: the choice is a coin toss that no predictor learns.
-inline void choose_kernel(const f8& importances, int width, double a, double range, LaneChoice& out) {
-  LaneWeights c;
-  weights_kernel(importances, width, c);
+template <int N>
+[[gnu::always_inline]] inline void choose_n(const typename ChoiceLanes<N>::F& importances, int width, double a,
+                                            double range, LaneChoice& out) {
+  using F = typename ChoiceLanes<N>::F;
+  F w;
+  float total;
+  weights_n<N>(importances, width, w, total);
   // The running sum within each half of four lanes (shifts inside 128-bit lanes: one cycle
   // each), then the first half's total added to the second (the one shuffle across them).
-  f8 cdf = c.w;
-  const f8 zero = splat8(0.0f);
-  cdf += __builtin_shufflevector(zero, cdf, 0, 8, 9, 10, 4, 12, 13, 14);
-  cdf += __builtin_shufflevector(zero, cdf, 0, 1, 8, 9, 4, 5, 12, 13);
-  cdf += __builtin_shufflevector(zero, cdf, 0, 1, 2, 3, 11, 11, 11, 11);
-  const d4 lo = __builtin_convertvector(__builtin_shufflevector(cdf, cdf, 0, 1, 2, 3), d4);
-  const d4 hi = __builtin_convertvector(__builtin_shufflevector(cdf, cdf, 4, 5, 6, 7), d4);
-  const double at = a * double(c.total);
-  const int shared = lanes_set8(c.w > 0.0f);
-  const int past = shared & (lanes_set_d4(at < range * lo) | lanes_set_d4(at < range * hi) << 4);
+  F cdf = w;
+  const F zero{};
+  int past;
+  const double at = a * double(total);
+  if constexpr (N == 8) {
+    cdf += __builtin_shufflevector(zero, cdf, 0, 8, 9, 10, 4, 12, 13, 14);
+    cdf += __builtin_shufflevector(zero, cdf, 0, 1, 8, 9, 4, 5, 12, 13);
+    cdf += __builtin_shufflevector(zero, cdf, 0, 1, 2, 3, 11, 11, 11, 11);
+    const d4 lo = __builtin_convertvector(__builtin_shufflevector(cdf, cdf, 0, 1, 2, 3), d4);
+    const d4 hi = __builtin_convertvector(__builtin_shufflevector(cdf, cdf, 4, 5, 6, 7), d4);
+    past = lanes_set_d4(at < range * lo) | lanes_set_d4(at < range * hi) << 4;
+  } else {
+    cdf += __builtin_shufflevector(zero, cdf, 0, 4, 5, 6);
+    cdf += __builtin_shufflevector(zero, cdf, 0, 1, 4, 5);
+    past = lanes_set_d4(at < range * __builtin_convertvector(cdf, d4));
+  }
+  const int shared = ChoiceLanes<N>::bits(w > 0.0f);
+  past &= shared;
   const int j = past ? __builtin_ctz(unsigned(past)) : 31 - __builtin_clz(unsigned(shared));
-  out = {j, c.w[j], j > 0 ? cdf[j - 1] : 0.0f, c.total};
+  out = {j, w[j], j > 0 ? cdf[j - 1] : 0.0f, total};
+}
+
+// A node of up to four lanes: its importances' first half.
+[[gnu::always_inline]] inline q4 first_half(const f8& v) { return __builtin_shufflevector(v, v, 0, 1, 2, 3); }
+
+inline void weights_kernel(const f8& importances, int width, LaneWeights& out) {
+  if (width <= 4) {
+    q4 w;
+    weights_n<4>(first_half(importances), width, w, out.total);
+    out.w = __builtin_shufflevector(w, q4{}, 0, 1, 2, 3, 4, 5, 6, 7);
+    return;
+  }
+  weights_n<8>(importances, width, out.w, out.total);
+}
+
+inline void choose_kernel(const f8& importances, int width, double a, double range, LaneChoice& out) {
+  if (width <= 4)
+    choose_n<4>(first_half(importances), width, a, range, out);
+  else
+    choose_n<8>(importances, width, a, range, out);
 }
 
 }  // namespace
