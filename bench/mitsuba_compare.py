@@ -1063,6 +1063,13 @@ def bench_scene(args: argparse.Namespace, path: Path, mi: Any, dr: Any, help_tex
                                                   "flipped up-down": mse(refl[::-1], ref)}
             del esc, images, emitted
             gc.collect()
+        # One untimed render first: the first dlrender process after Mitsuba's renders ran up to
+        # 1.2x slower than the same one later in the repeat (Dr.Jit's threads winding down), which
+        # biased whichever configuration came first (sunroom's default, three runs in a row).
+        if dls:
+            run_dlrender(Path(dls[0].settings.get("binary", args.dlrender)), path, dls[0].settings["args"], work,
+                         spp=args.spp, width=args.width, height=args.height, threads=args.threads,
+                         seed=seed, mi=mi)
         for r in dls:
             binary = Path(r.settings.get("binary", args.dlrender))
             run = run_dlrender(binary, path, r.settings["args"], work, spp=args.spp,
