@@ -9,9 +9,11 @@
 
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <cstring>
 #include <random>
+#include <tuple>
 
 namespace {
 
@@ -19,7 +21,7 @@ using dl::detail::f8;
 using dl::detail::ImportanceParts;
 using dl::detail::LaneChoice;
 using dl::detail::LaneWeights;
-using dl::detail::ShadingPoint;
+using dl::detail::ImportancePoint;
 using dl::detail::WideNode;
 
 bool same_bits(float a, float b) { return std::memcmp(&a, &b, sizeof a) == 0; }
@@ -52,11 +54,11 @@ WideNode random_node(Random& r) {
   return node;
 }
 
-ShadingPoint random_shading(Random& r, const WideNode& node) {
+ImportancePoint random_shading(Random& r, const WideNode& node) {
   // Near a child's centre at times: inside its bounding sphere.
   const int k = r.integer(0, node.width - 1);
   const bool near = r.coin(0.2);
-  ShadingPoint sh;
+  ImportancePoint sh;
   sh.px = near ? node.cx[k] + r.uniform(-0.1f, 0.1f) : r.uniform(-3, 3);
   sh.py = near ? node.cy[k] + r.uniform(-0.1f, 0.1f) : r.uniform(-3, 3);
   sh.pz = near ? node.cz[k] + r.uniform(-0.1f, 0.1f) : r.uniform(-3, 3);
@@ -84,7 +86,7 @@ TEST(TreeImportance, AvxKernelGivesTheSseKernelsFloats) {
   int impossible = 0, inside = 0, positive = 0, saturated = 0;
   for (int trial = 0; trial < 20000; ++trial) {
     const WideNode node = random_node(r);
-    const ShadingPoint sh = random_shading(r, node);
+    const ImportancePoint sh = random_shading(r, node);
     const int w = node.width;
     f8 va{}, vb{};
     sse.importance(node, sh, va, nullptr);

@@ -357,8 +357,7 @@ class TreeSampler final : public LightSampler {
 
   // What the importance needs of the shading point, computed once per call.
   struct Shading {
-    ShadingPoint point;     // what the kernel reads
-    float diffuse = 1.0f;   // the bound's (bsdf.h), or 1 without one
+    ImportancePoint point;  // what the kernel reads; its diffuse: the bound's (bsdf.h), or 1
     float specular = 0.0f;  // the lobe's peak; 0: no lobe
     float exponent = 0.0f;
     glm::vec3 mirror{0.0f};  // wo mirrored about n
@@ -366,19 +365,17 @@ class TreeSampler final : public LightSampler {
       point.px = ctx.p.x, point.py = ctx.p.y, point.pz = ctx.p.z;
       point.nx = ctx.n.x, point.ny = ctx.n.y, point.nz = ctx.n.z;
       const std::optional<ReflectionBound> b = ctx.bsdf ? ctx.bsdf->bound() : std::nullopt;
-      if (b) {
-        diffuse = b->diffuse;
-        if (b->specular > 0.0f && ctx.wo != glm::vec3(0.0f)) {
-          exponent = b->exponent;
-          specular = b->specular;
-          mirror = 2.0f * glm::dot(ctx.wo, ctx.n) * ctx.n - ctx.wo;
-        }
-      }
-      point.diffuse = diffuse;
-      point.peak = diffuse + specular;
+      if (!b) return;
+      point.diffuse = point.peak = b->diffuse;
+      if (b->specular <= 0.0f || ctx.wo == glm::vec3(0.0f)) return;
+      exponent = b->exponent;
+      specular = b->specular;
+      point.peak = b->diffuse + specular;
+      mirror = 2.0f * glm::dot(ctx.wo, ctx.n) * ctx.n - ctx.wo;
     }
     // A bound of the BRDF over the directions within the angle (cos_b, sin_b) of unit wi.
     float bound(const glm::vec3& wi, float cos_b, float sin_b) const {
+      const float diffuse = point.diffuse;
       if (specular <= 0.0f) return diffuse;
       const float c = glm::dot(mirror, wi);
       const float s = std::sqrt(std::max(0.0f, 1.0f - c * c));
@@ -402,7 +399,7 @@ class TreeSampler final : public LightSampler {
     if (node.any_exponent)
       for (int k = 0; k < node.width; ++k)
         if (node.exponent[k] != 0.0f) q.falloff[k] = std::pow(q.falloff[k], node.exponent[k] + 1.0f);
-    f8 lobe = splat8(sh.diffuse);
+    f8 lobe = splat8(sh.point.diffuse);
     if (sh.specular > 0.0f)
       for (int k = 0; k < node.width; ++k)
         lobe[k] = sh.bound(glm::vec3(q.dx[k], q.dy[k], q.dz[k]) * q.inv_distance[k], q.cos_b[k], q.sin_b[k]);

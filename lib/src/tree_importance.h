@@ -57,8 +57,9 @@ struct alignas(64) WideNode {
 };
 
 // The shading point, its normal, and the BRDF's bound: its diffuse part and the lobe's peak
-// (diffuse + specular). The kernel splats them (a broadcast costs what a load does).
-struct ShadingPoint {
+// (diffuse + specular). The kernel splats them (a broadcast costs what a load does). Not the
+// public dl::ShadingPoint: what the importance reads of one.
+struct ImportancePoint {
   float px, py, pz, nx, ny, nz;
   float diffuse = 1.0f, peak = 1.0f;
 };
@@ -144,7 +145,7 @@ namespace {
 // caller to finish (ImportanceKernel::finish). Written straight to where the next level reads
 // them: a copy in the caller's SSE code would store the vector in halves, and the kernel's
 // 8-lane load of it would wait for both stores to retire (no store-to-load forwarding).
-inline void importance_kernel(const WideNode& node, const ShadingPoint& x, f8& value, ImportanceParts* parts) {
+inline void importance_kernel(const WideNode& node, const ImportancePoint& x, f8& value, ImportanceParts* parts) {
   struct {
     f8 px, py, pz, nx, ny, nz, abs_nx, abs_ny, abs_nz;
   } sh;
@@ -204,7 +205,8 @@ inline void finish_kernel(const WideNode& node, const ImportanceParts& q, const 
 // (the lanes past a node's width weigh +0, which adds nothing).
 using q4 = float __attribute__((vector_size(16)));
 using qm4 = std::int32_t __attribute__((vector_size(16)));
-template <int N> struct ChoiceLanes {
+template <int N> struct ChoiceLanes;
+template <> struct ChoiceLanes<8> {
   using F = f8;
   using M = m8;
   static constexpr M kIndex{0, 1, 2, 3, 4, 5, 6, 7};
@@ -313,7 +315,7 @@ inline void choose_kernel(const f8& importances, int width, double a, double ran
 // The kernel's entries: the importances (finished, or left in parts), the finish from the parts
 // and a lobe bound per lane, the lanes' weights, and the choice of a lane.
 struct ImportanceKernel {
-  void (*importance)(const WideNode& node, const ShadingPoint& x, f8& value, ImportanceParts* parts);
+  void (*importance)(const WideNode& node, const ImportancePoint& x, f8& value, ImportanceParts* parts);
   void (*finish)(const WideNode& node, const ImportanceParts& parts, const f8& lobe, f8& value);
   void (*weights)(const f8& importances, int width, LaneWeights& out);
   void (*choose)(const f8& importances, int width, double a, double range, LaneChoice& out);
