@@ -270,7 +270,10 @@ class TreeSampler final : public LightSampler {
   std::optional<SampledLight> sample(const LightSampleContext& ctx, float u) const override {
     Walk k(ctx);
     start(k, u);
-    while (!k.done) step(k);
+    while (!k.done) {
+      descend(k);
+      if (!k.done) load(k);
+    }
     return k.result;
   }
 
@@ -288,9 +291,11 @@ class TreeSampler final : public LightSampler {
       for (bool busy = true; busy;) {
         busy = false;
         for (std::size_t k = 0; k < m; ++k)
+          if (!walk[k].done) descend(walk[k]);
+        for (std::size_t k = 0; k < m; ++k)
           if (!walk[k].done) {
-            step(walk[k]);
-            busy |= !walk[k].done;
+            load(walk[k]);
+            busy = true;
           }
       }
       for (std::size_t k = 0; k < m; ++k) out[j0 + k] = walk[k].result.value_or(SampledLight{});
@@ -319,12 +324,11 @@ class TreeSampler final : public LightSampler {
     }
     double p = 1.0 - top.p_sun;
     while (depth > 0) p *= path[--depth];
-    const WideNode& node = wide_[leaf.node];
-    const std::uint32_t first = node.child[leaf.slot], count = node.count[leaf.slot];
+    const std::span<const std::uint32_t> cluster = members(wide_[leaf.node], int(leaf.slot));
     std::array<double, kMaxTreeLeafSize> alpha;
-    cluster(first, count, ctx, alpha);
-    for (std::uint32_t j = 0; j < count; ++j)
-      if (order_[first + j] == i) return static_cast<float>(p * alpha[j]);
+    alphas(cluster, ctx, alpha);
+    for (std::size_t j = 0; j < cluster.size(); ++j)
+      if (cluster[j] == i) return static_cast<float>(p * alpha[j]);
     return 0.0f;
   }
 
@@ -460,7 +464,7 @@ class TreeSampler final : public LightSampler {
   // --- The visibility hook ---
   // The grid's exp(w) row of ctx's cell, or null without a grid.
   // One descent of sample(): start() takes the top's choice (the sun, nothing, or the root),
-  // step() one level; `result` is set once `done`.
+  // descend() and load() one level; `result` is set once `done`.
   struct Walk {
     explicit Walk(const LightSampleContext& c) : ctx(&c), sh(c) {}
     const LightSampleContext* ctx;
@@ -498,7 +502,12 @@ class TreeSampler final : public LightSampler {
     k.p = k.width;
     k.w = 0;
   }
-  [[gnu::always_inline]] void step(Walk& k) const {
+  // A level of the descent in two steps, so that the next node's load is not waited for:
+  // descend() chooses the lane and prefetches what it names (the next node, or the chosen
+  // luminaire), load() computes the next node's importances. sample_points() runs the other
+  // walks' steps between the two; at 65,536 luminaires (a tree of 5.4 MB) the loads of the
+  // nodes and of the luminaire were half of the tree's time.
+  [[gnu::always_inline]] void descend(Walk& k) const {
     const WideNode& node = wide_[k.w];
     // The kernel's choice compares a total with width cdf (multiplications): the division is
     // needed only by the next level's a and width.
@@ -510,11 +519,16 @@ class TreeSampler final : public LightSampler {
     k.width = r * double(c.weight);
     k.p *= double(std::min(1.0f, c.weight / c.total));
     if (node.count[j] > 0) {
-      k.result = from_cluster(node.child[j], node.count[j], *k.ctx, std::clamp(k.a / k.width, 0.0, kOneBelow), k.p);
+      k.result = from_cluster(members(node, j), *k.ctx, std::clamp(k.a / k.width, 0.0, kOneBelow), k.p);
+      if (k.result) lights_->prefetch(k.result->index);
       k.done = true;
       return;
     }
     k.w = node.child[j];
+    const char* next = reinterpret_cast<const char*>(&wide_[k.w]);
+    for (std::size_t line = 0; line < sizeof(WideNode); line += 64) __builtin_prefetch(next + line);
+  }
+  [[gnu::always_inline]] void load(Walk& k) const {
     importance(wide_[k.w], k.sh, k.importances);
     weigh(k.importances, wide_[k.w], k.f);
   }
@@ -544,18 +558,18 @@ class TreeSampler final : public LightSampler {
     lane_of_.assign(lights_->size(), -1);
     for (int k = 0; k < root.width; ++k) {
       if (root.count[k] > 0) {
-        mark(root.child[k], root.count[k], k);
+        mark(members(root, k), k);
         continue;
       }
       const WideNode& child = wide_[root.child[k]];
       for (int j = 0; j < child.width; ++j) mark_lane(child, j, child.weights + j);
     }
   }
-  void mark(std::uint32_t first, std::uint32_t count, int lane) {
-    for (std::uint32_t j = first; j < first + count; ++j) lane_of_[order_[j]] = lane;
+  void mark(std::span<const std::uint32_t> cluster, int lane) {
+    for (const std::uint32_t i : cluster) lane_of_[i] = lane;
   }
   void mark_lane(const WideNode& node, int k, int lane) {
-    if (node.count[k] > 0) return mark(node.child[k], node.count[k], lane);
+    if (node.count[k] > 0) return mark(members(node, k), lane);
     const WideNode& child = wide_[node.child[k]];
     for (int j = 0; j < child.width; ++j) mark_lane(child, j, lane);
   }
@@ -575,14 +589,22 @@ class TreeSampler final : public LightSampler {
       factor_[k] = static_cast<float>(std::exp(std::clamp(double(grid.log_weight[k]), -kMaxLogVisibility, kMaxLogVisibility)));
   }
 
-  // The luminaire of the cluster order_[first, first + count) for u, its probability times p.
-  std::optional<SampledLight> from_cluster(std::uint32_t first, std::uint32_t count,
+  // The luminaires of the cluster in lane k of node: a cluster of one holds its luminaire in
+  // child[k] (no load from order_, a cache miss in a large tree), a larger one its first in order_.
+  std::span<const std::uint32_t> members(const WideNode& node, int k) const {
+    if (node.count[k] == 1) return {&node.child[k], 1};
+    return {order_.data() + node.child[k], node.count[k]};
+  }
+
+  // The luminaire of the cluster for u, its probability times p.
+  std::optional<SampledLight> from_cluster(std::span<const std::uint32_t> cluster,
                                            const LightSampleContext& ctx, double u, double p) const {
     std::array<double, kMaxTreeLeafSize> alpha;
-    cluster(first, count, ctx, alpha);
+    alphas(cluster, ctx, alpha);
+    const std::size_t count = cluster.size();
     double cdf = 0;
-    std::uint32_t chosen = count;
-    for (std::uint32_t j = 0; j < count; ++j) {
+    std::size_t chosen = count;
+    for (std::size_t j = 0; j < count; ++j) {
       if (alpha[j] <= 0) continue;
       chosen = j;  // the last with a share
       if (u < (cdf += alpha[j])) break;
@@ -590,18 +612,18 @@ class TreeSampler final : public LightSampler {
     if (chosen == count) return std::nullopt;
     p *= alpha[chosen];
     if (!(p > 0)) return std::nullopt;
-    return SampledLight{order_[first + chosen], static_cast<float>(p)};
+    return SampledLight{cluster[chosen], static_cast<float>(p)};
   }
 
-  void cluster(std::uint32_t first, std::uint32_t count, const LightSampleContext& ctx,
-               std::array<double, kMaxTreeLeafSize>& alpha) const {
+  void alphas(std::span<const std::uint32_t> cluster, const LightSampleContext& ctx,
+              std::array<double, kMaxTreeLeafSize>& alpha) const {
     // A cluster of one takes all that reaches it (the guard's rule, with nothing to estimate).
-    if (count == 1 && options_.false_zero_guard) {
+    if (cluster.size() == 1 && options_.false_zero_guard) {
       alpha[0] = 1.0;
       return;
     }
-    guarded_alphas(*lights_, options_, ctx, std::span<const std::uint32_t>(order_.data() + first, count),
-                   std::span<double>(alpha.data(), count), /*uniform_if_none=*/true);
+    guarded_alphas(*lights_, options_, ctx, cluster, std::span<double>(alpha.data(), cluster.size()),
+                   /*uniform_if_none=*/true);
   }
 
   // Fills wide_[w] (already allocated, at `depth`) from the binary node b: its children, and
@@ -641,15 +663,14 @@ class TreeSampler final : public LightSampler {
       node.exponent[k] = c.exponent;
       node.any_exponent |= c.exponent != 0.0f;
       node.two_sided[k] = c.two_sided ? -1 : 0;
-      node.child[k] = c.index;
+      node.child[k] = c.count == 1 ? order_[c.index] : c.index;  // members()
       node.count[k] = c.count;
     }
     wide_[w] = node;
     for (int k = 0; k < width; ++k) {
       const Node& c = binary_[lanes[k]];
       if (c.count > 0) {
-        for (std::uint32_t j = c.index; j < c.index + c.count; ++j)
-          leaf_of_[order_[j]] = Slot{w, static_cast<std::uint32_t>(k)};
+        for (const std::uint32_t i : members(node, k)) leaf_of_[i] = Slot{w, static_cast<std::uint32_t>(k)};
         continue;
       }
       const auto child = static_cast<std::uint32_t>(wide_.size());

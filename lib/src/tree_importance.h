@@ -49,7 +49,8 @@ struct alignas(64) WideNode {
   f8 cos_spread, sin_spread;      // of the cone's half angle: cos -1 is every direction
   f8 exponent;                    // the smallest cos^m exponent of the child's emission
   m8 two_sided;                   // -1 where some luminaire of the child emits both ways
-  std::uint32_t child[kTreeWidth];   // interior: a WideNode; cluster: its first in order_
+  std::uint32_t child[kTreeWidth];   // interior: a WideNode; cluster: its first in order_, or
+                                     // a cluster of one: its luminaire
   std::uint16_t count[kTreeWidth];   // cluster: number of luminaires; 0: interior
   std::uint8_t width = 0;         // lanes in use, the first ones
   bool any_exponent = false;      // some lane's exponent is not 0 (cos^m emission)

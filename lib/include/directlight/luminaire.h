@@ -110,6 +110,13 @@ class DL_API LightSet {
   // False only if no point of luminaire i is strictly above the tangent plane at x or, for a
   // one-sided luminaire, none of its points faces x.
   bool can_contribute(std::size_t i, const glm::vec3& x, const glm::vec3& n) const;
+  // A hint, no effect on any result: starts bringing what sample(i, ...) reads into the cache.
+  // A light sampler calls it when it has chosen i, so that the miss on a large set's
+  // luminaires overlaps other work (the light tree at 65,536 luminaires).
+  void prefetch(std::size_t i) const {
+    __builtin_prefetch(&(*luminaires_)[i]);
+    __builtin_prefetch(&(*reach_)[i]);
+  }
 
  private:
   std::shared_ptr<const std::vector<LuminaireShape>> luminaires_ =
