@@ -10,6 +10,7 @@ add_library(directlight_core
   src/light_samplers.cpp
   src/light_tree.cpp
   src/luminaire.cpp
+  src/owen_scramble_avx2.cpp
   src/reference_data.cpp
   src/reference_gathering.cpp
   src/render.cpp
@@ -24,8 +25,9 @@ add_library(directlight_core
   src/tree_importance_avx2.cpp
   src/tree_importance_sse.cpp
 )
-# The light tree's AVX2 kernel (tree_importance.h: called only where the CPU has AVX2).
-set_source_files_properties(src/tree_importance_avx2.cpp PROPERTIES COMPILE_OPTIONS -mavx2)
+# The AVX2 kernels: the light tree's (tree_importance.h) and the Sobol sampler's scramble
+# (owen_scramble.h), each called only where the CPU has AVX2.
+set_source_files_properties(src/tree_importance_avx2.cpp src/owen_scramble_avx2.cpp PROPERTIES COMPILE_OPTIONS -mavx2)
 add_library(directlight::core ALIAS directlight_core)
 add_library(directlight_io
   src/display_transform.cpp

@@ -3,7 +3,7 @@ include(GoogleTest)
 
 # One GoogleTest binary per subject, named after it.
 set(DL_TESTS alpha_model_test animation_test bsdf_test camera_test direct_lighting_test estimator_test
-  import_test light_sampler_test mis_test sampler_test
+  import_test light_sampler_test mis_test owen_scramble_test sampler_test
   luminaire_sampling_test
   render_test scene_loader_test scene_test tree_importance_test visibility_grid_test)
 foreach(name IN LISTS DL_TESTS)
@@ -45,7 +45,9 @@ target_sources(import_test PRIVATE
   ${PROJECT_SOURCE_DIR}/lib/src/import_obj.cpp ${PROJECT_SOURCE_DIR}/lib/src/import_gltf.cpp)
 target_sources(tree_importance_test PRIVATE
   ${PROJECT_SOURCE_DIR}/lib/src/tree_importance_sse.cpp ${PROJECT_SOURCE_DIR}/lib/src/tree_importance_avx2.cpp)
-set_source_files_properties(${PROJECT_SOURCE_DIR}/lib/src/tree_importance_avx2.cpp PROPERTIES COMPILE_OPTIONS -mavx2)
+target_sources(owen_scramble_test PRIVATE ${PROJECT_SOURCE_DIR}/lib/src/owen_scramble_avx2.cpp)
+set_source_files_properties(${PROJECT_SOURCE_DIR}/lib/src/tree_importance_avx2.cpp
+  ${PROJECT_SOURCE_DIR}/lib/src/owen_scramble_avx2.cpp PROPERTIES COMPILE_OPTIONS -mavx2)
 
 # --- The installed package, used as a user would: find_package and pkg-config ---
 set(DL_INSTALL_TREE ${CMAKE_BINARY_DIR}/consumer/install)

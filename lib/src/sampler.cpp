@@ -4,9 +4,11 @@
 
 #include "sampler_batch.h"
 
+#include "owen_scramble.h"
 #include "sampling_math.h"
 #include "strategy_names.h"
 
+#include <algorithm>
 #include <array>
 #include <utility>
 
@@ -16,42 +18,41 @@ namespace {
 constexpr std::pair<SamplerType, std::string_view> kSamplerNames[] = {
     {SamplerType::Independent, "independent"}, {SamplerType::Sobol, "sobol"}};
 
-// Everything below runs a few times per sample: always inlined.
-[[gnu::always_inline]] inline std::uint32_t reverse_bits(std::uint32_t x) {
-  x = __builtin_bswap32(x);
-  x = ((x & 0x0f0f0f0fu) << 4) | ((x >> 4) & 0x0f0f0f0fu);
-  x = ((x & 0x33333333u) << 2) | ((x >> 2) & 0x33333333u);
-  return ((x & 0x55555555u) << 1) | ((x >> 1) & 0x55555555u);
-}
+using detail::permute_low_to_high;
+using detail::reverse_bits;
+using detail::scramble;
 
-// A random bijection of 32-bit words in which bit k of the result depends only on bits 0..k of
-// x (Laine & Karras 2011's form, with the constants of Vegdahl's improved hash): every step is
-// an addition, a multiplication by an odd number, or an xor with a multiple by an even one. On
-// bit-reversed values it is therefore a nested uniform (Owen) scramble: the digit of the
-// result at each level depends only on the digits above it.
-[[gnu::always_inline]] inline std::uint32_t permute_low_to_high(std::uint32_t x, std::uint32_t seed) {
-  x ^= x * 0x3d20adeau;
-  x += seed;
-  x *= (seed >> 16) | 1u;
-  x ^= x * 0x05526c56u;
-  x ^= x * 0x53a22864u;
-  return x;
-}
+using detail::sobol1_reversed;
+
+// Many values at once (owen_scramble.h): eight to an instruction where the CPU has AVX2.
+const detail::OwenScramble scramble_many = [] {
+  __builtin_cpu_init();  // in a library's static initializer, before libgcc's own may have run
+  return __builtin_cpu_supports("avx2") ? detail::owen_scramble_avx2
+                                        : detail::OwenScramble{detail::scramble_values, detail::sobol01_values};
+}();
+// The most values scrambled in one call from the stack.
+constexpr std::size_t kScrambled = 128;
 
 // Sobol's second, third and fourth dimensions, bit-reversed. Column j of a generator matrix is its
 // direction number v_j (Bratley & Fox 1988): for the primitive polynomial x + 1, v_0 = 2^31 and
 // v_j = v_{j-1} xor (v_{j-1} >> 1) (the Pascal matrix mod 2); for x^2 + x + 1, with m = 1, 3
 // (Joe & Kuo's), v_0 = 2^31, v_1 = 3 * 2^30 and v_j = v_{j-1} xor v_{j-2} xor (v_{j-2} >> 2); for
 // x^3 + x + 1, with m = 1, 3, 1, v_2 = 2^29 and v_j = v_{j-2} xor v_{j-3} xor (v_{j-3} >> 3).
-// Tabulated per byte of the index, so a point costs four lookups instead of a loop over 32
-// bits; kept bit-reversed because the scramble works on reversed bits.
-using ByteTables = std::array<std::array<std::uint32_t, 256>, 4>;
-constexpr ByteTables byte_tables(std::array<std::uint32_t, 32> column) {
+// The third and fourth tabulated per byte of the index, so a point costs four lookups instead
+// of a loop over 32 bits; the second is owen_scramble.h's sobol1_reversed, five shift-and-xor
+// steps (they vectorize; the lookups do not). All kept bit-reversed because the scramble works
+// on reversed bits.
+constexpr std::array<std::uint32_t, 32> reversed_columns(std::array<std::uint32_t, 32> column) {
   for (std::uint32_t& c : column) {
     std::uint32_t r = 0;
     for (int b = 0; b < 32; ++b) r |= ((c >> b) & 1u) << (31 - b);
     c = r;
   }
+  return column;
+}
+using ByteTables = std::array<std::array<std::uint32_t, 256>, 4>;
+constexpr ByteTables byte_tables(const std::array<std::uint32_t, 32>& directions) {
+  const std::array<std::uint32_t, 32> column = reversed_columns(directions);
   ByteTables t{};
   for (int b = 0; b < 4; ++b)
     for (std::uint32_t v = 0; v < 256; ++v)
@@ -59,12 +60,18 @@ constexpr ByteTables byte_tables(std::array<std::uint32_t, 32> column) {
         if (v & (1u << k)) t[b][v] ^= column[8 * b + k];
   return t;
 }
-constexpr ByteTables sobol1_tables() {
+// sobol1_reversed is linear over GF(2), as the generator matrix is: equal on the 32 unit
+// indices, it is equal everywhere.
+constexpr bool sobol1_is_its_matrix() {
   std::array<std::uint32_t, 32> v{};
   v[0] = 0x80000000u;
   for (int j = 1; j < 32; ++j) v[j] = v[j - 1] ^ (v[j - 1] >> 1);
-  return byte_tables(v);
+  const std::array<std::uint32_t, 32> column = reversed_columns(v);
+  for (int j = 0; j < 32; ++j)
+    if (sobol1_reversed(1u << j) != column[j]) return false;
+  return true;
 }
+static_assert(sobol1_is_its_matrix());
 constexpr ByteTables sobol2_tables() {
   std::array<std::uint32_t, 32> v{};
   v[0] = 0x80000000u;
@@ -80,7 +87,7 @@ constexpr ByteTables sobol3_tables() {
   for (int j = 3; j < 32; ++j) v[j] = v[j - 2] ^ v[j - 3] ^ (v[j - 3] >> 3);
   return byte_tables(v);
 }
-constexpr ByteTables kSobol1 = sobol1_tables(), kSobol2 = sobol2_tables(), kSobol3 = sobol3_tables();
+constexpr ByteTables kSobol2 = sobol2_tables(), kSobol3 = sobol3_tables();
 
 [[gnu::always_inline]] inline std::uint32_t lookup(const ByteTables& t, std::uint32_t i) {
   return t[0][i & 255u] ^ t[1][(i >> 8) & 255u] ^ t[2][(i >> 16) & 255u] ^ t[3][i >> 24];
@@ -91,12 +98,6 @@ constexpr ByteTables kSobol1 = sobol1_tables(), kSobol2 = sobol2_tables(), kSobo
   return reverse_bits(permute_low_to_high(reversed_index, seed));
 }
 
-// The Owen-scrambled value, in [0, 1), of a Sobol point given bit-reversed. 24 bits, so that
-// every value is exactly a float below 1 (2^24 samples keep their strata).
-[[gnu::always_inline]] inline float scramble(std::uint32_t reversed, std::uint32_t seed) {
-  return static_cast<float>(reverse_bits(permute_low_to_high(reversed, seed)) >> 8) * 0x1p-24f;
-}
-
 // Sobol's dimensions 0 and 1, or 2 and 3, at the shuffled index i, each Owen-scrambled with its
 // own seed (from the dimension's h: h >> 32 and scramble_seed_y(h)). Sobol's first dimension at
 // index i is reverse_bits(i): its bit-reversed value is i itself.
@@ -104,7 +105,7 @@ constexpr ByteTables kSobol1 = sobol1_tables(), kSobol2 = sobol2_tables(), kSobo
   return static_cast<std::uint32_t>(detail::mix64(h));
 }
 [[gnu::always_inline]] inline glm::vec2 sobol01(std::uint32_t i, std::uint64_t h, std::uint32_t seed_y) {
-  return {scramble(i, static_cast<std::uint32_t>(h >> 32)), scramble(lookup(kSobol1, i), seed_y)};
+  return {scramble(i, static_cast<std::uint32_t>(h >> 32)), scramble(sobol1_reversed(i), seed_y)};
 }
 [[gnu::always_inline]] inline glm::vec2 sobol23(std::uint32_t i, std::uint64_t h, std::uint32_t seed_y) {
   return {scramble(lookup(kSobol2, i), static_cast<std::uint32_t>(h >> 32)),
@@ -207,7 +208,14 @@ void Sampler::get2d_set(std::span<glm::vec2> out) {
   const std::uint64_t h = dimension_seed();
   const auto n = static_cast<std::uint32_t>(out.size());
   const std::uint32_t first = shuffle(reversed_index_, static_cast<std::uint32_t>(h)) * n;
-  for (std::uint32_t j = 0; j < n; ++j) out[j] = sobol01(first + j, h);
+  // sobol01(first + j, h) for every j, scrambled together.
+  const auto seed_x = static_cast<std::uint32_t>(h >> 32), seed_y = scramble_seed_y(h);
+  std::uint32_t index[kScrambled], seeds_x[kScrambled], seeds_y[kScrambled];
+  for (std::uint32_t j0 = 0; j0 < n; j0 += kScrambled) {
+    const std::uint32_t m = std::min<std::uint32_t>(kScrambled, n - j0);
+    for (std::uint32_t j = 0; j < m; ++j) index[j] = first + j0 + j, seeds_x[j] = seed_x, seeds_y[j] = seed_y;
+    scramble_many.sobol01(index, seeds_x, seeds_y, reinterpret_cast<float*>(out.data() + j0), m);
+  }
 }
 
 glm::vec3 Sampler::get3d() {
@@ -219,7 +227,7 @@ glm::vec3 Sampler::get3d() {
   const std::uint64_t h = dimension_seed(), h2 = detail::mix64(h);
   const std::uint32_t i = shuffle(reversed_index_, static_cast<std::uint32_t>(h));
   return {scramble(i, static_cast<std::uint32_t>(h >> 32)),
-          scramble(lookup(kSobol1, i), static_cast<std::uint32_t>(h2)),
+          scramble(sobol1_reversed(i), static_cast<std::uint32_t>(h2)),
           scramble(lookup(kSobol2, i), static_cast<std::uint32_t>(h2 >> 32))};
 }
 
@@ -240,17 +248,32 @@ void SamplerBatch::start(Sampler* samplers, std::size_t n, std::uint64_t pixel,
   }
   const std::uint64_t ps = pixel_seed(samplers[0].seed_, pixel);
   const std::uint64_t h = dl::dimension_seed(ps, 1);
-  const std::uint32_t seed_y = scramble_seed_y(h);
-  for (std::size_t k = 0; k < n; ++k) {
-    Sampler& s = samplers[k];
-    s.pixel_seed_ = ps;
-    s.reversed_index_ = reverse_bits(first_index + static_cast<std::uint32_t>(k));
-    s.dimension_ = 1;
-    const std::uint32_t i = shuffle(s.reversed_index_, static_cast<std::uint32_t>(h));
-    s.first_index_ = i;
-    s.first_is_2d_ = true;
-    s.first_is_paired_ = paired;
-    jitter[k] = paired ? sobol23(i, h, seed_y) : sobol01(i, h, seed_y);
+  const auto seed_x = static_cast<std::uint32_t>(h >> 32), seed_y = scramble_seed_y(h);
+  std::uint32_t values[kScrambled], seeds[kScrambled], seeds_x[kScrambled / 2], seeds_y[kScrambled / 2];
+  for (std::size_t k0 = 0; k0 < n; k0 += kScrambled / 2) {
+    const std::size_t m = std::min(kScrambled / 2, n - k0);
+    for (std::size_t k = 0; k < m; ++k) {
+      Sampler& s = samplers[k0 + k];
+      s.pixel_seed_ = ps;
+      s.reversed_index_ = reverse_bits(first_index + static_cast<std::uint32_t>(k0 + k));
+      s.dimension_ = 1;
+      const std::uint32_t i = shuffle(s.reversed_index_, static_cast<std::uint32_t>(h));
+      s.first_index_ = i;
+      s.first_is_2d_ = true;
+      s.first_is_paired_ = paired;
+      // sobol23(i, h, seed_y) or sobol01(i, h, seed_y), scrambled together below.
+      if (paired) {
+        values[2 * k] = lookup(kSobol2, i), seeds[2 * k] = seed_x;
+        values[2 * k + 1] = lookup(kSobol3, i), seeds[2 * k + 1] = seed_y;
+      } else {
+        values[k] = i, seeds_x[k] = seed_x, seeds_y[k] = seed_y;
+      }
+    }
+    float* out = reinterpret_cast<float*>(jitter + k0);
+    if (paired)
+      scramble_many.values(values, seeds, out, 2 * m);
+    else
+      scramble_many.sobol01(values, seeds_x, seeds_y, out, m);
   }
 }
 
@@ -258,20 +281,32 @@ void SamplerBatch::get2d_paired(Sampler* const* samplers, const std::uint32_t* w
                                 glm::vec2* out) {
   std::uint64_t last_pixel = 0, h = 0;
   std::uint32_t last_dimension = 0, seed_y = 0;  // dimension 0 is never drawn: no match at first
-  for (std::size_t k = 0; k < n; ++k) {
-    Sampler& s = *samplers[which[k]];
-    if (s.type_ == SamplerType::Independent || !s.first_is_paired_) {
-      out[k] = s.get2d();
-      continue;
+  std::uint32_t index[kScrambled], seeds_x[kScrambled], seeds_y[kScrambled];
+  float scrambled[2 * kScrambled];
+  bool paired[kScrambled];
+  for (std::size_t k0 = 0; k0 < n; k0 += kScrambled) {
+    const std::size_t m = std::min(kScrambled, n - k0);
+    for (std::size_t k = 0; k < m; ++k) {
+      Sampler& s = *samplers[which[k0 + k]];
+      paired[k] = s.type_ != SamplerType::Independent && s.first_is_paired_;
+      if (!paired[k]) {
+        out[k0 + k] = s.get2d();
+        index[k] = seeds_x[k] = seeds_y[k] = 0;
+        continue;
+      }
+      const std::uint32_t d = ++s.dimension_;
+      if (d != last_dimension || s.pixel_seed_ != last_pixel) {
+        last_dimension = d;
+        last_pixel = s.pixel_seed_;
+        h = dl::dimension_seed(last_pixel, d);
+        seed_y = scramble_seed_y(h);
+      }
+      // sobol01(s.first_index_, h, seed_y), scrambled together below.
+      index[k] = s.first_index_, seeds_x[k] = static_cast<std::uint32_t>(h >> 32), seeds_y[k] = seed_y;
     }
-    const std::uint32_t d = ++s.dimension_;
-    if (d != last_dimension || s.pixel_seed_ != last_pixel) {
-      last_dimension = d;
-      last_pixel = s.pixel_seed_;
-      h = dl::dimension_seed(last_pixel, d);
-      seed_y = scramble_seed_y(h);
-    }
-    out[k] = sobol01(s.first_index_, h, seed_y);
+    scramble_many.sobol01(index, seeds_x, seeds_y, scrambled, m);
+    for (std::size_t k = 0; k < m; ++k)
+      if (paired[k]) out[k0 + k] = {scrambled[2 * k], scrambled[2 * k + 1]};
   }
 }
 
