@@ -461,8 +461,6 @@ class TreeSampler final : public LightSampler {
     return bounded(luminance(sun.irradiance) * receive * sh.bound(sun.direction, cos_h, sin_h));
   }
 
-  // --- The visibility hook ---
-  // The grid's exp(w) row of ctx's cell, or null without a grid.
   // One descent of sample(): start() takes the top's choice (the sun, nothing, or the root),
   // descend() and load() one level; `result` is set once `done`.
   struct Walk {
@@ -533,6 +531,8 @@ class TreeSampler final : public LightSampler {
     weigh(k.importances, wide_[k.w], k.f);
   }
 
+  // --- The visibility hook ---
+  // The grid's exp(w) row of ctx's cell, or null without a grid.
   const float* factors(const LightSampleContext& ctx) const {
     if (factor_.empty()) return nullptr;
     return factor_.data() + VisibilityGrid::cell(ctx.p, grid_lo_, grid_scale_, grid_cells_) * factor_stride_;

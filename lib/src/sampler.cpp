@@ -30,7 +30,7 @@ const detail::OwenScramble scramble_many = [] {
   return __builtin_cpu_supports("avx2") ? detail::owen_scramble_avx2
                                         : detail::OwenScramble{detail::scramble_values, detail::sobol01_values};
 }();
-// The most values scrambled in one call from the stack.
+// The batches' stack buffers: at most this many values (or points) scrambled in one call.
 constexpr std::size_t kScrambled = 128;
 
 // Sobol's second, third and fourth dimensions, bit-reversed. Column j of a generator matrix is its
@@ -282,7 +282,6 @@ void SamplerBatch::get2d_paired(Sampler* const* samplers, const std::uint32_t* w
   std::uint64_t last_pixel = 0, h = 0;
   std::uint32_t last_dimension = 0, seed_y = 0;  // dimension 0 is never drawn: no match at first
   std::uint32_t index[kScrambled], seeds_x[kScrambled], seeds_y[kScrambled];
-  float scrambled[2 * kScrambled];
   bool paired[kScrambled];
   for (std::size_t k0 = 0; k0 < n; k0 += kScrambled) {
     const std::size_t m = std::min(kScrambled, n - k0);
@@ -290,8 +289,7 @@ void SamplerBatch::get2d_paired(Sampler* const* samplers, const std::uint32_t* w
       Sampler& s = *samplers[which[k0 + k]];
       paired[k] = s.type_ != SamplerType::Independent && s.first_is_paired_;
       if (!paired[k]) {
-        out[k0 + k] = s.get2d();
-        index[k] = seeds_x[k] = seeds_y[k] = 0;
+        index[k] = seeds_x[k] = seeds_y[k] = 0;  // drawn by get2d() below
         continue;
       }
       const std::uint32_t d = ++s.dimension_;
@@ -304,9 +302,9 @@ void SamplerBatch::get2d_paired(Sampler* const* samplers, const std::uint32_t* w
       // sobol01(s.first_index_, h, seed_y), scrambled together below.
       index[k] = s.first_index_, seeds_x[k] = static_cast<std::uint32_t>(h >> 32), seeds_y[k] = seed_y;
     }
-    scramble_many.sobol01(index, seeds_x, seeds_y, scrambled, m);
+    scramble_many.sobol01(index, seeds_x, seeds_y, reinterpret_cast<float*>(out + k0), m);
     for (std::size_t k = 0; k < m; ++k)
-      if (paired[k]) out[k0 + k] = {scrambled[2 * k], scrambled[2 * k + 1]};
+      if (!paired[k]) out[k0 + k] = samplers[which[k0 + k]]->get2d();
   }
 }
 
