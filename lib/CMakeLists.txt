@@ -6,6 +6,7 @@ add_library(directlight_core
   src/alpha_model.cpp
   src/animation.cpp
   src/bsdf.cpp
+  src/cpu_kernels.cpp
   src/direct_lighting.cpp
   src/light_samplers.cpp
   src/light_tree.cpp

@@ -12,8 +12,10 @@
 #include <gtest/gtest.h>
 
 #include <cstdlib>
+#include <cstring>
 #include <filesystem>
 #include <string>
+#include <vector>
 
 #include <unistd.h>
 
@@ -57,6 +59,33 @@ TEST(Defaults, LibraryRendersWhatDlrenderRenders) {
     }
   }
   fs::remove(out);
+}
+
+// The SIMD kernels for any x86-64 CPU (DIRECTLIGHT_KERNELS=sse, lib/src/cpu_kernels.h) render
+// the AVX2 kernels' images to the bit, through every path that uses them: the light tree's
+// 4- and 8-wide levels (manylights, sunroom's interior), the sun's stratified sets (sunroom),
+// the jitter and per-light's paired points (cornell2 at 32 spp). On a CPU without AVX2 both
+// renders take the same kernels and the test shows only that the switch changes nothing.
+TEST(Defaults, SseKernelsRenderTheAvxKernelsImages) {
+  for (const char* name : {"manylights.json", "sunroom.json", "cornell2.json"}) {
+    const fs::path scene = fs::path(DL_SOURCE_DIR) / "scenes" / name;
+    std::vector<std::vector<float>> pixels;
+    for (const char* kernels : {"", "DIRECTLIGHT_KERNELS=sse "}) {
+      const fs::path out = fs::temp_directory_path() / ("dl_kernels_" + std::to_string(::getpid()) + ".exr");
+      const std::string command = std::string(kernels) + DLRENDER + " '" + scene.string() +
+                                  "' -q --spp 32 --resolution 32x24 -o '" + out.string() + "'";
+      ASSERT_EQ(std::system(command.c_str()), 0) << command;
+      OIIO::ImageBuf image(out.string());
+      ASSERT_TRUE(image.read(0, 0, true, OIIO::TypeDesc::FLOAT)) << image.geterror();
+      std::vector<float>& p = pixels.emplace_back(std::size_t(32) * 24 * 3);
+      ASSERT_TRUE(image.get_pixels(OIIO::ROI(0, 32, 0, 24, 0, 1, 0, 3), OIIO::TypeDesc::FLOAT, p.data()));
+      fs::remove(out);
+    }
+    EXPECT_EQ(std::memcmp(pixels[0].data(), pixels[1].data(), pixels[0].size() * sizeof(float)), 0) << name;
+    double sum = 0;
+    for (const float v : pixels[0]) sum += double(v);
+    EXPECT_GT(sum, 0.0) << name << ": a black image would compare equal for nothing";
+  }
 }
 
 }  // namespace

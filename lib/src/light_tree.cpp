@@ -30,6 +30,7 @@
 #include <directlight/error.h>
 #include <directlight/visibility_grid.h>
 
+#include "cpu_kernels.h"
 #include "light_estimates.h"
 #include "lanes.h"
 #include "light_tree.h"
@@ -821,8 +822,8 @@ class TreeSampler final : public LightSampler {
 
   const LightSet* lights_;
   LightSamplerOptions options_;
-  // The importance kernel for this CPU (the same floats from either).
-  ImportanceKernel kernel_ = __builtin_cpu_supports("avx2") ? tree_importance_avx2 : tree_importance_sse;
+  // The importance kernel for this CPU (the same floats from either; cpu_kernels.h).
+  ImportanceKernel kernel_ = use_avx2_kernels() ? tree_importance_avx2 : tree_importance_sse;
   std::vector<Node> binary_;              // the binary tree, during construction only
   std::vector<WideNode> wide_;            // wide_[0] is the root
   std::vector<Slot> up_;                  // per wide node: its parent's lane (pmf's walk up)

@@ -4,6 +4,7 @@
 
 #include "sampler_batch.h"
 
+#include "cpu_kernels.h"
 #include "owen_scramble.h"
 #include "sampling_math.h"
 #include "strategy_names.h"
@@ -25,11 +26,9 @@ using detail::scramble;
 using detail::sobol1_reversed;
 
 // Many values at once (owen_scramble.h): eight to an instruction where the CPU has AVX2.
-const detail::OwenScramble scramble_many = [] {
-  __builtin_cpu_init();  // in a library's static initializer, before libgcc's own may have run
-  return __builtin_cpu_supports("avx2") ? detail::owen_scramble_avx2
-                                        : detail::OwenScramble{detail::scramble_values, detail::sobol01_values};
-}();
+const detail::OwenScramble scramble_many = detail::use_avx2_kernels()
+                                               ? detail::owen_scramble_avx2
+                                               : detail::OwenScramble{detail::scramble_values, detail::sobol01_values};
 // The batches' stack buffers: at most this many values (or points) scrambled in one call.
 constexpr std::size_t kScrambled = 128;
 
