@@ -31,8 +31,10 @@ namespace {
 // x (Laine & Karras 2011's form, with the constants of Vegdahl's improved hash): every step is
 // an addition, a multiplication by an odd number, or an xor with a multiple by an even one. On
 // bit-reversed values it is therefore a nested uniform (Owen) scramble: the digit of the
-// result at each level depends only on the digits above it.
-[[gnu::always_inline]] inline std::uint32_t permute_low_to_high(std::uint32_t x, std::uint32_t seed) {
+// result at each level depends only on the digits above it. Word: std::uint32_t, or a vector
+// of them (the AVX2 kernel's lanes: the same steps).
+template <typename Word>
+[[gnu::always_inline]] inline Word permute_low_to_high(Word x, Word seed) {
   x ^= x * 0x3d20adeau;
   x += seed;
   x *= (seed >> 16) | 1u;
@@ -50,8 +52,10 @@ namespace {
 // Sobol's second dimension bit-reversed at the bit-reversed index i (its first is i itself).
 // Its generator matrix is Pascal's mod 2: bit-reversed, column j has bit k set iff k's bits are
 // a subset of j's (Lucas), so bit k of the value is the parity of i's set bits at the supersets
-// of k, a superset sum over the five bits of a bit position: five shift-and-xor steps.
-[[gnu::always_inline]] constexpr std::uint32_t sobol1_reversed(std::uint32_t i) {
+// of k, a superset sum over the five bits of a bit position: five shift-and-xor steps. Word as
+// for permute_low_to_high.
+template <typename Word>
+[[gnu::always_inline]] constexpr Word sobol1_reversed(Word i) {
   i ^= (i >> 1) & 0x55555555u;
   i ^= (i >> 2) & 0x33333333u;
   i ^= (i >> 4) & 0x0f0f0f0fu;
@@ -79,15 +83,9 @@ template <typename Body>
   _mm256_maskstore_ps(p, first_lanes(m), v);
 }
 // scramble() in eight lanes.
+using u8 = std::uint32_t __attribute__((vector_size(32)));
 [[gnu::always_inline]] inline __m256 scramble8(__m256i reversed, __m256i seeds) {
-  using u8 = std::uint32_t __attribute__((vector_size(32)));
-  u8 x = u8(reversed);
-  const u8 seed = u8(seeds);
-  x ^= x * 0x3d20adeau;
-  x += seed;
-  x *= (seed >> 16) | 1u;
-  x ^= x * 0x05526c56u;
-  x ^= x * 0x53a22864u;
+  const u8 x = permute_low_to_high(u8(reversed), u8(seeds));
   // Each byte's bits reversed by two lookups of its nibbles, then the bytes of each value.
   const __m256i reverse_nibble = _mm256_setr_epi8(0x0, 0x8, 0x4, 0xc, 0x2, 0xa, 0x6, 0xe, 0x1, 0x9, 0x5, 0xd, 0x3, 0xb, 0x7, 0xf,
                                                   0x0, 0x8, 0x4, 0xc, 0x2, 0xa, 0x6, 0xe, 0x1, 0x9, 0x5, 0xd, 0x3, 0xb, 0x7, 0xf);
@@ -121,12 +119,7 @@ template <typename Body>
 #if defined(__AVX2__)
   in_eights(n, [&](std::size_t k, int m) {
     const __m256i index = load8(i + k, m);
-    __m256i y = index;  // sobol1_reversed in lanes
-    y = _mm256_xor_si256(y, _mm256_and_si256(_mm256_srli_epi32(y, 1), _mm256_set1_epi32(0x55555555)));
-    y = _mm256_xor_si256(y, _mm256_and_si256(_mm256_srli_epi32(y, 2), _mm256_set1_epi32(0x33333333)));
-    y = _mm256_xor_si256(y, _mm256_and_si256(_mm256_srli_epi32(y, 4), _mm256_set1_epi32(0x0f0f0f0f)));
-    y = _mm256_xor_si256(y, _mm256_and_si256(_mm256_srli_epi32(y, 8), _mm256_set1_epi32(0x00ff00ff)));
-    y = _mm256_xor_si256(y, _mm256_srli_epi32(y, 16));
+    const __m256i y = __m256i(sobol1_reversed(u8(index)));
     const __m256 sx = scramble8(index, load8(seed_x + k, m)), sy = scramble8(y, load8(seed_y + k, m));
     // Interleaved: x0 y0 x1 y1 x4 y4 x5 y5 and x2 y2 x3 y3 x6 y6 x7 y7, then their halves.
     const __m256 lo = _mm256_unpacklo_ps(sx, sy), hi = _mm256_unpackhi_ps(sx, sy);
