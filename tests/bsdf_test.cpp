@@ -12,6 +12,7 @@
 
 #include <cmath>
 #include <numbers>
+#include <optional>
 #include <vector>
 
 namespace {
@@ -109,6 +110,26 @@ TEST(PhongBsdf, BoundHoldsEverywhere) {
       ASSERT_LE(luminance(f.eval(kNormal, wi, kWo)), bound * (1 + 1e-5f) + 1e-30f) << m.name;
     }
   }
+}
+
+// constant() is eval()'s value to the bit in every direction where the material has no Phong lobe
+// (the per-light estimator then evaluates it once per point), and absent where it has one; a
+// caller's Bsdf that does not say so is taken to vary.
+TEST(PhongBsdf, ConstantIsEvalWithoutALobe) {
+  for (const dl::Material& m : kMaterials) {
+    const dl::PhongBsdf f(m);
+    const std::optional<vec3> c = f.constant();
+    ASSERT_EQ(c.has_value(), m.specular == vec3(0.0f)) << m.name;
+    if (!c) continue;
+    dl::Rng rng(13, 4);
+    for (int k = 0; k < 1000; ++k) {
+      const float z = 1 - 2 * rng.uniform(), phi = 2 * float(kPi) * rng.uniform();
+      const float r = std::sqrt(std::max(0.0f, 1 - z * z));
+      const vec3 wi(r * std::cos(phi), r * std::sin(phi), z);
+      ASSERT_EQ(f.eval(kNormal, wi, kWo), *c) << m.name << ", direction " << k;
+    }
+  }
+  EXPECT_FALSE(Constant().constant().has_value());
 }
 
 TEST(Bsdf, DefaultSamplingIsTheCosineHemisphere) {

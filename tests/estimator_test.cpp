@@ -1320,10 +1320,21 @@ TEST(ShadowRays, AreTheEstimateInTwoSteps) {
   }
 }
 
+// A diffuse reflection that varies with direction (brighter at grazing wi), with a bound and no
+// lobe: per-light's Lambertian path, but evaluated ray by ray (it has no constant()).
+class Sheen final : public dl::Bsdf {
+ public:
+  vec3 eval(const vec3& n, const vec3& wi, const vec3&) const override {
+    return vec3(0.2f, 0.3f, 0.1f) * (1.5f - glm::dot(n, wi));
+  }
+  std::optional<dl::ReflectionBound> bound() const override { return dl::ReflectionBound{0.7f, 0.0f, 0.0f}; }
+};
+
 // Many points at once (the render loop's call) are each point's own estimate in two steps: per
 // point, its rays in the same order with the same values and luminaires, the same returned
 // value, and its sampler left at the same dimension. Over 70 points (a chunk of 64 and a rest),
-// Lambertian and glossy ones mixed, on scenes of triangles, spheres and a sun, in every mode.
+// Lambertian (constant and varying) and glossy ones mixed, on scenes of triangles, spheres and a
+// sun, in every mode.
 TEST(ShadowRays, OfManyPointsAreEachPointsOwn) {
   for (const char* file : {"cornell2.json", "spheres.json", "sunroom.json"}) {
     const dl::Scene scene(paper_scene(file, {8, 6}));
@@ -1335,9 +1346,11 @@ TEST(ShadowRays, OfManyPointsAreEachPointsOwn) {
     glossy_material.exponent = 20.0f;
     std::vector<std::unique_ptr<dltest::PhongPoint>> phong;
     std::vector<dl::ShadingPoint> points;
+    const Sheen sheen;
     for (std::size_t p = 0; p < 70; ++p) {
-      if (p % 3 == 0) {  // no Bsdf: Lambertian of albedo 1
-        points.push_back(dl::ShadingPoint{where[p].first, where[p].second, where[p].second, nullptr});
+      if (p % 3 == 0) {  // no Bsdf: Lambertian of albedo 1, or now and then a varying diffuse one
+        points.push_back(dl::ShadingPoint{where[p].first, where[p].second, where[p].second,
+                                          p % 9 == 3 ? &sheen : nullptr});
         continue;
       }
       const dl::Material& m = p % 3 == 2 ? glossy_material : lambert_material;  // outlive the points

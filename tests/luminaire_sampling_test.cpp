@@ -1686,11 +1686,11 @@ TEST(SphereLanes, AreTheScalarSamplesToTheBit) {
       x[k] = s.center + dir * (s.radius * d);
       u[k] = trial % 7 == 0 ? corners[(trial + k) % std::size(corners)] : rng.uniform2();
     }
-    dl::LightSample lanes[4];
+    dl::detail::LightSample4 lanes;
     dl::detail::sample_solid_angle4(s, x, u, lanes);
     for (int k = 0; k < 4; ++k) {
       const dl::LightSample one = dl::detail::sample_sphere(s, dl::SphereSampling::SolidAngle, x[k], u[k]);
-      ASSERT_TRUE(same_sample(lanes[k], one)) << "trial " << trial << ", lane " << k << ", radius "
+      ASSERT_TRUE(same_sample(lanes.get(k), one)) << "trial " << trial << ", lane " << k << ", radius "
                                               << s.radius << ", distance " << glm::length(x[k] - s.center);
       ++compared;
       fallbacks += dl::detail::effective_sampling(s, dl::SphereSampling::SolidAngle, x[k]) ==
@@ -1743,11 +1743,11 @@ TEST(TriangleLanes, AreTheScalarSamplesToTheBit) {
       if (trial % 9 == 0) u[k] = glm::vec2(k == 0 ? 0.0f : 0.9999999f, k == 1 ? 0.0f : 0.5f);
       kind[k] = kinds[(trial / 4 + k) % 4];
     }
-    dl::LightSample lanes[4];
+    dl::detail::LightSample4 lanes;
     dl::detail::sample_triangle4(t, kind, x, u, lanes);
     for (int k = 0; k < 4; ++k) {
       const dl::LightSample one = dl::detail::sample_triangle(t, kind[k], x[k], u[k]);
-      ASSERT_TRUE(same_sample(lanes[k], one)) << "trial " << trial << ", lane " << k << ", size " << size
+      ASSERT_TRUE(same_sample(lanes.get(k), one)) << "trial " << trial << ", lane " << k << ", size " << size
                                               << ", " << to_string(kind[k]);
       ++compared;
       if (kind[k] == dl::TriangleSampling::Spherical) {

@@ -11,6 +11,8 @@ using detail::kPi;
 
 namespace {
 
+glm::vec3 diffuse(const Material& m) { return m.albedo * (1.0f / kPi); }
+
 glm::vec3 mirror(const glm::vec3& n, const glm::vec3& wo) { return 2.0f * glm::dot(wo, n) * n - wo; }
 
 // The cosine-weighted hemisphere about n (Malley's method: a uniform disc point lifted).
@@ -56,11 +58,13 @@ PhongBsdf::PhongBsdf(const Material& m) : m_(&m) {
   if (m.specular != glm::vec3(0.0f)) {
     b.exponent = m.exponent;
     b.specular = s * (m.exponent + 2.0f) / (2.0f * kPi);
+  } else {
+    constant_ = diffuse(m);
   }
 }
 
 glm::vec3 PhongBsdf::eval(const glm::vec3& n, const glm::vec3& wi, const glm::vec3& wo) const {
-  glm::vec3 f = m_->albedo * (1.0f / kPi);
+  glm::vec3 f = diffuse(*m_);
   if (m_->specular != glm::vec3(0.0f)) {
     const float c = glm::dot(mirror(n, wo), wi);
     if (c > 0.0f)

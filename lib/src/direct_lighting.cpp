@@ -323,6 +323,11 @@ void DirectLighting::shadow_rays(std::span<const ShadingPoint> points, std::span
   const bool sun = options_.mode == EstimatorMode::SunPlusUnion && sun_ >= 0;
   LightSampleContext ctx[kChunk];
   bool glossy_at[kChunk];
+  std::optional<glm::vec3> f_at[kChunk];  // Bsdf::constant(), for per-light's Lambertian points
+  // The last Bsdf asked, and its answers: a batch's points are a few pixels', mostly of one.
+  const Bsdf* known = nullptr;
+  bool known_glossy = false;
+  std::optional<glm::vec3> known_f = glm::vec3(1.0f / detail::kPi);
   std::uint32_t simple[kChunk];  // per-light's Lambertian points
   float u_select[kChunk];
   glm::vec2 u_point[kChunk];
@@ -348,8 +353,14 @@ void DirectLighting::shadow_rays(std::span<const ShadingPoint> points, std::span
       c.n = points[j].normal;
       c.wo = points[j].wo;
       c.bsdf = points[j].bsdf;
-      glossy_at[k] = glossy(c);
+      if (c.bsdf != known) {
+        known = c.bsdf;
+        known_glossy = glossy(c);
+        known_f = c.bsdf ? c.bsdf->constant() : glm::vec3(1.0f / detail::kPi);
+      }
+      glossy_at[k] = known_glossy;
       if (per_light && !glossy_at[k]) {
+        f_at[k] = known_f;
         simple[n++] = j;
       } else if (choices) {
         // generate()'s first steps: the sun's rays and the union's numbers, drawn in its order.
@@ -388,20 +399,50 @@ void DirectLighting::shadow_rays(std::span<const ShadingPoint> points, std::span
     if (n == 0) continue;
     // Eq. 6 as generate() evaluates it at these points, luminaire by luminaire: each point draws
     // its luminaires' numbers in the same order, and a triangle's samples (area, spherical) and
-    // a sphere's solid-angle ones are taken four points at a time in SIMD lanes (the same samples
-    // to the bit).
+    // a sphere's solid-angle ones are taken four points at a time in SIMD lanes and made into
+    // shadow rays in them (the same rays to the bit).
     const auto finish = [&](std::size_t i, std::uint32_t j, const LightSample& s) {
       emitter(j)([&](ShadowRay& q) { return shadow_ray(i, ctx[j - j0], s, 1.0f, q, 0.0f); });
     };
-    constexpr int kLanes = 4;  // sample_triangle4's and sample_solid_angle4's
-    LightSample drawn_samples[kLanes];  // here, not in the loop: its initializers are a memset
+    constexpr int kLanes = detail::kWidth;  // sample_triangle4's and sample_solid_angle4's
+    // shadow_ray(i, ctx of point at[k], s's lane k, 1, q, 0) for the four lanes.
+    const auto finish4 = [&](std::size_t i, const std::uint32_t (&at)[kLanes], const detail::V4& p,
+                             const detail::V4& normals, const detail::LightSample4& s) {
+      detail::f4 cos_theta;
+      detail::m4 live = detail::reaches4(s, normals, cos_theta);
+      glm::vec3 f[kLanes];
+      for (int l = 0; l < kLanes; ++l) {
+        const std::size_t k = at[l] - j0;
+        if (f_at[k])
+          f[l] = *f_at[k];
+        else
+          f[l] = live[l] ? ctx[k].bsdf->eval(ctx[k].n, detail::lane(s.wi, l), ctx[k].wo) : glm::vec3(0.0f);
+      }
+      const detail::V4 value = detail::unoccluded4(s, detail::gather4(f), cos_theta, live);
+      detail::V4 origin, direction;
+      detail::spawn_to4(p, normals, s.point, s.normal, origin, direction);
+      for (int l = 0; l < kLanes; ++l) {
+        if (!live[l]) continue;
+        if (std::isinf(s.distance[l])) {  // beyond float range: shadow_ray's ray along a direction
+          finish(i, at[l], s.get(l));
+          continue;
+        }
+        ShadowRay& q = out.emplace_back();
+        q.ray.origin = detail::lane(origin, l);
+        q.ray.direction = detail::lane(direction, l);
+        q.ray.tmax = detail::kSpawnToTmax;
+        q.value = detail::lane(value, l);
+        q.light = static_cast<std::uint32_t>(i);
+        owners.push_back(at[l]);
+      }
+    };
     for (std::size_t i = 0; i < lights.size(); ++i) {
       const auto* triangle = std::get_if<TriangleLuminaire>(&lights[i]);
       const auto* sphere = std::get_if<SphereLuminaire>(&lights[i]);
       const bool lanes = triangle || (sphere && lights.options().spheres == SphereSampling::SolidAngle);
       const TriangleSampling density = lights.options().triangles;
       const glm::vec4 reach = triangle ? detail::auto_reach(*triangle) : glm::vec4(0.0f);
-      glm::vec3 x[kLanes];
+      glm::vec3 x[kLanes], normal[kLanes];
       glm::vec2 u[kLanes];
       TriangleSampling kind[kLanes];
       std::uint32_t at[kLanes];
@@ -418,15 +459,17 @@ void DirectLighting::shadow_rays(std::span<const ShadingPoint> points, std::span
           continue;
         }
         x[pending] = c.p;
+        normal[pending] = c.n;
         u[pending] = uj;
         if (triangle) kind[pending] = detail::resolve_auto(reach, density, c.p);
         at[pending++] = j;
         if (pending == kLanes) {
+          detail::LightSample4 drawn;
           if (triangle)
-            detail::sample_triangle4(*triangle, kind, x, u, drawn_samples);
+            detail::sample_triangle4(*triangle, kind, x, u, drawn);
           else
-            detail::sample_solid_angle4(*sphere, x, u, drawn_samples);
-          for (int l = 0; l < kLanes; ++l) finish(i, at[l], drawn_samples[l]);
+            detail::sample_solid_angle4(*sphere, x, u, drawn);
+          finish4(i, at, detail::gather4(x), detail::gather4(normal), drawn);
           pending = 0;
         }
       }

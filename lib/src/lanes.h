@@ -48,12 +48,20 @@ struct V4 {
 };
 inline V4 operator+(const V4& a, const V4& b) { return {a.x + b.x, a.y + b.y, a.z + b.z}; }
 inline V4 operator-(const V4& a, const V4& b) { return {a.x - b.x, a.y - b.y, a.z - b.z}; }
+inline V4 operator-(const V4& a) { return {-a.x, -a.y, -a.z}; }
 inline V4 operator*(const V4& a, f4 s) { return {a.x * s, a.y * s, a.z * s}; }
+inline V4 operator*(const V4& a, const V4& b) { return {a.x * b.x, a.y * b.y, a.z * b.z}; }
 inline V4 operator*(f4 s, const V4& a) { return {s * a.x, s * a.y, s * a.z}; }
 inline f4 dot(const V4& a, const V4& b) { return a.x * b.x + a.y * b.y + a.z * b.z; }
 inline V4 cross(const V4& a, const V4& b) {
   return {a.y * b.z - b.y * a.z, a.z * b.x - b.z * a.x, a.x * b.y - b.x * a.y};
 }
+// -1 in the lanes where v is the zero vector (as glm's v == vec3(0)).
+inline m4 zero4(const V4& v) { return (v.x == 0.0f) & (v.y == 0.0f) & (v.z == 0.0f); }
+// m ? a : b lane by lane.
+inline V4 select(m4 m, const V4& a, const V4& b) { return {m ? a.x : b.x, m ? a.y : b.y, m ? a.z : b.z}; }
+// -1 in the lanes whose bit is set in `bits` (lane 0 the lowest), 0 elsewhere.
+inline m4 lanes_mask(int bits) { return (m4{1, 2, 4, 8} & bits) != 0; }
 inline V4 splat4(const glm::vec3& v) { return {splat4(v.x), splat4(v.y), splat4(v.z)}; }
 // Lane k of each coordinate of v[0..3], and back.
 inline V4 gather4(const glm::vec3 (&v)[4]) {
@@ -61,5 +69,10 @@ inline V4 gather4(const glm::vec3 (&v)[4]) {
           f4{v[0].z, v[1].z, v[2].z, v[3].z}};
 }
 inline glm::vec3 lane(const V4& v, int k) { return {v.x[k], v.y[k], v.z[k]}; }
+inline void set_lane(V4& v, int k, const glm::vec3& x) {
+  v.x[k] = x.x;
+  v.y[k] = x.y;
+  v.z[k] = x.z;
+}
 
 }  // namespace dl::detail

@@ -5,6 +5,8 @@
 #include <directlight/bsdf.h>
 #include <directlight/light_sampler.h>
 
+#include "lanes.h"
+#include "light_sample4.h"
 #include "sampling_math.h"
 
 #include <cstdint>
@@ -21,6 +23,20 @@ inline glm::vec3 unoccluded(const LightSample& s, const LightSampleContext& ctx)
   if (cos_theta <= 0.0f) return glm::vec3(0.0f);
   const glm::vec3 f = ctx.bsdf ? ctx.bsdf->eval(ctx.n, s.wi, ctx.wo) : glm::vec3(1.0f / kPi);
   return f * s.Le * (cos_theta / s.pdf);
+}
+
+// unoccluded for four samples in SIMD lanes, in two steps around f, the same values to the bit.
+// The first: the lanes whose sample carries light to the front of its point's tangent plane
+// (normal n), and their cosines.
+inline m4 reaches4(const LightSample4& s, const V4& n, f4& cos_theta) {
+  cos_theta = dot(n, s.wi);
+  return ~(s.pdf <= 0.0f) & ~zero4(s.Le) & ~(cos_theta <= 0.0f);
+}
+// The second, with f in the lanes of `live`: f Le cos / p, and `live` cleared where that is 0.
+inline V4 unoccluded4(const LightSample4& s, const V4& f, f4 cos_theta, m4& live) {
+  const V4 value = f * s.Le * (cos_theta / s.pdf);
+  live &= ~zero4(value);
+  return value;
 }
 
 // The alpha weights of `estimate` (or of `center`, if that is the strategy) for the luminaires

@@ -37,6 +37,9 @@ inline void store(f4 v, glm::vec3& out) {
   out.z = v[2];
 }
 
+// spawn_to's rays stop a hair before the offset target: t's rounding grows with the ray's length.
+inline constexpr float kSpawnToTmax = 1.0f - 1e-5f;
+
 // Scene::spawn and Scene::spawn_to (scene.h), written into `out`.
 inline void spawn(const glm::vec3& p, const glm::vec3& n, const glm::vec3& dir, Ray& out) {
   const glm::vec3 side = glm::dot(n, dir) >= 0 ? n : -n;
@@ -51,8 +54,20 @@ inline void spawn_to(const glm::vec3& p, const glm::vec3& n, const glm::vec3& ta
   const f4 t = offset_point(lanes(target), lanes(glm::dot(target_normal, d) <= 0 ? target_normal : -target_normal));
   store(o, out.origin);
   store(t - o, out.direction);
-  // Stop a hair before the offset target: t's rounding grows with the ray's length.
-  out.tmax = 1.0f - 1e-5f;
+  out.tmax = kSpawnToTmax;
+}
+
+// spawn_to for four points and targets in SIMD lanes, coordinate by coordinate: the same rays
+// to the bit (tmax is spawn_to's).
+inline void spawn_to4(const V4& p, const V4& n, const V4& target, const V4& target_normal, V4& origin,
+                      V4& direction) {
+  const V4 d = target - p;
+  const V4 side = select(dot(n, d) >= 0.0f, n, -n);
+  const V4 target_side = select(dot(target_normal, d) <= 0.0f, target_normal, -target_normal);
+  origin = {offset_point(p.x, side.x), offset_point(p.y, side.y), offset_point(p.z, side.z)};
+  const V4 t{offset_point(target.x, target_side.x), offset_point(target.y, target_side.y),
+             offset_point(target.z, target_side.z)};
+  direction = t - origin;
 }
 
 }  // namespace dl::detail

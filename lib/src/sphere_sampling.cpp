@@ -138,7 +138,7 @@ LightSample sample_solid_angle(const SphereLuminaire& s, const glm::vec3& x, glm
 }  // namespace
 
 void sample_solid_angle4(const SphereLuminaire& s, const glm::vec3 (&x)[4], const glm::vec2 (&u)[4],
-                         LightSample (&out)[4]) {
+                         LightSample4& out) {
   // sample_solid_angle line by line, a lane per point.
   const V4 c = splat4(s.center);
   const V4 to_x = gather4(x) - c;
@@ -178,20 +178,17 @@ void sample_solid_angle4(const SphereLuminaire& s, const glm::vec3 (&x)[4], cons
   const f4 distance = D * q;
   const f4 pdf = 1.0f / (2.0f * kPi * one_minus_cos);
   const bool plain = !s.emission.two_sided && s.emission.exponent == 0.0f;
+  out.normal = normal;
+  out.point = point;
+  out.wi = wi;
+  out.distance = distance;
+  out.Le = select(cos_l <= 0.0f, V4{}, splat4(s.emission.radiance));
+  out.pdf = pdf;
   for (int k = 0; k < kWidth; ++k) {
-    if (inside(s, D2[k])) {  // no cone: the scalar code's area fallback
-      out[k] = sample_sphere(s, SphereSampling::SolidAngle, x[k], u[k]);
-      continue;
-    }
-    LightSample& o = out[k];
-    o = LightSample{};
-    o.normal = lane(normal, k);
-    o.point = lane(point, k);
-    o.wi = lane(wi, k);
-    o.distance = distance[k];
-    o.Le = plain ? (cos_l[k] <= 0.0f ? glm::vec3(0.0f) : s.emission.radiance)
-                 : emitted_radiance(s.emission, cos_l[k]);
-    o.pdf = pdf[k];
+    if (inside(s, D2[k]))  // no cone: the scalar code's area fallback
+      out.set(k, sample_sphere(s, SphereSampling::SolidAngle, x[k], u[k]));
+    else if (!plain)
+      set_lane(out.Le, k, emitted_radiance(s.emission, cos_l[k]));
   }
 }
 

@@ -16,6 +16,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <limits>
 #include <numbers>
 #include <type_traits>
 
@@ -305,7 +306,7 @@ Area4 sample_area4(const TriangleLuminaire& t, const V4& x, f4 ux, f4 uy) {
 }  // namespace
 
 void sample_triangle4(const TriangleLuminaire& t, const TriangleSampling (&s)[4], const glm::vec3 (&x)[4],
-                      const glm::vec2 (&u)[4], LightSample (&out)[4]) {
+                      const glm::vec2 (&u)[4], LightSample4& out) {
   const V4 xs = gather4(x);
   const f4 ux{u[0].x, u[1].x, u[2].x, u[3].x}, uy{u[0].y, u[1].y, u[2].y, u[3].y};
   int spherical = 0, area = 0;  // lanes as bits
@@ -315,21 +316,36 @@ void sample_triangle4(const TriangleLuminaire& t, const TriangleSampling (&s)[4]
   }
   int scalar = ~(spherical | area) & 0xf;  // unit-triangle, and the double view's lanes
   const bool plain = !t.emission.two_sided && t.emission.exponent == 0.0f;
-  // What directional_record and sample_area do once the point is drawn, for lane k (only the
-  // former checks its pdf).
-  const auto record = [&](LightSample& o, const V4& point, const V4& wi, float distance, float cos_l,
-                          float pdf, int k, bool directional) {
-    o.point = lane(point, k);
-    o.wi = lane(wi, k);
-    o.distance = distance;
-    o.normal = cos_l >= 0.0f ? t.normal : -t.normal;
-    o.is_delta = false;
-    o.Le = glm::vec3(0.0f);
-    o.pdf = 0.0f;
-    if (cos_l == 0.0f || (directional && (!(pdf > 0.0f) || !std::isfinite(pdf)))) return;
-    o.Le = plain ? (cos_l <= 0.0f ? glm::vec3(0.0f) : t.emission.radiance) : emitted_radiance(t.emission, cos_l);
-    o.pdf = pdf;
+  const V4 normal = splat4(t.normal);
+  // What directional_record and sample_area do once the point is drawn, in the lanes `bits`:
+  // `carries` is where the pdf stands (cos_l != 0 is added here). Lanes of other kinds are kept
+  // as they are, unless these are all four lanes (then `out` may be unset).
+  const auto record = [&](int bits, const V4& point, const V4& wi, f4 distance, f4 cos_l, f4 pdf, m4 carries) {
+    carries &= cos_l != 0.0f;
+    V4 Le = select(cos_l <= 0.0f, V4{}, splat4(t.emission.radiance));
+    if (!plain)
+      for (int k = 0; k < kWidth; ++k)
+        if (bits >> k & 1) set_lane(Le, k, emitted_radiance(t.emission, cos_l[k]));
+    LightSample4 r;
+    r.point = point;
+    r.wi = wi;
+    r.distance = distance;
+    r.normal = select(cos_l >= 0.0f, normal, -normal);
+    r.Le = select(carries, Le, V4{});
+    r.pdf = carries ? pdf : splat4(0.0f);
+    if (bits == 0xf) {
+      out = r;
+      return;
+    }
+    const m4 take = lanes_mask(bits);
+    out.point = select(take, r.point, out.point);
+    out.wi = select(take, r.wi, out.wi);
+    out.distance = take ? r.distance : out.distance;
+    out.normal = select(take, r.normal, out.normal);
+    out.Le = select(take, r.Le, out.Le);
+    out.pdf = take ? r.pdf : out.pdf;
   };
+  const auto mixed = [&] { return spherical != 0xf && area != 0xf; };  // lanes of more than one kind
   if (spherical) {
     const View4 v = view4(t, xs);
     const int in_float = lanes_set(holds4(kFloatView, v));
@@ -337,28 +353,25 @@ void sample_triangle4(const TriangleLuminaire& t, const TriangleSampling (&s)[4]
     scalar |= spherical & ~in_float;
     area |= spherical & in_float & ~directional;  // sample_triangle's fallback
     spherical &= in_float & directional;
+    if (mixed()) out = LightSample4{};
     if (spherical) {
       const Directional4 d = sample_spherical4(t, xs, v, ux, uy);
-      for (int k = 0; k < kWidth; ++k)
-        if (spherical >> k & 1) record(out[k], d.point, d.wi, d.distance[k], d.cos_l[k], d.pdf[k], k, true);
+      const f4 inf = splat4(std::numeric_limits<float>::infinity());
+      record(spherical, d.point, d.wi, d.distance, d.cos_l, d.pdf, (d.pdf > 0.0f) & (d.pdf < inf));
     }
+  } else if (mixed()) {
+    out = LightSample4{};
   }
   if (area) {
     const Area4 a = sample_area4(t, xs, ux, uy);
-    for (int k = 0; k < kWidth; ++k) {
-      if (!(area >> k & 1)) continue;
-      if (!(a.dist2[k] > 0.0f)) {  // x on the luminaire: nothing to carry
-        out[k] = LightSample{};
-        out[k].point = lane(a.point, k);
-        continue;
-      }
-      const float cos_l = a.cos_l[k];
-      record(out[k], a.point, a.wi, a.distance[k], cos_l,
-             cos_l == 0.0f ? 0.0f : a.dist2[k] / (t.area * std::abs(cos_l)), k, false);
-    }
+    // x on the luminaire (dist2 0): nothing to carry, and only the point kept.
+    const m4 apart = a.dist2 > 0.0f;
+    record(area, a.point, select(apart, a.wi, V4{}), apart ? a.distance : splat4(0.0f), a.cos_l,
+           a.dist2 / (t.area * abs4(a.cos_l)), apart);
+    out.normal = select(lanes_mask(area) & ~apart, V4{}, out.normal);
   }
   for (int k = 0; k < kWidth; ++k)
-    if (scalar >> k & 1) out[k] = sample_triangle(t, s[k], x[k], u[k]);
+    if (scalar >> k & 1) out.set(k, sample_triangle(t, s[k], x[k], u[k]));
 }
 
 glm::vec4 auto_reach(const TriangleLuminaire& t) {

@@ -3,6 +3,8 @@
 
 #include <directlight/luminaire.h>
 
+#include "light_sample4.h"
+
 namespace dl::detail {
 
 // The directional densities fall back to `area` outside [min, max] solid angle (steradians):
@@ -45,7 +47,7 @@ LightSample sample_triangle(const TriangleLuminaire& t, TriangleSampling s, cons
 // area and spherical samples in SIMD lanes, the same samples to the bit (tests: TriangleLanes);
 // the lanes that need double, and unit-triangle's, by the scalar code.
 void sample_triangle4(const TriangleLuminaire& t, const TriangleSampling (&s)[4], const glm::vec3 (&x)[4],
-                      const glm::vec2 (&u)[4], LightSample (&out)[4]);
+                      const glm::vec2 (&u)[4], LightSample4& out);
 float pdf_triangle(const TriangleLuminaire& t, TriangleSampling s, const glm::vec3& x,
                    const glm::vec3& wi);
 

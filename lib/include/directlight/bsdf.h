@@ -49,6 +49,11 @@ class DL_API Bsdf {
   // What the light samplers may assume of f (nothing: they weigh it as Lambertian, which is
   // unbiased but samples a glossy lobe's luminaires less well).
   virtual std::optional<ReflectionBound> bound() const { return std::nullopt; }
+
+  // f when it is the same for every wi and wo (a Lambertian surface); nullopt if it may vary.
+  // The estimators then evaluate it once per shading point instead of once per shadow ray; it
+  // must equal eval()'s value to the bit.
+  virtual std::optional<glm::vec3> constant() const { return std::nullopt; }
 };
 
 // Lambertian plus normalized Phong: f = albedo / pi + specular (m + 2) / (2 pi) cos^m(alpha), alpha
@@ -62,6 +67,7 @@ class DL_API PhongBsdf final : public Bsdf {
   BsdfSample sample(const glm::vec3& n, const glm::vec3& wo, glm::vec2 u) const override;
   float pdf(const glm::vec3& n, const glm::vec3& wi, const glm::vec3& wo) const override;
   std::optional<ReflectionBound> bound() const override;
+  std::optional<glm::vec3> constant() const override { return constant_; }
 
  private:
   const Material* m_;
@@ -69,6 +75,7 @@ class DL_API PhongBsdf final : public Bsdf {
   // Computed once, and kept as the optional it is returned as: assembled at each call, its pieces
   // went through the stack and were read back whole (a store-forwarding stall per sample).
   std::optional<ReflectionBound> bound_;
+  std::optional<glm::vec3> constant_;  // albedo / pi without a Phong lobe
 };
 
 }  // namespace dl
