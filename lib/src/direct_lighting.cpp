@@ -323,11 +323,14 @@ void DirectLighting::shadow_rays(std::span<const ShadingPoint> points, std::span
   const bool sun = options_.mode == EstimatorMode::SunPlusUnion && sun_ >= 0;
   LightSampleContext ctx[kChunk];
   bool glossy_at[kChunk];
-  std::optional<glm::vec3> f_at[kChunk];  // Bsdf::constant(), for per-light's Lambertian points
+  // Per-light's Lambertian points: f where it is constant (Bsdf::constant(); not kept as an
+  // optional: copied whole after being stored in pieces, it stalled), else varies_at.
+  glm::vec3 f_at[kChunk];
+  bool varies_at[kChunk];
   // The last Bsdf asked, and its answers: a batch's points are a few pixels', mostly of one.
   const Bsdf* known = nullptr;
-  bool known_glossy = false;
-  std::optional<glm::vec3> known_f = glm::vec3(1.0f / detail::kPi);
+  bool known_glossy = false, known_varies = false;
+  glm::vec3 known_f(1.0f / detail::kPi);
   std::uint32_t simple[kChunk];  // per-light's Lambertian points
   float u_select[kChunk];
   glm::vec2 u_point[kChunk];
@@ -356,11 +359,14 @@ void DirectLighting::shadow_rays(std::span<const ShadingPoint> points, std::span
       if (c.bsdf != known) {
         known = c.bsdf;
         known_glossy = glossy(c);
-        known_f = c.bsdf ? c.bsdf->constant() : glm::vec3(1.0f / detail::kPi);
+        const std::optional<glm::vec3> f = c.bsdf ? c.bsdf->constant() : glm::vec3(1.0f / detail::kPi);
+        known_varies = !f;
+        if (f) known_f = *f;
       }
       glossy_at[k] = known_glossy;
       if (per_light && !glossy_at[k]) {
         f_at[k] = known_f;
+        varies_at[k] = known_varies;
         simple[n++] = j;
       } else if (choices) {
         // generate()'s first steps: the sun's rays and the union's numbers, drawn in its order.
@@ -413,8 +419,8 @@ void DirectLighting::shadow_rays(std::span<const ShadingPoint> points, std::span
       glm::vec3 f[kLanes];
       for (int l = 0; l < kLanes; ++l) {
         const std::size_t k = at[l] - j0;
-        if (f_at[k])
-          f[l] = *f_at[k];
+        if (!varies_at[k])
+          f[l] = f_at[k];
         else
           f[l] = live[l] ? ctx[k].bsdf->eval(ctx[k].n, detail::lane(s.wi, l), ctx[k].wo) : glm::vec3(0.0f);
       }

@@ -106,11 +106,22 @@ class Batch {
   // shadow_: the queries' rays grouped by luminaire; slot_[q]: where query q's ray is in it.
   void group_rays() {
     const std::size_t m = queries_.size();
+    shadow_.resize(m);
+    slot_.resize(m);
+    // Per-light's rays come luminaire by luminaire: already grouped (the counting's increments of
+    // one counter after another were a chain of store-to-load waits).
+    std::size_t sorted = 1;
+    while (sorted < m && queries_[sorted - 1].light <= queries_[sorted].light) ++sorted;
+    if (sorted >= m) {
+      for (std::size_t q = 0; q < m; ++q) {
+        slot_[q] = static_cast<std::uint32_t>(q);
+        shadow_[q] = queries_[q].ray;
+      }
+      return;
+    }
     std::size_t start[kGroups + 1] = {};
     for (const ShadowRay& q : queries_) ++start[(q.light >> shift_) + 1];
     for (std::size_t g = 1; g <= kGroups; ++g) start[g] += start[g - 1];
-    shadow_.resize(m);
-    slot_.resize(m);
     for (std::size_t q = 0; q < m; ++q) {
       const std::size_t at = start[queries_[q].light >> shift_]++;
       slot_[q] = static_cast<std::uint32_t>(at);
