@@ -42,6 +42,7 @@
 #include <filesystem>
 #include <fstream>
 #include <memory>
+#include <numbers>
 #include <optional>
 #include <ostream>
 #include <span>
@@ -1402,6 +1403,60 @@ TEST(ShadowRays, OfManyPointsAreEachPointsOwn) {
       EXPECT_GT(rays, 0u) << file << ", " << label(direct.options());
     });
   }
+}
+
+// The sun's rays, taken four at a time in SIMD lanes where there is no MIS, are shadow_ray's
+// scalar steps to the bit: the LightSet's sample for each number of the set, f Le cos / p weighed
+// 1 / S, and Scene::spawn's ray; at Lambertian points with the library's Bsdf, without one, and
+// with one that varies (evaluated lane by lane).
+TEST(ShadowRays, SunRaysInLanesAreTheScalarSteps) {
+  const dl::Scene scene(paper_scene("sunroom.json", {8, 6}));
+  const auto where = surface_points(scene, 5);
+  constexpr int kRays = 8;
+  dl::EstimatorOptions options = estimator(EstimatorMode::SunPlusUnion, AlphaStrategy::Tree, true, 1);
+  options.sun_rays = kRays;
+  const dl::DirectLighting direct(scene, options);
+  const dl::LightSet& lights = direct.lights();
+  std::uint32_t sun = 0;
+  while (!std::holds_alternative<dl::SunLuminaire>(lights[sun])) ++sun;
+  const dl::Material lambert;
+  const dl::PhongBsdf phong(lambert);
+  const Sheen sheen;
+  int compared = 0;
+  for (std::size_t p = 0; p < where.size(); ++p) {
+    const dl::Bsdf* bsdf = p % 3 == 0 ? nullptr : p % 3 == 1 ? static_cast<const dl::Bsdf*>(&phong) : &sheen;
+    const dl::ShadingPoint sp{where[p].first, where[p].second, where[p].second, bsdf};
+    dl::Sampler sampler(dl::SamplerType::Sobol, 3);
+    sampler.start_pixel_sample(p, 1);
+    dl::Sampler copy = sampler;
+    std::vector<dl::ShadowRay> rays;
+    std::uint64_t traced = 0;
+    direct.shadow_rays(sp, sampler, rays, traced);
+    std::vector<dl::ShadowRay> sun_rays;
+    for (const dl::ShadowRay& q : rays)
+      if (q.light == sun) sun_rays.push_back(q);
+    glm::vec2 u[kRays];
+    copy.get2d_set(u);
+    std::vector<dl::ShadowRay> expected;
+    for (const glm::vec2 uj : u) {
+      const dl::LightSample s = lights.sample(sun, sp.point, sp.normal, uj);
+      const float cos_theta = glm::dot(sp.normal, s.wi);
+      if (s.pdf <= 0.0f || cos_theta <= 0.0f) continue;
+      const vec3 f = bsdf ? bsdf->eval(sp.normal, s.wi, sp.wo) : vec3(1.0f / std::numbers::pi_v<float>);
+      const vec3 value = f * s.Le * (cos_theta / s.pdf);
+      if (value == vec3(0.0f)) continue;
+      expected.push_back(dl::ShadowRay{dl::Scene::spawn(sp.point, sp.normal, s.wi), value * (1.0f / kRays), sun});
+    }
+    ASSERT_EQ(sun_rays.size(), expected.size()) << "point " << p;
+    for (std::size_t q = 0; q < expected.size(); ++q) {
+      EXPECT_EQ(sun_rays[q].value, expected[q].value) << "point " << p << ", ray " << q;
+      EXPECT_EQ(sun_rays[q].ray.origin, expected[q].ray.origin);
+      EXPECT_EQ(sun_rays[q].ray.direction, expected[q].ray.direction);
+      EXPECT_EQ(sun_rays[q].ray.tmax, expected[q].ray.tmax);
+      ++compared;
+    }
+  }
+  EXPECT_GT(compared, 100) << "too few of the sun's rays were compared";
 }
 
 }  // namespace

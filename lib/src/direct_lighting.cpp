@@ -213,20 +213,52 @@ void DirectLighting::sun_rays(const LightSampleContext& ctx, Sampler& sampler, b
     const float count = static_cast<float>(n);
     int j = 0;
     if (contributes && s.one_minus_cos > 0.0f) {
-      // Four directions at a time in SIMD lanes (the LightSet's samples to the bit).
+      // Four directions at a time in SIMD lanes (the LightSet's samples to the bit), and without
+      // MIS their rays too: shadow_ray's steps lane by lane, the same rays to the bit.
       LightSample sample;
       sample.distance = std::numeric_limits<float>::infinity();
       sample.Le = s.radiance;
       sample.pdf = 1.0f / (2.0f * detail::kPi * s.one_minus_cos);
+      detail::LightSample4 lanes;
+      lanes.point = detail::V4{};
+      lanes.Le = detail::splat4(sample.Le);
+      lanes.distance = detail::splat4(sample.distance);
+      lanes.pdf = detail::splat4(sample.pdf);
+      const std::optional<glm::vec3> f = ctx.bsdf ? ctx.bsdf->constant() : glm::vec3(1.0f / detail::kPi);
+      // Every lit direction is above the tangent plane: spawn() leaves along n for each.
+      Ray from;
+      detail::spawn(ctx.p, ctx.n, ctx.n, from);
+      const float weight = 1.0f / count;
       for (; j + 4 <= n; j += 4) {
         const detail::V4 wi = detail::sample_cone4(s.direction, s.one_minus_cos,
                                                    detail::f4{u[j].x, u[j + 1].x, u[j + 2].x, u[j + 3].x},
                                                    detail::f4{u[j].y, u[j + 1].y, u[j + 2].y, u[j + 3].y});
-        for (int l = 0; l < 4; ++l) {
-          sample.wi = detail::lane(wi, l);
-          sample.normal = -sample.wi;
-          emit([&](ShadowRay& q) { return shadow_ray(sun, ctx, sample, 1.0f / count, q, mis ? count : 0.0f); });
+        if (mis) {
+          for (int l = 0; l < 4; ++l) {
+            sample.wi = detail::lane(wi, l);
+            sample.normal = -sample.wi;
+            emit([&](ShadowRay& q) { return shadow_ray(sun, ctx, sample, weight, q, count); });
+          }
+          continue;
         }
+        lanes.wi = wi;
+        lanes.normal = -wi;
+        detail::f4 cos_theta;
+        detail::m4 live = detail::reaches4(lanes, detail::splat4(ctx.n), cos_theta);
+        glm::vec3 fl[4];
+        for (int l = 0; l < 4; ++l)
+          fl[l] = f ? *f : live[l] ? ctx.bsdf->eval(ctx.n, detail::lane(wi, l), ctx.wo) : glm::vec3(0.0f);
+        const detail::V4 value = detail::unoccluded4(lanes, detail::gather4(fl), cos_theta, live) * detail::splat4(weight);
+        for (int l = 0; l < 4; ++l)
+          if (live[l])
+            emit([&](ShadowRay& q) {
+              q.ray.origin = from.origin;
+              q.ray.direction = detail::lane(wi, l);
+              q.ray.tmax = from.tmax;
+              q.value = detail::lane(value, l);
+              q.light = static_cast<std::uint32_t>(sun);
+              return true;
+            });
       }
     }
     for (; j < n; ++j) sun_ray(u[j], count);
