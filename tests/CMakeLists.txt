@@ -46,6 +46,8 @@ target_sources(import_test PRIVATE
 target_sources(tree_importance_test PRIVATE
   ${PROJECT_SOURCE_DIR}/lib/src/tree_importance_sse.cpp ${PROJECT_SOURCE_DIR}/lib/src/tree_importance_avx2.cpp)
 target_sources(owen_scramble_test PRIVATE ${PROJECT_SOURCE_DIR}/lib/src/owen_scramble_avx2.cpp)
+target_sources(sampler_test PRIVATE ${PROJECT_SOURCE_DIR}/lib/src/sampler.cpp
+  ${PROJECT_SOURCE_DIR}/lib/src/cpu_kernels.cpp ${PROJECT_SOURCE_DIR}/lib/src/owen_scramble_avx2.cpp)
 set_source_files_properties(${PROJECT_SOURCE_DIR}/lib/src/tree_importance_avx2.cpp
   ${PROJECT_SOURCE_DIR}/lib/src/owen_scramble_avx2.cpp PROPERTIES COMPILE_OPTIONS -mavx2)
 

@@ -8,6 +8,7 @@
 #include <directlight/sampler.h>
 #include <directlight/scene.h>
 
+#include "sampler_batch.h"
 #include "test_support.h"
 
 #include <gtest/gtest.h>
@@ -441,6 +442,41 @@ TEST(Sobol, PairedPerLightRenderIsUnbiased) {
       }
       ASSERT_GT(variance, 0.0);
       EXPECT_LT(std::abs(difference), 4.0 * std::sqrt(variance)) << spp << " spp, channel " << c;
+    }
+  }
+}
+
+// The render loop's batch draws (sampler_batch.h) are each sampler's own calls, in order, to the
+// bit: samples of several pixels mixed, a sampler drawn more than once in a row (K choices), the
+// paired dimension with and without its pairing, both kinds of sampler; and each sampler is left
+// at the same dimension.
+TEST(SamplerBatch, DrawsTheSamplersOwnNumbers) {
+  for (const dl::SamplerType type : {dl::SamplerType::Sobol, dl::SamplerType::Independent}) {
+    constexpr std::size_t kSamplers = 40;
+    std::vector<dl::Sampler> batch(kSamplers, dl::Sampler(type, 17)), one(kSamplers, dl::Sampler(type, 17));
+    std::vector<dl::Sampler*> pointers;
+    for (std::size_t k = 0; k < kSamplers; ++k) {
+      for (std::vector<dl::Sampler>* v : {&batch, &one}) {
+        dl::Sampler& s = (*v)[k];
+        s.start_pixel_sample(k / 6, static_cast<std::uint32_t>(k % 6));
+        if (k % 3 == 0) s.get2d_paired_first(); else s.get2d();
+      }
+      pointers.push_back(&batch[k]);
+    }
+    std::vector<std::uint32_t> which;
+    for (std::uint32_t k = 0; k < kSamplers; ++k)
+      for (std::uint32_t r = 0; r < 1 + k % 3; ++r) which.push_back(k);
+    std::vector<glm::vec3> drawn(which.size());
+    dl::detail::SamplerBatch::get3d(pointers.data(), which.data(), which.size(), drawn.data());
+    for (std::size_t q = 0; q < which.size(); ++q)
+      ASSERT_EQ(drawn[q], one[which[q]].get3d()) << to_string(type) << ", draw " << q;
+    std::vector<std::uint32_t> each(kSamplers);
+    for (std::uint32_t k = 0; k < kSamplers; ++k) each[k] = k;
+    std::vector<glm::vec2> paired(kSamplers);
+    dl::detail::SamplerBatch::get2d_paired(pointers.data(), each.data(), kSamplers, paired.data());
+    for (std::size_t k = 0; k < kSamplers; ++k) {
+      ASSERT_EQ(paired[k], one[k].get2d_paired()) << to_string(type) << ", sampler " << k;
+      EXPECT_EQ(batch[k].get1d(), one[k].get1d()) << to_string(type) << ", sampler " << k << " left elsewhere";
     }
   }
 }

@@ -364,6 +364,7 @@ void DirectLighting::shadow_rays(std::span<const ShadingPoint> points, std::span
   bool known_glossy = false, known_varies = false;
   glm::vec3 known_f(1.0f / detail::kPi);
   std::uint32_t simple[kChunk];  // per-light's Lambertian points
+  std::uint32_t drawing[kChunk];  // the union's: each point once per choice
   float u_select[kChunk];
   glm::vec2 u_point[kChunk];
   SampledLight chosen[kChunk];
@@ -401,13 +402,10 @@ void DirectLighting::shadow_rays(std::span<const ShadingPoint> points, std::span
         varies_at[k] = known_varies;
         simple[n++] = j;
       } else if (choices) {
-        // generate()'s first steps: the sun's rays and the union's numbers, drawn in its order.
+        // generate()'s first steps: the sun's rays, and (drawn below, for all points at once)
+        // the union's numbers.
         if (sun) sun_rays(c, *samplers[j], glossy_at[k], options_.mis && glossy_at[k], emitter(j));
-        for (std::size_t r = 0; r < kc; ++r) {
-          const glm::vec3 u = samplers[j]->get3d();
-          u_select[k * kc + r] = u.x;
-          u_point[k * kc + r] = {u.y, u.z};
-        }
+        for (std::size_t r = 0; r < kc; ++r) drawing[k * kc + r] = j;
       } else {
         resolved[j] += generate(points[j], *samplers[j], traced, emitter(j));
       }
@@ -416,6 +414,12 @@ void DirectLighting::shadow_rays(std::span<const ShadingPoint> points, std::span
       // ... and its last: the union's rays (weighed as generate() weighs them), the BSDF samples.
       // (Every point of the chunk takes this path.)
       const std::size_t n_choices = m * kc;
+      glm::vec3 numbers[kChunk];
+      detail::SamplerBatch::get3d(samplers.data(), drawing, n_choices, numbers);
+      for (std::size_t q = 0; q < n_choices; ++q) {
+        u_select[q] = numbers[q].x;
+        u_point[q] = {numbers[q].y, numbers[q].z};
+      }
       const std::span<const float> u(u_select, n_choices);
       const std::span<SampledLight> out_choices(chosen, n_choices);
       if (kc == 1) {

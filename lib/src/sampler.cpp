@@ -307,6 +307,39 @@ void SamplerBatch::get2d_paired(Sampler* const* samplers, const std::uint32_t* w
   }
 }
 
+void SamplerBatch::get3d(Sampler* const* samplers, const std::uint32_t* which, std::size_t n, glm::vec3* out) {
+  std::uint64_t last_pixel = 0, h = 0, h2 = 0;
+  std::uint32_t last_dimension = 0;  // dimension 0 is never drawn: no match at first
+  std::uint32_t index[kScrambled], seeds_x[kScrambled], seeds_y[kScrambled], z[kScrambled], seeds_z[kScrambled];
+  float xy[2 * kScrambled], zs[kScrambled];
+  for (std::size_t k0 = 0; k0 < n; k0 += kScrambled) {
+    const std::size_t m = std::min(kScrambled, n - k0);
+    for (std::size_t k = 0; k < m; ++k) {
+      Sampler& s = *samplers[which[k0 + k]];
+      if (s.type_ == SamplerType::Independent) {
+        out[k0 + k] = s.get3d();
+        index[k] = seeds_x[k] = seeds_y[k] = z[k] = seeds_z[k] = 0;
+        continue;
+      }
+      const std::uint32_t d = ++s.dimension_;
+      if (d != last_dimension || s.pixel_seed_ != last_pixel) {
+        last_dimension = d;
+        last_pixel = s.pixel_seed_;
+        h = dl::dimension_seed(last_pixel, d);
+        h2 = detail::mix64(h);
+      }
+      // get3d()'s numbers, scrambled together below: sobol01 and the third dimension.
+      const std::uint32_t i = shuffle(s.reversed_index_, static_cast<std::uint32_t>(h));
+      index[k] = i, seeds_x[k] = static_cast<std::uint32_t>(h >> 32), seeds_y[k] = static_cast<std::uint32_t>(h2);
+      z[k] = lookup(kSobol2, i), seeds_z[k] = static_cast<std::uint32_t>(h2 >> 32);
+    }
+    scramble_many.sobol01(index, seeds_x, seeds_y, xy, m);
+    scramble_many.values(z, seeds_z, zs, m);
+    for (std::size_t k = 0; k < m; ++k)
+      if (samplers[which[k0 + k]]->type_ != SamplerType::Independent) out[k0 + k] = {xy[2 * k], xy[2 * k + 1], zs[k]};
+  }
+}
+
 }  // namespace detail
 
 }  // namespace dl

@@ -19,6 +19,8 @@ struct SamplerBatch {
   // For each k < n: out[k] = samplers[which[k]]->get2d_paired().
   static void get2d_paired(Sampler* const* samplers, const std::uint32_t* which, std::size_t n,
                            glm::vec2* out);
+  // For each k < n, in order: out[k] = samplers[which[k]]->get3d().
+  static void get3d(Sampler* const* samplers, const std::uint32_t* which, std::size_t n, glm::vec3* out);
 };
 
 }  // namespace dl::detail
