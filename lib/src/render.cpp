@@ -3,6 +3,7 @@
 
 #include <directlight/camera.h>
 
+#include "lanes.h"
 #include "render_loop.h"
 #include "sampler_batch.h"
 
@@ -21,6 +22,27 @@ using detail::parallel_range;
 using detail::with_threads;
 using detail::Progress;
 using detail::shading_point;
+
+// The camera rays through (x + jitter[l].x, y + jitter[l].y), l < n, into out: direction()'s
+// steps four samples at a time in SIMD lanes (its square root and three divisions a sample were
+// half of the loop's time), the same rays to the bit.
+void camera_rays(const PinholeCamera& camera, int x, int y, const glm::vec2* jitter, std::size_t n, Ray* out) {
+  using detail::f4;
+  using detail::V4;
+  const float w = static_cast<float>(camera.width()), h = static_cast<float>(camera.height());
+  const float px = static_cast<float>(x), py = static_cast<float>(y);
+  std::size_t l = 0;
+  for (; l + 4 <= n; l += 4) {
+    const f4 jx{jitter[l].x, jitter[l + 1].x, jitter[l + 2].x, jitter[l + 3].x};
+    const f4 jy{jitter[l].y, jitter[l + 1].y, jitter[l + 2].y, jitter[l + 3].y};
+    const f4 sx = (2.0f * (px + jx) / w - 1.0f) * camera.tan_half() * camera.aspect();
+    const f4 sy = (1.0f - 2.0f * (py + jy) / h) * camera.tan_half();
+    const V4 v = detail::splat4(camera.forward()) + sx * detail::splat4(camera.right()) + sy * detail::splat4(camera.up());
+    const V4 d = v * (1.0f / detail::sqrt4(detail::dot(v, v)));  // glm::normalize
+    for (int k = 0; k < 4; ++k) out[l + k] = Ray{camera.origin(), detail::lane(d, k)};
+  }
+  for (; l < n; ++l) out[l] = Ray{camera.origin(), camera.direction(px + jitter[l].x, py + jitter[l].y)};
+}
 
 // Samples traced together: their camera rays in one call to Embree's stream API, then all the
 // shadow rays their estimates ask for in another, grouped by luminaire and traced as a coherent
@@ -81,7 +103,8 @@ class Batch {
     }
     point_resolved_.assign(points_.size(), glm::vec3(0.0f));
     direct.shadow_rays(points_, point_samplers_, queries_, owners_, point_resolved_, traced);
-    for (std::uint32_t& o : owners_) o = point_owners_[o];  // a point's index to its sample's
+    if (points_.size() < n)  // a point's index to its sample's (the same where every ray hit)
+      for (std::uint32_t& o : owners_) o = point_owners_[o];
     for (std::size_t k = 0; k < points_.size(); ++k) resolved_[point_owners_[k]] += point_resolved_[k];
     group_rays();
     if (blocked_size_ < queries_.size()) {
@@ -198,9 +221,7 @@ Film render(const Scene& scene, const RenderOptions& options, RenderStats* stats
           Ray* first = batch.camera_rays.data() + (batch.size() - n);
           glm::vec2 jitter[Batch::kBatch];
           detail::SamplerBatch::start(samplers, n, pixel, static_cast<std::uint32_t>(k), paired, jitter);
-          for (std::size_t l = 0; l < n; ++l)
-            first[l] = Ray{camera.origin(), camera.direction(static_cast<float>(x) + jitter[l].x,
-                                                            static_cast<float>(y) + jitter[l].y)};
+          camera_rays(camera, x, y, jitter, n, first);
           k += static_cast<int>(n);
           if (batch.full()) trace();
         }

@@ -47,6 +47,9 @@ class PinholeCamera {
   const glm::vec3& forward() const { return forward_; }
   const glm::vec3& right() const { return right_; }
   const glm::vec3& up() const { return up_; }
+  // What direction() scales the image plane by: tan(fov_y / 2), and width / height.
+  float tan_half() const { return tan_half_; }
+  float aspect() const { return aspect_; }
 
  private:
   glm::vec3 origin_, forward_, right_, up_;
