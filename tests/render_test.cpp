@@ -70,8 +70,9 @@ TEST(Render, SameImageAtAnyThreadCount) {
 
 // The render loop's batches (many samples' numbers at once, their rays in streams) give each
 // pixel the mean of its samples' estimates taken one at a time with the public API, to the bit:
-// 40 spp, so that batches of 64 samples span pixels, on triangles, spheres and a sun, in every
-// mode, with one and two shadow rays per viewing ray, with both samplers.
+// 42 spp, so that batches of 64 samples span pixels and leave groups of fewer than four camera
+// rays (render.cpp traces four in SIMD lanes), on triangles, spheres and a sun, in every mode,
+// with one and two shadow rays per viewing ray, with both samplers.
 TEST(Render, PixelsAreTheMeanOfEachSamplesOwnEstimate) {
   for (const char* file : {"cornell2.json", "spheres.json", "sunroom.json"}) {
     const dl::Scene scene(dltest::paper_scene(file, {6, 4}));
@@ -81,7 +82,7 @@ TEST(Render, PixelsAreTheMeanOfEachSamplesOwnEstimate) {
       for (const int rays_k : {1, 2})
         for (const dl::SamplerType type : {dl::SamplerType::Sobol, dl::SamplerType::Independent}) {
           dl::RenderOptions o;
-          o.spp = 40;
+          o.spp = 42;
           o.seed = 5;
           o.sampler = type;
           o.threads = 2;
