@@ -439,6 +439,18 @@ void DirectLighting::shadow_rays(std::span<const ShadingPoint> points, std::span
       continue;
     }
     if (n == 0) continue;
+    // The points' positions and normals by coordinate, for the luminaires' tests four points at
+    // a time (the last group's idle lanes repeat its last point).
+    alignas(16) float soa[6][kChunk + 4];  // rows of a multiple of four
+    for (std::size_t k = 0; k < (n + 3) / 4 * 4; ++k) {
+      const LightSampleContext& c = ctx[simple[std::min(k, n - 1)] - j0];
+      soa[0][k] = c.p.x, soa[1][k] = c.p.y, soa[2][k] = c.p.z;
+      soa[3][k] = c.n.x, soa[4][k] = c.n.y, soa[5][k] = c.n.z;
+    }
+    const auto lanes_at = [&](int first, std::size_t k) {
+      const auto load = [&](int c) { return detail::f4(_mm_load_ps(&soa[c][k])); };
+      return detail::V4{load(first), load(first + 1), load(first + 2)};
+    };
     // Eq. 6 as generate() evaluates it at these points, luminaire by luminaire: each point draws
     // its luminaires' numbers in the same order, and a triangle's samples (area, spherical) and
     // a sphere's solid-angle ones are taken four points at a time in SIMD lanes and made into
@@ -491,11 +503,18 @@ void DirectLighting::shadow_rays(std::span<const ShadingPoint> points, std::span
       int pending = 0;
       glm::vec2 numbers[kChunk];  // every point's, even those skipped: dimensions stay put
       detail::SamplerBatch::get2d_paired(samplers.data(), simple, n, numbers);
+      int contributes = 0, spherical = 0;  // a triangle's tests of four points, as bits
       for (std::size_t k = 0; k < n; ++k) {
         const std::uint32_t j = simple[k];
         const LightSampleContext& c = ctx[j - j0];
         const glm::vec2 uj = numbers[k];
-        if (!(triangle ? detail::can_contribute(*triangle, c.p, c.n) : lights.can_contribute(i, c.p, c.n))) continue;
+        const int bit = 1 << (k % kLanes);
+        if (triangle && bit == 1) {
+          const detail::V4 xs = lanes_at(0, k);
+          contributes = detail::can_contribute4(*triangle, xs, lanes_at(3, k));
+          spherical = density == TriangleSampling::Auto ? detail::auto_spherical4(reach, xs) : 0;
+        }
+        if (!(triangle ? (contributes & bit) != 0 : lights.can_contribute(i, c.p, c.n))) continue;
         if (!lanes) {
           finish(i, j, lights.sample(i, c.p, c.n, uj));
           continue;
@@ -503,7 +522,10 @@ void DirectLighting::shadow_rays(std::span<const ShadingPoint> points, std::span
         x[pending] = c.p;
         normal[pending] = c.n;
         u[pending] = uj;
-        if (triangle) kind[pending] = detail::resolve_auto(reach, density, c.p);
+        if (triangle)
+          kind[pending] = density != TriangleSampling::Auto ? density
+                          : spherical & bit                  ? TriangleSampling::Spherical
+                                                             : TriangleSampling::Area;
         at[pending++] = j;
         if (pending == kLanes) {
           detail::LightSample4 drawn;

@@ -40,6 +40,19 @@ inline bool can_contribute(const TriangleLuminaire& t, const glm::vec3& x, const
   return above && (t.emission.two_sided || glm::dot(x - t.p0, t.normal) > 0);
 }
 
+// can_contribute for four points x and normals n in SIMD lanes: the lanes where it holds, as bits
+// (lane 0 the lowest), the same answers.
+inline int can_contribute4(const TriangleLuminaire& t, const V4& x, const V4& n) {
+  const auto above = [&](const glm::vec3& v) { return dot(splat4(v) - x, n) > 0.0f; };
+  const m4 lit = above(t.p0) | above(t.p0 + t.e1) | above(t.p0 + t.e2);
+  return lanes_set(t.emission.two_sided ? lit : lit & (dot(x - splat4(t.p0), splat4(t.normal)) > 0.0f));
+}
+// The lanes where resolve_auto(reach, Auto, x) is Spherical, as bits.
+inline int auto_spherical4(const glm::vec4& reach, const V4& x) {
+  const V4 d = x - splat4(glm::vec3(reach));
+  return lanes_set(dot(d, d) > reach.w) ^ 0xf;
+}
+
 // `auto` is resolved here (by auto_reach(t)) unless the caller has resolved it.
 LightSample sample_triangle(const TriangleLuminaire& t, TriangleSampling s, const glm::vec3& x,
                             glm::vec2 u);
