@@ -1763,6 +1763,49 @@ TEST(TriangleLanes, AreTheScalarSamplesToTheBit) {
   EXPECT_GT(in_double, 50) << "the double view's lanes were not exercised";
 }
 
+// The per-light loop's tests of four points at once: can_contribute4 and auto_spherical4 give
+// can_contribute's and resolve_auto's answers lane by lane, for one- and two-sided triangles,
+// points in front, behind and on the plane, normals every way.
+TEST(TriangleLanes, TestsAreTheScalarTests) {
+  dl::Rng rng(2026, 15);
+  int compared = 0, contributing = 0, spherical = 0;
+  for (int trial = 0; trial < 3000; ++trial) {
+    dl::TriangleLuminaire t{};
+    t.p0 = vec3(rng.uniform2(), rng.uniform()) * 2.0f - 1.0f;
+    t.e1 = vec3(rng.uniform2(), rng.uniform()) - 0.5f;
+    t.e2 = vec3(rng.uniform2(), rng.uniform()) - 0.5f;
+    const vec3 c = glm::cross(t.e1, t.e2);
+    if (!(glm::length(c) > 0.0f)) continue;
+    t.normal = glm::normalize(c);
+    t.area = 0.5f * glm::length(c);
+    t.emission.two_sided = trial % 3 == 0;
+    const glm::vec4 reach = dl::detail::auto_reach(t);
+    glm::vec3 x[4], n[4];
+    for (int k = 0; k < 4; ++k) {
+      x[k] = (trial + k) % 5 == 0 ? t.p0 + 0.3f * t.e1 + 0.3f * t.e2  // on the plane
+                                  : vec3(rng.uniform2(), rng.uniform()) * 6.0f - 3.0f;
+      n[k] = glm::normalize(vec3(rng.uniform2(), rng.uniform()) - 0.5f);
+    }
+    const int lanes = dl::detail::can_contribute4(t, dl::detail::gather4(x), dl::detail::gather4(n));
+    const int near = dl::detail::auto_spherical4(reach, dl::detail::gather4(x));
+    for (int k = 0; k < 4; ++k) {
+      const bool one = dl::detail::can_contribute(t, x[k], n[k]);
+      ASSERT_EQ((lanes >> k & 1) != 0, one) << "trial " << trial << ", lane " << k;
+      ASSERT_EQ((near >> k & 1) != 0, dl::detail::resolve_auto(reach, dl::TriangleSampling::Auto, x[k]) ==
+                                           dl::TriangleSampling::Spherical)
+          << "trial " << trial << ", lane " << k;
+      ++compared;
+      contributing += one;
+      spherical += near >> k & 1;
+    }
+  }
+  EXPECT_GT(compared, 10000);
+  EXPECT_GT(contributing, 1000);
+  EXPECT_LT(contributing, compared - 1000);
+  EXPECT_GT(spherical, 500);
+  EXPECT_LT(spherical, compared - 500);
+}
+
 // Cones of half-angles from the sun's 0.27 degrees to 60 degrees about random axes (both signs
 // of z: the basis' two branches), numbers at the square's corners and edges as well as inside.
 TEST(SunLanes, AreTheScalarDirectionsToTheBit) {
