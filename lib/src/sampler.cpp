@@ -276,10 +276,18 @@ void SamplerBatch::start(Sampler* samplers, std::size_t n, std::uint64_t pixel,
   }
 }
 
+void SamplerBatch::DimensionSeed::next(Sampler& s) {
+  const std::uint32_t d = ++s.dimension_;
+  if (d == dimension && s.pixel_seed_ == pixel) return;
+  dimension = d;
+  pixel = s.pixel_seed_;
+  h = dl::dimension_seed(pixel, d);
+  mixed = detail::mix64(h);
+}
+
 void SamplerBatch::get2d_paired(Sampler* const* samplers, const std::uint32_t* which, std::size_t n,
                                 glm::vec2* out) {
-  std::uint64_t last_pixel = 0, h = 0;
-  std::uint32_t last_dimension = 0, seed_y = 0;  // dimension 0 is never drawn: no match at first
+  DimensionSeed seed;
   std::uint32_t index[kScrambled], seeds_x[kScrambled], seeds_y[kScrambled];
   bool paired[kScrambled];
   for (std::size_t k0 = 0; k0 < n; k0 += kScrambled) {
@@ -291,15 +299,10 @@ void SamplerBatch::get2d_paired(Sampler* const* samplers, const std::uint32_t* w
         index[k] = seeds_x[k] = seeds_y[k] = 0;  // drawn by get2d() below
         continue;
       }
-      const std::uint32_t d = ++s.dimension_;
-      if (d != last_dimension || s.pixel_seed_ != last_pixel) {
-        last_dimension = d;
-        last_pixel = s.pixel_seed_;
-        h = dl::dimension_seed(last_pixel, d);
-        seed_y = scramble_seed_y(h);
-      }
-      // sobol01(s.first_index_, h, seed_y), scrambled together below.
-      index[k] = s.first_index_, seeds_x[k] = static_cast<std::uint32_t>(h >> 32), seeds_y[k] = seed_y;
+      seed.next(s);
+      // sobol01(s.first_index_, h), scrambled together below.
+      index[k] = s.first_index_, seeds_x[k] = static_cast<std::uint32_t>(seed.h >> 32);
+      seeds_y[k] = static_cast<std::uint32_t>(seed.mixed);  // scramble_seed_y(h)
     }
     scramble_many.sobol01(index, seeds_x, seeds_y, reinterpret_cast<float*>(out + k0), m);
     for (std::size_t k = 0; k < m; ++k)
@@ -308,8 +311,7 @@ void SamplerBatch::get2d_paired(Sampler* const* samplers, const std::uint32_t* w
 }
 
 void SamplerBatch::get3d(Sampler* const* samplers, const std::uint32_t* which, std::size_t n, glm::vec3* out) {
-  std::uint64_t last_pixel = 0, h = 0, h2 = 0;
-  std::uint32_t last_dimension = 0;  // dimension 0 is never drawn: no match at first
+  DimensionSeed seed;
   std::uint32_t index[kScrambled], seeds_x[kScrambled], seeds_y[kScrambled], z[kScrambled], seeds_z[kScrambled];
   float xy[2 * kScrambled], zs[kScrambled];
   for (std::size_t k0 = 0; k0 < n; k0 += kScrambled) {
@@ -321,17 +323,11 @@ void SamplerBatch::get3d(Sampler* const* samplers, const std::uint32_t* which, s
         index[k] = seeds_x[k] = seeds_y[k] = z[k] = seeds_z[k] = 0;
         continue;
       }
-      const std::uint32_t d = ++s.dimension_;
-      if (d != last_dimension || s.pixel_seed_ != last_pixel) {
-        last_dimension = d;
-        last_pixel = s.pixel_seed_;
-        h = dl::dimension_seed(last_pixel, d);
-        h2 = detail::mix64(h);
-      }
+      seed.next(s);
       // get3d()'s numbers, scrambled together below: sobol01 and the third dimension.
-      const std::uint32_t i = shuffle(s.reversed_index_, static_cast<std::uint32_t>(h));
-      index[k] = i, seeds_x[k] = static_cast<std::uint32_t>(h >> 32), seeds_y[k] = static_cast<std::uint32_t>(h2);
-      z[k] = lookup(kSobol2, i), seeds_z[k] = static_cast<std::uint32_t>(h2 >> 32);
+      const std::uint32_t i = shuffle(s.reversed_index_, static_cast<std::uint32_t>(seed.h));
+      index[k] = i, seeds_x[k] = static_cast<std::uint32_t>(seed.h >> 32), seeds_y[k] = static_cast<std::uint32_t>(seed.mixed);
+      z[k] = lookup(kSobol2, i), seeds_z[k] = static_cast<std::uint32_t>(seed.mixed >> 32);
     }
     scramble_many.sobol01(index, seeds_x, seeds_y, xy, m);
     scramble_many.values(z, seeds_z, zs, m);

@@ -21,6 +21,15 @@ struct SamplerBatch {
                            glm::vec2* out);
   // For each k < n, in order: out[k] = samplers[which[k]]->get3d().
   static void get3d(Sampler* const* samplers, const std::uint32_t* which, std::size_t n, glm::vec3* out);
+
+ private:
+  // The seed h of a Sobol sampler's next dimension and mix64(h), kept for the next draw: a batch's
+  // draws come in runs of one pixel's samples at one dimension.
+  struct DimensionSeed {
+    std::uint64_t pixel = 0, h = 0, mixed = 0;
+    std::uint32_t dimension = 0;  // 0 is never drawn: no match at first
+    void next(Sampler& s);
+  };
 };
 
 }  // namespace dl::detail
