@@ -44,6 +44,11 @@ float power_heuristic(float a, float b) {
 // (a Bsdf without a bound). A Lambertian point is light-sampled alone: its BSDF samples would
 // carry weights near 0 there (the light densities are far sharper than the cosine) at the cost of
 // a ray each. Decided per point, so that both strategies of a point weigh each other.
+// f where it is the same toward every direction (Bsdf::constant()), 1/pi without a Bsdf.
+std::optional<glm::vec3> constant_f(const LightSampleContext& ctx) {
+  return ctx.bsdf ? ctx.bsdf->constant() : glm::vec3(1.0f / detail::kPi);
+}
+
 bool glossy(const LightSampleContext& ctx) {
   if (!ctx.bsdf) return false;  // Lambertian of albedo 1
   const std::optional<ReflectionBound> b = ctx.bsdf->bound();
@@ -185,8 +190,8 @@ glm::vec3 DirectLighting::bsdf_samples(const LightSampleContext& ctx, Sampler& s
 // local was read back in 16-byte pieces just after being stored field by field, a stall per ray).
 
 template <typename Emit>
-void DirectLighting::sun_rays(const LightSampleContext& ctx, Sampler& sampler, bool glossy_point,
-                              bool mis, Emit&& emit) const {
+void DirectLighting::sun_rays(const LightSampleContext& ctx, const glm::vec3* constant_f, Sampler& sampler,
+                              bool glossy_point, bool mis, Emit&& emit) const {
   // The sun's S rays take one stratified set of points (Sampler::get2d_set): a pixel's spp x S
   // points of one net resolve its penumbrae far better than S paired ones (sunroom, 4 rays:
   // 0.24x the variance at 64 spp, 0.12x at 16; bench/README.md, "The sun's rays").
@@ -224,7 +229,6 @@ void DirectLighting::sun_rays(const LightSampleContext& ctx, Sampler& sampler, b
       lanes.Le = detail::splat4(sample.Le);
       lanes.distance = detail::splat4(sample.distance);
       lanes.pdf = detail::splat4(sample.pdf);
-      const std::optional<glm::vec3> f = ctx.bsdf ? ctx.bsdf->constant() : glm::vec3(1.0f / detail::kPi);
       // Every lit direction is above the tangent plane: spawn() leaves along n for each.
       Ray from;
       detail::spawn(ctx.p, ctx.n, ctx.n, from);
@@ -247,7 +251,7 @@ void DirectLighting::sun_rays(const LightSampleContext& ctx, Sampler& sampler, b
         detail::m4 live = detail::reaches4(lanes, detail::splat4(ctx.n), cos_theta);
         glm::vec3 fl[4];
         for (int l = 0; l < 4; ++l)
-          fl[l] = f ? *f : live[l] ? ctx.bsdf->eval(ctx.n, detail::lane(wi, l), ctx.wo) : glm::vec3(0.0f);
+          fl[l] = detail::lane_f(constant_f, ctx, detail::lane(wi, l), live[l]);
         const detail::V4 value = detail::unoccluded4(lanes, detail::gather4(fl), cos_theta, live) * detail::splat4(weight);
         for (int l = 0; l < 4; ++l)
           if (live[l])
@@ -291,7 +295,10 @@ glm::vec3 DirectLighting::generate(const ShadingPoint& sp, Sampler& sampler, std
   }
 
   // sec. 5: the sun on its own, then the union of the rest.
-  if (options_.mode == EstimatorMode::SunPlusUnion && sun_ >= 0) sun_rays(ctx, sampler, glossy_point, mis, emit);
+  if (options_.mode == EstimatorMode::SunPlusUnion && sun_ >= 0) {
+    const std::optional<glm::vec3> f = constant_f(ctx);
+    sun_rays(ctx, f ? &*f : nullptr, sampler, glossy_point, mis, emit);
+  }
 
   // Eq. 7 and 8: K luminaires from the sampler, each with a point of its own density, weighed
   // by 1 / (K alpha_i). One 3D dimension per sample: the choice and the point on the chosen
@@ -392,7 +399,7 @@ void DirectLighting::shadow_rays(std::span<const ShadingPoint> points, std::span
       if (c.bsdf != known) {
         known = c.bsdf;
         known_glossy = glossy(c);
-        const std::optional<glm::vec3> f = c.bsdf ? c.bsdf->constant() : glm::vec3(1.0f / detail::kPi);
+        const std::optional<glm::vec3> f = constant_f(c);
         known_varies = !f;
         if (f) known_f = *f;
       }
@@ -404,7 +411,9 @@ void DirectLighting::shadow_rays(std::span<const ShadingPoint> points, std::span
       } else if (choices) {
         // generate()'s first steps: the sun's rays, and (drawn below, for all points at once)
         // the union's numbers.
-        if (sun) sun_rays(c, *samplers[j], glossy_at[k], options_.mis && glossy_at[k], emitter(j));
+        if (sun)
+          sun_rays(c, known_varies ? nullptr : &known_f, *samplers[j], glossy_at[k],
+                   options_.mis && glossy_at[k], emitter(j));
         for (std::size_t r = 0; r < kc; ++r) drawing[k * kc + r] = j;
       } else {
         resolved[j] += generate(points[j], *samplers[j], traced, emitter(j));
@@ -467,10 +476,7 @@ void DirectLighting::shadow_rays(std::span<const ShadingPoint> points, std::span
       glm::vec3 f[kLanes];
       for (int l = 0; l < kLanes; ++l) {
         const std::size_t k = at[l] - j0;
-        if (!varies_at[k])
-          f[l] = f_at[k];
-        else
-          f[l] = live[l] ? ctx[k].bsdf->eval(ctx[k].n, detail::lane(s.wi, l), ctx[k].wo) : glm::vec3(0.0f);
+        f[l] = detail::lane_f(varies_at[k] ? nullptr : &f_at[k], ctx[k], detail::lane(s.wi, l), live[l]);
       }
       const detail::V4 value = detail::unoccluded4(s, detail::gather4(f), cos_theta, live);
       detail::V4 origin, direction;
