@@ -478,6 +478,15 @@ TEST(SamplerBatch, DrawsTheSamplersOwnNumbers) {
       ASSERT_EQ(paired[k], one[k].get2d_paired()) << to_string(type) << ", sampler " << k;
       EXPECT_EQ(batch[k].get1d(), one[k].get1d()) << to_string(type) << ", sampler " << k << " left elsewhere";
     }
+    // Samplers with no dimension drawn yet: get2d_paired() is their first, get2d(), and the
+    // pairings after it see it as such.
+    for (std::size_t k = 0; k < kSamplers; ++k)
+      for (std::vector<dl::Sampler>* v : {&batch, &one}) (*v)[k].start_pixel_sample(k, 3);
+    dl::detail::SamplerBatch::get2d_paired(pointers.data(), each.data(), kSamplers, paired.data());
+    for (std::size_t k = 0; k < kSamplers; ++k) {
+      ASSERT_EQ(paired[k], one[k].get2d_paired()) << to_string(type) << ", fresh sampler " << k;
+      EXPECT_EQ(batch[k].get2d_with_first(), one[k].get2d_with_first()) << to_string(type) << ", fresh sampler " << k;
+    }
   }
 }
 

@@ -289,24 +289,29 @@ void SamplerBatch::get2d_paired(Sampler* const* samplers, const std::uint32_t* w
                                 glm::vec2* out) {
   DimensionSeed seed;
   std::uint32_t index[kScrambled], seeds_x[kScrambled], seeds_y[kScrambled];
-  bool paired[kScrambled];
+  bool scalar[kScrambled];
   for (std::size_t k0 = 0; k0 < n; k0 += kScrambled) {
     const std::size_t m = std::min(kScrambled, n - k0);
     for (std::size_t k = 0; k < m; ++k) {
       Sampler& s = *samplers[which[k0 + k]];
-      paired[k] = s.type_ != SamplerType::Independent && s.first_is_paired_;
-      if (!paired[k]) {
-        index[k] = seeds_x[k] = seeds_y[k] = 0;  // drawn by get2d() below
+      // A first dimension keeps its index (index_2d): drawn by get2d() below, as are independent
+      // numbers.
+      scalar[k] = s.type_ == SamplerType::Independent || s.dimension_ == 0;
+      if (scalar[k]) {
+        index[k] = seeds_x[k] = seeds_y[k] = 0;
         continue;
       }
       seed.next(s);
-      // sobol01(s.first_index_, h), scrambled together below.
-      index[k] = s.first_index_, seeds_x[k] = static_cast<std::uint32_t>(seed.h >> 32);
+      // sobol01 at the first dimension's index where paired, else at this dimension's shuffled
+      // index (get2d()), scrambled together below.
+      index[k] = s.first_is_paired_ ? s.first_index_
+                                    : shuffle(s.reversed_index_, static_cast<std::uint32_t>(seed.h));
+      seeds_x[k] = static_cast<std::uint32_t>(seed.h >> 32);
       seeds_y[k] = static_cast<std::uint32_t>(seed.mixed);  // scramble_seed_y(h)
     }
     scramble_many.sobol01(index, seeds_x, seeds_y, reinterpret_cast<float*>(out + k0), m);
     for (std::size_t k = 0; k < m; ++k)
-      if (!paired[k]) out[k0 + k] = samplers[which[k0 + k]]->get2d();
+      if (scalar[k]) out[k0 + k] = samplers[which[k0 + k]]->get2d();
   }
 }
 
