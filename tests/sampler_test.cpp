@@ -478,6 +478,16 @@ TEST(SamplerBatch, DrawsTheSamplersOwnNumbers) {
       ASSERT_EQ(paired[k], one[k].get2d_paired()) << to_string(type) << ", sampler " << k;
       EXPECT_EQ(batch[k].get1d(), one[k].get1d()) << to_string(type) << ", sampler " << k << " left elsewhere";
     }
+    // Sets of 5 points: the 40 samplers' 200 fill the scramble's arrays of 128 once, mid-set.
+    constexpr std::size_t kSet = 5;
+    std::vector<glm::vec2> sets(kSamplers * kSet);
+    dl::detail::SamplerBatch::get2d_set(pointers.data(), each.data(), kSamplers, kSet, sets.data());
+    for (std::size_t k = 0; k < kSamplers; ++k) {
+      glm::vec2 own[kSet];
+      one[k].get2d_set(own);
+      for (std::size_t j = 0; j < kSet; ++j)
+        ASSERT_EQ(sets[k * kSet + j], own[j]) << to_string(type) << ", sampler " << k << ", point " << j;
+    }
     // Samplers with no dimension drawn yet: get2d_paired() is their first, get2d(), and the
     // pairings after it see it as such.
     for (std::size_t k = 0; k < kSamplers; ++k)

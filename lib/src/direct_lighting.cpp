@@ -191,7 +191,7 @@ glm::vec3 DirectLighting::bsdf_samples(const LightSampleContext& ctx, Sampler& s
 
 template <typename Emit>
 void DirectLighting::sun_rays(const LightSampleContext& ctx, const glm::vec3* constant_f, Sampler& sampler,
-                              bool glossy_point, bool mis, Emit&& emit) const {
+                              const glm::vec2* drawn, bool glossy_point, bool mis, Emit&& emit) const {
   // The sun's S rays take one stratified set of points (Sampler::get2d_set): a pixel's spp x S
   // points of one net resolve its penumbrae far better than S paired ones (sunroom, 4 rays:
   // 0.24x the variance at 64 spp, 0.12x at 16; bench/README.md, "The sun's rays").
@@ -212,8 +212,12 @@ void DirectLighting::sun_rays(const LightSampleContext& ctx, const glm::vec3* co
   if (n == 1) {
     sun_ray(glossy_point ? sampler.get2d() : sampler.get2d_with_first(), 1.0f);
   } else {
-    glm::vec2 u[kMaxSunRays];
-    sampler.get2d_set(std::span<glm::vec2>(u, static_cast<std::size_t>(n)));
+    glm::vec2 own[kMaxSunRays];
+    const glm::vec2* u = drawn;
+    if (!u) {
+      sampler.get2d_set(std::span<glm::vec2>(own, static_cast<std::size_t>(n)));
+      u = own;
+    }
     const auto& s = std::get<SunLuminaire>((*lights_)[sun]);
     const float count = static_cast<float>(n);
     int j = 0;
@@ -297,7 +301,7 @@ glm::vec3 DirectLighting::generate(const ShadingPoint& sp, Sampler& sampler, std
   // sec. 5: the sun on its own, then the union of the rest.
   if (options_.mode == EstimatorMode::SunPlusUnion && sun_ >= 0) {
     const std::optional<glm::vec3> f = constant_f(ctx);
-    sun_rays(ctx, f ? &*f : nullptr, sampler, glossy_point, mis, emit);
+    sun_rays(ctx, f ? &*f : nullptr, sampler, nullptr, glossy_point, mis, emit);
   }
 
   // Eq. 7 and 8: K luminaires from the sampler, each with a point of its own density, weighed
@@ -386,9 +390,19 @@ void DirectLighting::shadow_rays(std::span<const ShadingPoint> points, std::span
         out.pop_back();
     };
   };
+  // The sun's sets of points (Sampler::get2d_set) of a chunk's points, drawn together where
+  // there are a few a point (they are the points' next dimension: every point draws one).
+  constexpr int kBatchedSunRays = 8;
+  const auto sun_count = static_cast<std::size_t>(options_.sun_rays);
+  const bool sun_sets = choices && sun && sun_count > 1 && sun_count <= kBatchedSunRays;
+  glm::vec2 sun_u[kChunk * kBatchedSunRays];
   for (std::size_t j0 = 0; j0 < points.size(); j0 += chunk) {
     const std::size_t m = std::min(chunk, points.size() - j0);
     std::size_t n = 0;
+    if (sun_sets) {
+      for (std::size_t k = 0; k < m; ++k) drawing[k] = static_cast<std::uint32_t>(j0 + k);
+      detail::SamplerBatch::get2d_set(samplers.data(), drawing, m, sun_count, sun_u);
+    }
     for (std::size_t k = 0; k < m; ++k) {
       const auto j = static_cast<std::uint32_t>(j0 + k);
       LightSampleContext& c = ctx[k];  // context(points[j]), field by field: no copy
@@ -412,7 +426,8 @@ void DirectLighting::shadow_rays(std::span<const ShadingPoint> points, std::span
         // generate()'s first steps: the sun's rays, and (drawn below, for all points at once)
         // the union's numbers.
         if (sun)
-          sun_rays(c, known_varies ? nullptr : &known_f, *samplers[j], glossy_at[k],
+          sun_rays(c, known_varies ? nullptr : &known_f, *samplers[j],
+                   sun_sets ? &sun_u[k * sun_count] : nullptr, glossy_at[k],
                    options_.mis && glossy_at[k], emitter(j));
         for (std::size_t r = 0; r < kc; ++r) drawing[k * kc + r] = j;
       } else {

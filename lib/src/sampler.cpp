@@ -341,6 +341,38 @@ void SamplerBatch::get3d(Sampler* const* samplers, const std::uint32_t* which, s
   }
 }
 
+void SamplerBatch::get2d_set(Sampler* const* samplers, const std::uint32_t* which, std::size_t n,
+                             std::size_t count, glm::vec2* out) {
+  DimensionSeed seed;
+  std::uint32_t index[kScrambled], seeds_x[kScrambled], seeds_y[kScrambled];
+  std::size_t filled = 0;  // points gathered in the arrays, from out + begin
+  glm::vec2* begin = out;
+  const auto flush = [&] {
+    scramble_many.sobol01(index, seeds_x, seeds_y, reinterpret_cast<float*>(begin), filled);
+    begin += filled;
+    filled = 0;
+  };
+  const auto c = static_cast<std::uint32_t>(count);
+  for (std::size_t k = 0; k < n; ++k) {
+    Sampler& s = *samplers[which[k]];
+    if (s.type_ == SamplerType::Independent) {
+      flush();
+      s.get2d_set(std::span<glm::vec2>(begin, count));
+      begin += count;
+      continue;
+    }
+    seed.next(s);
+    // get2d_set()'s points sobol01(first + j, h), scrambled together.
+    const std::uint32_t first = shuffle(s.reversed_index_, static_cast<std::uint32_t>(seed.h)) * c;
+    for (std::uint32_t j = 0; j < c; ++j) {
+      if (filled == kScrambled) flush();
+      index[filled] = first + j, seeds_x[filled] = static_cast<std::uint32_t>(seed.h >> 32);
+      seeds_y[filled++] = static_cast<std::uint32_t>(seed.mixed);  // scramble_seed_y(h)
+    }
+  }
+  flush();
+}
+
 }  // namespace detail
 
 }  // namespace dl

@@ -21,6 +21,9 @@ struct SamplerBatch {
                            glm::vec2* out);
   // For each k < n, in order: out[k] = samplers[which[k]]->get3d().
   static void get3d(Sampler* const* samplers, const std::uint32_t* which, std::size_t n, glm::vec3* out);
+  // For each k < n: samplers[which[k]]->get2d_set() of `count` points into out[k * count, ...).
+  static void get2d_set(Sampler* const* samplers, const std::uint32_t* which, std::size_t n,
+                        std::size_t count, glm::vec2* out);
 
  private:
   // The seed h of a Sobol sampler's next dimension and mix64(h), kept for the next draw: a batch's
