@@ -1703,12 +1703,13 @@ TEST(SphereLanes, AreTheScalarSamplesToTheBit) {
 
 // Triangles of edges 1e-4 to 10, points from on the triangle's plane and next to a vertex (the
 // double view, the area fallback) to 1e3 edges away, in front and behind, each lane with its own
-// density, every kind of emission.
+// density, every kind of emission; and the same lanes each with a triangle of its own.
 TEST(TriangleLanes, AreTheScalarSamplesToTheBit) {
   dl::Rng rng(2026, 13);
   const dl::TriangleSampling kinds[] = {dl::TriangleSampling::Spherical, dl::TriangleSampling::Area,
                                         dl::TriangleSampling::Spherical, dl::TriangleSampling::UnitTriangle};
-  int compared = 0, in_double = 0, fallback = 0;
+  int compared = 0, in_double = 0, fallback = 0, gathered = 0;
+  std::vector<dl::TriangleLuminaire> earlier;  // the last trials' triangles
   for (int trial = 0; trial < 4000; ++trial) {
     const float size = std::pow(10.0f, -4.0f + 5.0f * rng.uniform());
     const vec3 p0 = vec3(rng.uniform2(), rng.uniform()) * 4.0f - 2.0f;
@@ -1757,10 +1758,48 @@ TEST(TriangleLanes, AreTheScalarSamplesToTheBit) {
         in_double += used == dl::TriangleSampling::Spherical && (omega < 1e-6 || omega > 3.1415);
       }
     }
+    // The same points with a triangle of its own in each lane (the union's four choices): this
+    // one in two lanes, earlier trials' (other sizes and emissions) in the others.
+    earlier.push_back(t);
+    if (earlier.size() < 3) continue;
+    if (earlier.size() > 3) earlier.erase(earlier.begin());
+    const dl::TriangleLuminaire* const own[4] = {&earlier[2], &earlier[0], &earlier[2], &earlier[1]};
+    dl::detail::sample_triangle4(own, kind, x, u, lanes);
+    for (int k = 0; k < 4; ++k) {
+      const dl::LightSample one = dl::detail::sample_triangle(*own[k], kind[k], x[k], u[k]);
+      ASSERT_TRUE(same_sample(lanes.get(k), one)) << "trial " << trial << ", lane " << k << " of its own triangle, "
+                                              << to_string(kind[k]);
+      gathered += one.pdf > 0.0f;
+    }
   }
   EXPECT_GT(compared, 15000);
+  EXPECT_GT(gathered, 5000) << "too few of the lanes with their own triangles carried light";
   EXPECT_GT(fallback, 50) << "the area fallback's lanes were not exercised";
   EXPECT_GT(in_double, 50) << "the double view's lanes were not exercised";
+}
+
+// LightSet::triangle_density: the density sample() takes, `auto` resolved by the triangle's reach
+// (spherical within 3 longest edges of its centroid), any other density as it is.
+TEST(LightSet, TriangleDensityIsTheOneSampleTakes) {
+  dl::TriangleLuminaire t{};
+  t.p0 = vec3(0.0f);
+  t.e1 = vec3(1.0f, 0.0f, 0.0f);
+  t.e2 = vec3(0.0f, 2.0f, 0.0f);
+  t.normal = vec3(0.0f, 0.0f, 1.0f);
+  t.area = 1.0f;
+  t.emission.radiance = vec3(1.0f);
+  const vec3 centroid = (t.e1 + t.e2) / 3.0f;
+  const double longest = std::sqrt(5.0);
+  for (const dl::TriangleSampling s : {dl::TriangleSampling::Auto, dl::TriangleSampling::Area,
+                                       dl::TriangleSampling::Spherical, dl::TriangleSampling::UnitTriangle}) {
+    const dl::LightSet lights({t}, dl::SamplingOptions{s, dl::SphereSampling::SolidAngle});
+    for (const double edges : {0.1, 2.9, 3.1, 100.0}) {
+      const vec3 x = centroid + vec3(0.0f, 0.0f, static_cast<float>(edges * longest));
+      const dl::TriangleSampling expected =
+          s != dl::TriangleSampling::Auto ? s : edges < 3.0 ? dl::TriangleSampling::Spherical : dl::TriangleSampling::Area;
+      EXPECT_EQ(lights.triangle_density(0, x), expected) << to_string(s) << " at " << edges << " edges";
+    }
+  }
 }
 
 // The per-light loop's tests of four points at once: can_contribute4 and auto_spherical4 give

@@ -418,9 +418,9 @@ void DirectLighting::shadow_rays(std::span<const ShadingPoint> points, std::span
         if (f) known_f = *f;
       }
       glossy_at[k] = known_glossy;
+      f_at[k] = known_f;
+      varies_at[k] = known_varies;
       if (per_light && !glossy_at[k]) {
-        f_at[k] = known_f;
-        varies_at[k] = known_varies;
         simple[n++] = j;
       } else if (choices) {
         // generate()'s first steps: the sun's rays, and (drawn below, for all points at once)
@@ -434,6 +434,41 @@ void DirectLighting::shadow_rays(std::span<const ShadingPoint> points, std::span
         resolved[j] += generate(points[j], *samplers[j], traced, emitter(j));
       }
     }
+    // A sample of luminaire i from point j made into its shadow ray as shadow_ray() makes it (no
+    // MIS), with the union's weight 1 / (K alpha) or per-light's 1.
+    const auto finish = [&](std::size_t i, std::uint32_t j, const LightSample& s, float weight) {
+      emitter(j)([&](ShadowRay& q) { return shadow_ray(i, ctx[j - j0], s, weight, q, 0.0f); });
+    };
+    constexpr int kLanes = detail::kWidth;  // sample_triangle4's and sample_solid_angle4's
+    // finish(light[l], at[l], s's lane l, weight[l]) for the four lanes: the same rays to the bit.
+    const auto finish4 = [&](const std::uint32_t (&light)[kLanes], const std::uint32_t (&at)[kLanes],
+                             const detail::V4& p, const detail::V4& normals, const detail::LightSample4& s,
+                             detail::f4 weight) __attribute__((always_inline)) {
+      detail::f4 cos_theta;
+      detail::m4 live = detail::reaches4(s, normals, cos_theta);
+      glm::vec3 f[kLanes];
+      for (int l = 0; l < kLanes; ++l) {
+        const std::size_t k = at[l] - j0;
+        f[l] = detail::lane_f(varies_at[k] ? nullptr : &f_at[k], ctx[k], detail::lane(s.wi, l), live[l]);
+      }
+      const detail::V4 value = detail::unoccluded4(s, detail::gather4(f), cos_theta, live) * weight;
+      detail::V4 origin, direction;
+      detail::spawn_to4(p, normals, s.point, s.normal, origin, direction);
+      for (int l = 0; l < kLanes; ++l) {
+        if (!live[l]) continue;
+        if (std::isinf(s.distance[l])) {  // beyond float range: shadow_ray's ray along a direction
+          finish(light[l], at[l], s.get(l), weight[l]);
+          continue;
+        }
+        ShadowRay& q = out.emplace_back();
+        q.ray.origin = detail::lane(origin, l);
+        q.ray.direction = detail::lane(direction, l);
+        q.ray.tmax = detail::kSpawnToTmax;
+        q.value = detail::lane(value, l);
+        q.light = light[l];
+        owners.push_back(at[l]);
+      }
+    };
     if (choices) {
       // ... and its last: the union's rays (weighed as generate() weighs them), the BSDF samples.
       // (Every point of the chunk takes this path.)
@@ -453,13 +488,45 @@ void DirectLighting::shadow_rays(std::span<const ShadingPoint> points, std::span
         for (std::size_t k = 0; k < n_choices; ++k) repeated[k] = ctx[k / kc];
         sampler_->sample_points(std::span<const LightSampleContext>(repeated, n_choices), u, out_choices);
       }
+      // One choice a point: its triangles' samples four points at a time in SIMD lanes, each
+      // lane its own triangle, made into shadow rays in them (the same rays to the bit; a
+      // point's rays keep their order, its sun's first). The rest, and MIS, one by one.
+      const TriangleLuminaire* triangle[kLanes];
+      glm::vec3 x[kLanes], normal[kLanes];
+      glm::vec2 uv[kLanes];
+      TriangleSampling kind[kLanes];
+      std::uint32_t at[kLanes], light[kLanes];
+      detail::f4 weight;
+      int pending = 0;
       for (std::size_t k = 0; k < m; ++k) {
         const auto j = static_cast<std::uint32_t>(j0 + k);
         const bool mis = options_.mis && glossy_at[k];
+        const SampledLight& c = chosen[k * kc];
+        const bool lane = kc == 1 && !mis && c.p > 0.0f;
+        const auto* t = lane ? std::get_if<TriangleLuminaire>(&lights[c.index]) : nullptr;
+        if (t) {
+          triangle[pending] = t;
+          x[pending] = ctx[k].p;
+          normal[pending] = ctx[k].n;
+          uv[pending] = u_point[k];
+          kind[pending] = lights.triangle_density(c.index, ctx[k].p);
+          at[pending] = j;
+          light[pending] = c.index;
+          weight[pending] = inv_k / c.p;
+          if (++pending == kLanes) {
+            detail::LightSample4 drawn;
+            detail::sample_triangle4(triangle, kind, x, uv, drawn);
+            finish4(light, at, detail::gather4(x), detail::gather4(normal), drawn, weight);
+            pending = 0;
+          }
+          continue;
+        }
         for (std::size_t r = 0; r < kc; ++r)
           union_ray(ctx[k], chosen[k * kc + r], u_point[k * kc + r], inv_k, mis ? kf : 0.0f, emitter(j));
         if (mis) resolved[j] += bsdf_samples(ctx[k], *samplers[j], traced);
       }
+      for (int l = 0; l < pending; ++l)
+        finish(light[l], at[l], lights.sample(light[l], x[l], normal[l], uv[l]), weight[l]);
       continue;
     }
     if (n == 0) continue;
@@ -479,44 +546,14 @@ void DirectLighting::shadow_rays(std::span<const ShadingPoint> points, std::span
     // its luminaires' numbers in the same order, and a triangle's samples (area, spherical) and
     // a sphere's solid-angle ones are taken four points at a time in SIMD lanes and made into
     // shadow rays in them (the same rays to the bit).
-    const auto finish = [&](std::size_t i, std::uint32_t j, const LightSample& s) {
-      emitter(j)([&](ShadowRay& q) { return shadow_ray(i, ctx[j - j0], s, 1.0f, q, 0.0f); });
-    };
-    constexpr int kLanes = detail::kWidth;  // sample_triangle4's and sample_solid_angle4's
-    // shadow_ray(i, ctx of point at[k], s's lane k, 1, q, 0) for the four lanes.
-    const auto finish4 = [&](std::size_t i, const std::uint32_t (&at)[kLanes], const detail::V4& p,
-                             const detail::V4& normals, const detail::LightSample4& s) {
-      detail::f4 cos_theta;
-      detail::m4 live = detail::reaches4(s, normals, cos_theta);
-      glm::vec3 f[kLanes];
-      for (int l = 0; l < kLanes; ++l) {
-        const std::size_t k = at[l] - j0;
-        f[l] = detail::lane_f(varies_at[k] ? nullptr : &f_at[k], ctx[k], detail::lane(s.wi, l), live[l]);
-      }
-      const detail::V4 value = detail::unoccluded4(s, detail::gather4(f), cos_theta, live);
-      detail::V4 origin, direction;
-      detail::spawn_to4(p, normals, s.point, s.normal, origin, direction);
-      for (int l = 0; l < kLanes; ++l) {
-        if (!live[l]) continue;
-        if (std::isinf(s.distance[l])) {  // beyond float range: shadow_ray's ray along a direction
-          finish(i, at[l], s.get(l));
-          continue;
-        }
-        ShadowRay& q = out.emplace_back();
-        q.ray.origin = detail::lane(origin, l);
-        q.ray.direction = detail::lane(direction, l);
-        q.ray.tmax = detail::kSpawnToTmax;
-        q.value = detail::lane(value, l);
-        q.light = static_cast<std::uint32_t>(i);
-        owners.push_back(at[l]);
-      }
-    };
     for (std::size_t i = 0; i < lights.size(); ++i) {
       const auto* triangle = std::get_if<TriangleLuminaire>(&lights[i]);
       const auto* sphere = std::get_if<SphereLuminaire>(&lights[i]);
       const bool lanes = triangle || (sphere && lights.options().spheres == SphereSampling::SolidAngle);
       const TriangleSampling density = lights.options().triangles;
       const glm::vec4 reach = triangle ? detail::auto_reach(*triangle) : glm::vec4(0.0f);
+      const auto index = static_cast<std::uint32_t>(i);
+      const std::uint32_t same[kLanes] = {index, index, index, index};
       glm::vec3 x[kLanes], normal[kLanes];
       glm::vec2 u[kLanes];
       TriangleSampling kind[kLanes];
@@ -537,7 +574,7 @@ void DirectLighting::shadow_rays(std::span<const ShadingPoint> points, std::span
         }
         if (!(triangle ? (contributes & bit) != 0 : lights.can_contribute(i, c.p, c.n))) continue;
         if (!lanes) {
-          finish(i, j, lights.sample(i, c.p, c.n, uj));
+          finish(i, j, lights.sample(i, c.p, c.n, uj), 1.0f);
           continue;
         }
         x[pending] = c.p;
@@ -554,11 +591,11 @@ void DirectLighting::shadow_rays(std::span<const ShadingPoint> points, std::span
             detail::sample_triangle4(*triangle, kind, x, u, drawn);
           else
             detail::sample_solid_angle4(*sphere, x, u, drawn);
-          finish4(i, at, detail::gather4(x), detail::gather4(normal), drawn);
+          finish4(same, at, detail::gather4(x), detail::gather4(normal), drawn, detail::splat4(1.0f));
           pending = 0;
         }
       }
-      for (int l = 0; l < pending; ++l) finish(i, at[l], lights.sample(i, x[l], ctx[at[l] - j0].n, u[l]));
+      for (int l = 0; l < pending; ++l) finish(i, at[l], lights.sample(i, x[l], ctx[at[l] - j0].n, u[l]), 1.0f);
     }
   }
 }

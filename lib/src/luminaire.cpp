@@ -105,6 +105,10 @@ LightSample LightSet::sample(std::size_t i, const glm::vec3& x, const glm::vec3&
   return std::visit(Sampler{options_, x, u, &(*reach_)[i]}, (*luminaires_)[i]);
 }
 
+TriangleSampling LightSet::triangle_density(std::size_t i, const glm::vec3& x) const {
+  return detail::resolve_auto((*reach_)[i], options_.triangles, x);
+}
+
 LightSample LightSet::sample_for_estimate(std::size_t i, const glm::vec3& x, glm::vec2 u) const {
   const SamplingOptions cheap{TriangleSampling::Area, SphereSampling::Visible};
   return std::visit(Sampler{cheap, x, u, nullptr}, (*luminaires_)[i]);  // area: nothing to resolve

@@ -218,15 +218,49 @@ TriangleSampling resolve(const TriangleLuminaire& t, TriangleSampling s, const g
 
 // --- Four points at once: the float paths above, line by line, a lane per point.
 
+// The triangles of the four lanes: one luminaire's (per-light), or four (the union's choices).
+struct Triangles4 {
+  const TriangleLuminaire* t[kWidth];
+  V4 p0, e1, e2, normal, radiance;
+  f4 area;
+  bool plain;  // every lane's emission is one-sided and uniform: radiance is its Le
+};
+
+Triangles4 lanes_of(const TriangleLuminaire* const (&t)[kWidth]) {
+  Triangles4 q;
+  glm::vec3 p0[kWidth], e1[kWidth], e2[kWidth], normal[kWidth], radiance[kWidth];
+  q.plain = true;
+  for (int k = 0; k < kWidth; ++k) {
+    q.t[k] = t[k];
+    p0[k] = t[k]->p0, e1[k] = t[k]->e1, e2[k] = t[k]->e2, normal[k] = t[k]->normal;
+    radiance[k] = t[k]->emission.radiance;
+    q.area[k] = t[k]->area;
+    q.plain = q.plain && !t[k]->emission.two_sided && t[k]->emission.exponent == 0.0f;
+  }
+  q.p0 = gather4(p0), q.e1 = gather4(e1), q.e2 = gather4(e2), q.normal = gather4(normal);
+  q.radiance = gather4(radiance);
+  return q;
+}
+
+[[gnu::always_inline]] inline Triangles4 lanes_of(const TriangleLuminaire& t) {
+  Triangles4 q;
+  for (int k = 0; k < kWidth; ++k) q.t[k] = &t;
+  q.p0 = splat4(t.p0), q.e1 = splat4(t.e1), q.e2 = splat4(t.e2), q.normal = splat4(t.normal);
+  q.radiance = splat4(t.emission.radiance);
+  q.area = splat4(t.area);
+  q.plain = !t.emission.two_sided && t.emission.exponent == 0.0f;
+  return q;
+}
+
 struct View4 {
   V4 p0, a, b, ab, ac, n;
   f4 triple, den;
 };
 
-View4 view4(const TriangleLuminaire& t, const V4& x) {
+[[gnu::always_inline]] inline View4 view4(const Triangles4& t, const V4& x) {
   View4 v;
-  v.p0 = splat4(t.p0) - x;
-  const V4 e1 = splat4(t.e1), e2 = splat4(t.e2);
+  v.p0 = t.p0 - x;
+  const V4 &e1 = t.e1, &e2 = t.e2;
   const V4 p1 = v.p0 + e1, p2 = v.p0 + e2;
   const f4 l0 = sqrt4(dot(v.p0, v.p0)), l1 = sqrt4(dot(p1, p1)), l2 = sqrt4(dot(p2, p2));
   const f4 r0 = 1.0f / l0, r1 = 1.0f / l1, r2 = 1.0f / l2;
@@ -253,7 +287,8 @@ struct Directional4 {
   V4 point, wi;
   f4 distance, cos_l, pdf;
 };
-Directional4 sample_spherical4(const TriangleLuminaire& t, const V4& x, const View4& v, f4 ux, f4 uy) {
+[[gnu::always_inline]] inline Directional4 sample_spherical4(const Triangles4& t, const V4& x,
+                                                            const View4& v, f4 ux, f4 uy) {
   const V4 &A = v.a, &B = v.b;
   const f4 omega = 2.0f * atan2_nonnegative(abs4(v.triple), v.den);
   const V4 nab = cross(A, v.ab), nac = cross(A, v.ac);
@@ -274,7 +309,7 @@ Directional4 sample_spherical4(const TriangleLuminaire& t, const V4& x, const Vi
   const V4 w{bent ? along * B.x + across * perp.x : B.x, bent ? along * B.y + across * perp.y : B.y,
              bent ? along * B.z + across * perp.z : B.z};
   // directional_record
-  const V4 n = splat4(t.normal);
+  const V4& n = t.normal;
   const f4 cos_n = dot(w, n);
   const f4 dist = dot(v.p0, n) / cos_n;
   Directional4 r;
@@ -291,22 +326,24 @@ struct Area4 {
   V4 point, wi;
   f4 dist2, distance, cos_l;
 };
-Area4 sample_area4(const TriangleLuminaire& t, const V4& x, f4 ux, f4 uy) {
+[[gnu::always_inline]] inline Area4 sample_area4(const Triangles4& t, const V4& x, f4 ux, f4 uy) {
   const f4 su = sqrt4(ux);
   Area4 r;
-  r.point = splat4(t.p0) + splat4(t.e1) * (su * (1.0f - uy)) + splat4(t.e2) * (su * uy);
+  r.point = t.p0 + t.e1 * (su * (1.0f - uy)) + t.e2 * (su * uy);
   const V4 d = r.point - x;
   r.dist2 = dot(d, d);
   r.distance = sqrt4(r.dist2);
   r.wi = {d.x / r.distance, d.y / r.distance, d.z / r.distance};
-  r.cos_l = -dot(splat4(t.normal), r.wi);
+  r.cos_l = -dot(t.normal, r.wi);
   return r;
 }
 
-}  // namespace
-
-void sample_triangle4(const TriangleLuminaire& t, const TriangleSampling (&s)[4], const glm::vec3 (&x)[4],
-                      const glm::vec2 (&u)[4], LightSample4& out) {
+// sample_triangle(*t.t[k], s[k], x[k], u[k]) for the four lanes. Inlined into each caller, with
+// the steps above: one triangle's fields stay splatted in registers (called, they went through
+// memory: 1.03x the instructions of the samples on cornell2).
+[[gnu::always_inline]] inline void sample_lanes(const Triangles4& t, const TriangleSampling (&s)[4],
+                                                const glm::vec3 (&x)[4], const glm::vec2 (&u)[4],
+                                                LightSample4& out) {
   const V4 xs = gather4(x);
   const f4 ux{u[0].x, u[1].x, u[2].x, u[3].x}, uy{u[0].y, u[1].y, u[2].y, u[3].y};
   int spherical = 0, area = 0;  // lanes as bits
@@ -315,22 +352,20 @@ void sample_triangle4(const TriangleLuminaire& t, const TriangleSampling (&s)[4]
     area |= (s[k] == TriangleSampling::Area) << k;
   }
   int scalar = ~(spherical | area) & 0xf;  // unit-triangle, and the double view's lanes
-  const bool plain = !t.emission.two_sided && t.emission.exponent == 0.0f;
-  const V4 normal = splat4(t.normal);
   // What directional_record and sample_area do once the point is drawn, in the lanes `bits`:
   // `carries` is where the pdf stands (cos_l != 0 is added here). Lanes of other kinds are kept
   // as they are, unless these are all four lanes (then `out` may be unset).
   const auto record = [&](int bits, const V4& point, const V4& wi, f4 distance, f4 cos_l, f4 pdf, m4 carries) {
     carries &= cos_l != 0.0f;
-    V4 Le = select(cos_l <= 0.0f, V4{}, splat4(t.emission.radiance));
-    if (!plain)
+    V4 Le = select(cos_l <= 0.0f, V4{}, t.radiance);
+    if (!t.plain)
       for (int k = 0; k < kWidth; ++k)
-        if (bits >> k & 1) set_lane(Le, k, emitted_radiance(t.emission, cos_l[k]));
+        if (bits >> k & 1) set_lane(Le, k, emitted_radiance(t.t[k]->emission, cos_l[k]));
     LightSample4 r;
     r.point = point;
     r.wi = wi;
     r.distance = distance;
-    r.normal = select(cos_l >= 0.0f, normal, -normal);
+    r.normal = select(cos_l >= 0.0f, t.normal, -t.normal);
     r.Le = select(carries, Le, V4{});
     r.pdf = carries ? pdf : splat4(0.0f);
     if (bits == 0xf) {
@@ -371,7 +406,19 @@ void sample_triangle4(const TriangleLuminaire& t, const TriangleSampling (&s)[4]
     out.normal = select(lanes_mask(area) & ~apart, V4{}, out.normal);
   }
   for (int k = 0; k < kWidth; ++k)
-    if (scalar >> k & 1) out.set(k, sample_triangle(t, s[k], x[k], u[k]));
+    if (scalar >> k & 1) out.set(k, sample_triangle(*t.t[k], s[k], x[k], u[k]));
+}
+
+}  // namespace
+
+void sample_triangle4(const TriangleLuminaire& t, const TriangleSampling (&s)[4], const glm::vec3 (&x)[4],
+                      const glm::vec2 (&u)[4], LightSample4& out) {
+  sample_lanes(lanes_of(t), s, x, u, out);
+}
+
+void sample_triangle4(const TriangleLuminaire* const (&t)[4], const TriangleSampling (&s)[4],
+                      const glm::vec3 (&x)[4], const glm::vec2 (&u)[4], LightSample4& out) {
+  sample_lanes(lanes_of(t), s, x, u, out);
 }
 
 glm::vec4 auto_reach(const TriangleLuminaire& t) {

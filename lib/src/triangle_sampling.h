@@ -61,6 +61,9 @@ LightSample sample_triangle(const TriangleLuminaire& t, TriangleSampling s, cons
 // the lanes that need double, and unit-triangle's, by the scalar code.
 void sample_triangle4(const TriangleLuminaire& t, const TriangleSampling (&s)[4], const glm::vec3 (&x)[4],
                       const glm::vec2 (&u)[4], LightSample4& out);
+// The same with lane k's own triangle t[k] (the union's four choices).
+void sample_triangle4(const TriangleLuminaire* const (&t)[4], const TriangleSampling (&s)[4],
+                      const glm::vec3 (&x)[4], const glm::vec2 (&u)[4], LightSample4& out);
 float pdf_triangle(const TriangleLuminaire& t, TriangleSampling s, const glm::vec3& x,
                    const glm::vec3& wi);
 

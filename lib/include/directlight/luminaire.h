@@ -96,6 +96,9 @@ class DL_API LightSet {
 
   // A point on luminaire i seen from (x, n); u in [0,1)^2.
   LightSample sample(std::size_t i, const glm::vec3& x, const glm::vec3& n, glm::vec2 u) const;
+  // The density sample(i, x, ...) takes on triangle i from x: options().triangles, with `auto`
+  // resolved (before the fallback to area where the solid angle is out of range).
+  TriangleSampling triangle_density(std::size_t i, const glm::vec3& x) const;
   // A point of luminaire i for a quick estimate of its contribution (the paper's "random point"
   // of the alpha estimate): uniform in area over what can face x (a triangle; a sphere's visible
   // cap), whatever the chosen densities, because it is cheap. Its pdf is that density's.
