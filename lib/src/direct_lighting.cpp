@@ -190,7 +190,7 @@ glm::vec3 DirectLighting::bsdf_samples(const LightSampleContext& ctx, Sampler& s
 // local was read back in 16-byte pieces just after being stored field by field, a stall per ray).
 
 template <typename Emit>
-void DirectLighting::sun_rays(const LightSampleContext& ctx, const glm::vec3* constant_f, Sampler& sampler,
+void DirectLighting::sun_rays(const LightSampleContext& ctx, bool f_varies, glm::vec3 f, Sampler& sampler,
                               const glm::vec2* drawn, bool glossy_point, bool mis, Emit&& emit) const {
   // The sun's S rays take one stratified set of points (Sampler::get2d_set): a pixel's spp x S
   // points of one net resolve its penumbrae far better than S paired ones (sunroom, 4 rays:
@@ -255,7 +255,7 @@ void DirectLighting::sun_rays(const LightSampleContext& ctx, const glm::vec3* co
         detail::m4 live = detail::reaches4(lanes, detail::splat4(ctx.n), cos_theta);
         glm::vec3 fl[4];
         for (int l = 0; l < 4; ++l)
-          fl[l] = detail::lane_f(constant_f, ctx, detail::lane(wi, l), live[l]);
+          fl[l] = detail::lane_f(f_varies, f, ctx, wi, l, live[l]);
         const detail::V4 value = detail::unoccluded4(lanes, detail::gather4(fl), cos_theta, live) * detail::splat4(weight);
         for (int l = 0; l < 4; ++l)
           if (live[l])
@@ -301,7 +301,7 @@ glm::vec3 DirectLighting::generate(const ShadingPoint& sp, Sampler& sampler, std
   // sec. 5: the sun on its own, then the union of the rest.
   if (options_.mode == EstimatorMode::SunPlusUnion && sun_ >= 0) {
     const std::optional<glm::vec3> f = constant_f(ctx);
-    sun_rays(ctx, f ? &*f : nullptr, sampler, nullptr, glossy_point, mis, emit);
+    sun_rays(ctx, !f, f.value_or(glm::vec3(0.0f)), sampler, nullptr, glossy_point, mis, emit);
   }
 
   // Eq. 7 and 8: K luminaires from the sampler, each with a point of its own density, weighed
@@ -426,7 +426,7 @@ void DirectLighting::shadow_rays(std::span<const ShadingPoint> points, std::span
         // generate()'s first steps: the sun's rays, and (drawn below, for all points at once)
         // the union's numbers.
         if (sun)
-          sun_rays(c, known_varies ? nullptr : &known_f, *samplers[j],
+          sun_rays(c, known_varies, known_f, *samplers[j],
                    sun_sets ? &sun_u[k * sun_count] : nullptr, glossy_at[k],
                    options_.mis && glossy_at[k], emitter(j));
         for (std::size_t r = 0; r < kc; ++r) drawing[k * kc + r] = j;
@@ -441,23 +441,36 @@ void DirectLighting::shadow_rays(std::span<const ShadingPoint> points, std::span
     };
     constexpr int kLanes = detail::kWidth;  // sample_triangle4's and sample_solid_angle4's
     // finish(light[l], at[l], s's lane l, weight[l]) for the four lanes: the same rays to the bit.
-    const auto finish4 = [&](const std::uint32_t (&light)[kLanes], const std::uint32_t (&at)[kLanes],
-                             const detail::V4& p, const detail::V4& normals, const detail::LightSample4& s,
-                             detail::f4 weight) __attribute__((always_inline)) {
+    // Per-light's call passes one luminaire and no weight (std::nullptr_t): its loop kept them
+    // out of registers and memory (1.04x its instructions otherwise).
+    const auto finish4 = [&](const auto& light, const std::uint32_t (&at)[kLanes], const detail::V4& p,
+                             const detail::V4& normals, const detail::LightSample4& s,
+                             const auto& weight) __attribute__((always_inline)) {
+      constexpr bool kOne = std::is_same_v<std::decay_t<decltype(weight)>, std::nullptr_t>;
+      const auto light_of = [&](int l) -> std::uint32_t {
+        if constexpr (kOne) return static_cast<std::uint32_t>(light); else return light[l];
+      };
+      const auto weight_of = [&](int l) -> float {
+        if constexpr (kOne) return 1.0f; else return weight[l];
+      };
       detail::f4 cos_theta;
       detail::m4 live = detail::reaches4(s, normals, cos_theta);
       glm::vec3 f[kLanes];
       for (int l = 0; l < kLanes; ++l) {
         const std::size_t k = at[l] - j0;
-        f[l] = detail::lane_f(varies_at[k] ? nullptr : &f_at[k], ctx[k], detail::lane(s.wi, l), live[l]);
+        if (!varies_at[k])
+          f[l] = f_at[k];
+        else
+          f[l] = live[l] ? ctx[k].bsdf->eval(ctx[k].n, detail::lane(s.wi, l), ctx[k].wo) : glm::vec3(0.0f);
       }
-      const detail::V4 value = detail::unoccluded4(s, detail::gather4(f), cos_theta, live) * weight;
+      detail::V4 value = detail::unoccluded4(s, detail::gather4(f), cos_theta, live);
+      if constexpr (!kOne) value = value * weight;
       detail::V4 origin, direction;
       detail::spawn_to4(p, normals, s.point, s.normal, origin, direction);
       for (int l = 0; l < kLanes; ++l) {
         if (!live[l]) continue;
         if (std::isinf(s.distance[l])) {  // beyond float range: shadow_ray's ray along a direction
-          finish(light[l], at[l], s.get(l), weight[l]);
+          finish(light_of(l), at[l], s.get(l), weight_of(l));
           continue;
         }
         ShadowRay& q = out.emplace_back();
@@ -465,68 +478,72 @@ void DirectLighting::shadow_rays(std::span<const ShadingPoint> points, std::span
         q.ray.direction = detail::lane(direction, l);
         q.ray.tmax = detail::kSpawnToTmax;
         q.value = detail::lane(value, l);
-        q.light = light[l];
+        q.light = light_of(l);
         owners.push_back(at[l]);
       }
     };
     if (choices) {
-      // ... and its last: the union's rays (weighed as generate() weighs them), the BSDF samples.
-      // (Every point of the chunk takes this path.)
-      const std::size_t n_choices = m * kc;
-      glm::vec3 numbers[kChunk];
-      detail::SamplerBatch::get3d(samplers.data(), drawing, n_choices, numbers);
-      for (std::size_t q = 0; q < n_choices; ++q) {
-        u_select[q] = numbers[q].x;
-        u_point[q] = {numbers[q].y, numbers[q].z};
-      }
-      const std::span<const float> u(u_select, n_choices);
-      const std::span<SampledLight> out_choices(chosen, n_choices);
-      if (kc == 1) {
-        sampler_->sample_points(std::span<const LightSampleContext>(ctx, m), u, out_choices);
-      } else {
-        LightSampleContext repeated[kChunk];  // each point's context once per choice
-        for (std::size_t k = 0; k < n_choices; ++k) repeated[k] = ctx[k / kc];
-        sampler_->sample_points(std::span<const LightSampleContext>(repeated, n_choices), u, out_choices);
-      }
-      // One choice a point: its triangles' samples four points at a time in SIMD lanes, each
-      // lane its own triangle, made into shadow rays in them (the same rays to the bit; a
-      // point's rays keep their order, its sun's first). The rest, and MIS, one by one.
-      const TriangleLuminaire* triangle[kLanes];
-      glm::vec3 x[kLanes], normal[kLanes];
-      glm::vec2 uv[kLanes];
-      TriangleSampling kind[kLanes];
-      std::uint32_t at[kLanes], light[kLanes];
-      detail::f4 weight;
-      int pending = 0;
-      for (std::size_t k = 0; k < m; ++k) {
-        const auto j = static_cast<std::uint32_t>(j0 + k);
-        const bool mis = options_.mis && glossy_at[k];
-        const SampledLight& c = chosen[k * kc];
-        const bool lane = kc == 1 && !mis && c.p > 0.0f;
-        const auto* t = lane ? std::get_if<TriangleLuminaire>(&lights[c.index]) : nullptr;
-        if (t) {
-          triangle[pending] = t;
-          x[pending] = ctx[k].p;
-          normal[pending] = ctx[k].n;
-          uv[pending] = u_point[k];
-          kind[pending] = lights.triangle_density(c.index, ctx[k].p);
-          at[pending] = j;
-          light[pending] = c.index;
-          weight[pending] = inv_k / c.p;
-          if (++pending == kLanes) {
-            detail::LightSample4 drawn;
-            detail::sample_triangle4(triangle, kind, x, uv, drawn);
-            finish4(light, at, detail::gather4(x), detail::gather4(normal), drawn, weight);
-            pending = 0;
-          }
-          continue;
+      // Out of line: inlined, it cost the per-light loop below registers (1.01x its instructions).
+      const auto union_part = [&]() __attribute__((noinline)) {
+        // ... and its last: the union's rays (weighed as generate() weighs them), the BSDF samples.
+        // (Every point of the chunk takes this path.)
+        const std::size_t n_choices = m * kc;
+        glm::vec3 numbers[kChunk];
+        detail::SamplerBatch::get3d(samplers.data(), drawing, n_choices, numbers);
+        for (std::size_t q = 0; q < n_choices; ++q) {
+          u_select[q] = numbers[q].x;
+          u_point[q] = {numbers[q].y, numbers[q].z};
         }
-        for (std::size_t r = 0; r < kc; ++r)
-          union_ray(ctx[k], chosen[k * kc + r], u_point[k * kc + r], inv_k, mis ? kf : 0.0f, emitter(j));
-        if (mis) resolved[j] += bsdf_samples(ctx[k], *samplers[j], traced);
-      }
-      for (int l = 0; l < pending; ++l)
-        finish(light[l], at[l], lights.sample(light[l], x[l], normal[l], uv[l]), weight[l]);
+        const std::span<const float> u(u_select, n_choices);
+        const std::span<SampledLight> out_choices(chosen, n_choices);
+        if (kc == 1) {
+          sampler_->sample_points(std::span<const LightSampleContext>(ctx, m), u, out_choices);
+        } else {
+          LightSampleContext repeated[kChunk];  // each point's context once per choice
+          for (std::size_t k = 0; k < n_choices; ++k) repeated[k] = ctx[k / kc];
+          sampler_->sample_points(std::span<const LightSampleContext>(repeated, n_choices), u, out_choices);
+        }
+        // One choice a point: its triangles' samples four points at a time in SIMD lanes, each
+        // lane its own triangle, made into shadow rays in them (the same rays to the bit; a
+        // point's rays keep their order, its sun's first). The rest, and MIS, one by one.
+        const TriangleLuminaire* triangle[kLanes];
+        glm::vec3 x[kLanes], normal[kLanes];
+        glm::vec2 uv[kLanes];
+        TriangleSampling kind[kLanes];
+        std::uint32_t at[kLanes], light[kLanes];
+        detail::f4 weight;
+        int pending = 0;
+        for (std::size_t k = 0; k < m; ++k) {
+          const auto j = static_cast<std::uint32_t>(j0 + k);
+          const bool mis = options_.mis && glossy_at[k];
+          const SampledLight& c = chosen[k * kc];
+          const bool lane = kc == 1 && !mis && c.p > 0.0f;
+          const auto* t = lane ? std::get_if<TriangleLuminaire>(&lights[c.index]) : nullptr;
+          if (t) {
+            triangle[pending] = t;
+            x[pending] = ctx[k].p;
+            normal[pending] = ctx[k].n;
+            uv[pending] = u_point[k];
+            kind[pending] = lights.triangle_density(c.index, ctx[k].p);
+            at[pending] = j;
+            light[pending] = c.index;
+            weight[pending] = inv_k / c.p;
+            if (++pending == kLanes) {
+              detail::LightSample4 drawn;
+              detail::sample_triangle4(triangle, kind, x, uv, drawn);
+              finish4(light, at, detail::gather4(x), detail::gather4(normal), drawn, weight);
+              pending = 0;
+            }
+            continue;
+          }
+          for (std::size_t r = 0; r < kc; ++r)
+            union_ray(ctx[k], chosen[k * kc + r], u_point[k * kc + r], inv_k, mis ? kf : 0.0f, emitter(j));
+          if (mis) resolved[j] += bsdf_samples(ctx[k], *samplers[j], traced);
+        }
+        for (int l = 0; l < pending; ++l)
+          finish(light[l], at[l], lights.sample(light[l], x[l], normal[l], uv[l]), weight[l]);
+      };
+      union_part();
       continue;
     }
     if (n == 0) continue;
@@ -552,8 +569,6 @@ void DirectLighting::shadow_rays(std::span<const ShadingPoint> points, std::span
       const bool lanes = triangle || (sphere && lights.options().spheres == SphereSampling::SolidAngle);
       const TriangleSampling density = lights.options().triangles;
       const glm::vec4 reach = triangle ? detail::auto_reach(*triangle) : glm::vec4(0.0f);
-      const auto index = static_cast<std::uint32_t>(i);
-      const std::uint32_t same[kLanes] = {index, index, index, index};
       glm::vec3 x[kLanes], normal[kLanes];
       glm::vec2 u[kLanes];
       TriangleSampling kind[kLanes];
@@ -591,7 +606,7 @@ void DirectLighting::shadow_rays(std::span<const ShadingPoint> points, std::span
             detail::sample_triangle4(*triangle, kind, x, u, drawn);
           else
             detail::sample_solid_angle4(*sphere, x, u, drawn);
-          finish4(same, at, detail::gather4(x), detail::gather4(normal), drawn, detail::splat4(1.0f));
+          finish4(i, at, detail::gather4(x), detail::gather4(normal), drawn, nullptr);
           pending = 0;
         }
       }

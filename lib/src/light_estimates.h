@@ -39,13 +39,15 @@ inline V4 unoccluded4(const LightSample4& s, const V4& f, f4 cos_theta, m4& live
   return value;
 }
 
-// f toward a lane's direction wi, for unoccluded4: `constant` (the Bsdf's constant(), or 1/pi
-// without one; null where f varies), else the Bsdf's eval where the lane is live, else 0 (its
-// value is not read). Asked once per point, not per lane: constant() is a virtual call.
-inline glm::vec3 lane_f(const glm::vec3* constant, const LightSampleContext& ctx,
-                        const glm::vec3& wi, bool live) {
-  if (constant) return *constant;
-  return live ? ctx.bsdf->eval(ctx.n, wi, ctx.wo) : glm::vec3(0.0f);
+// f toward lane l's direction of wi, for unoccluded4: `constant` (the Bsdf's constant(), or 1/pi
+// without one) unless f `varies`, else the Bsdf's eval where the lane is live, else 0 (its value
+// is not read). constant() is asked once per point, not per lane: it is a virtual call. (A flag
+// and a value, not a pointer or an optional: either made the per-light loop 1.07x the
+// instructions.)
+inline glm::vec3 lane_f(bool varies, const glm::vec3& constant, const LightSampleContext& ctx,
+                        const V4& wi, int l, bool live) {
+  if (!varies) return constant;
+  return live ? ctx.bsdf->eval(ctx.n, lane(wi, l), ctx.wo) : glm::vec3(0.0f);
 }
 
 // The alpha weights of `estimate` (or of `center`, if that is the strategy) for the luminaires

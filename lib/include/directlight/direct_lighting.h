@@ -146,14 +146,14 @@ class DL_API DirectLighting {
                   ShadowRay& out, float strategy) const;
   // The shadow rays of one estimate, each handed to emit(write), write(ShadowRay&) filling one
   // in the emitter's place and returning whether it carries anything; returns the BSDF samples'
-  // part. sun_rays: the sun's part of sun+union (constant_f: the point's Bsdf::constant(), null
-  // where f varies; drawn: its set of points, null to draw them); union_ray: the ray of one
-  // union choice.
+  // part. sun_rays: the sun's part of sun+union (f: the point's Bsdf::constant() unless
+  // f_varies; drawn: its set of points, null to draw them); union_ray: the ray of one union
+  // choice.
   template <typename Emit>
   glm::vec3 generate(const ShadingPoint& sp, Sampler& sampler, std::uint64_t& traced,
                      Emit&& emit) const;
   template <typename Emit>
-  void sun_rays(const LightSampleContext& ctx, const glm::vec3* constant_f, Sampler& sampler,
+  void sun_rays(const LightSampleContext& ctx, bool f_varies, glm::vec3 f, Sampler& sampler,
                 const glm::vec2* drawn, bool glossy_point, bool mis, Emit&& emit) const;
   template <typename Emit>
   void union_ray(const LightSampleContext& ctx, const SampledLight& c, glm::vec2 u, float inv_k,
