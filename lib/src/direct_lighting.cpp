@@ -441,8 +441,8 @@ void DirectLighting::shadow_rays(std::span<const ShadingPoint> points, std::span
     };
     constexpr int kLanes = detail::kWidth;  // sample_triangle4's and sample_solid_angle4's
     // finish(light[l], at[l], s's lane l, weight[l]) for the four lanes: the same rays to the bit.
-    // Per-light's call passes one luminaire and no weight (std::nullptr_t): its loop kept them
-    // out of registers and memory (1.04x its instructions otherwise).
+    // Per-light's call passes one luminaire and no weight (std::nullptr_t), which its loop need
+    // not keep (with them: 1.01x its instructions).
     const auto finish4 = [&](const auto& light, const std::uint32_t (&at)[kLanes], const detail::V4& p,
                              const detail::V4& normals, const detail::LightSample4& s,
                              const auto& weight) __attribute__((always_inline)) {
@@ -458,10 +458,7 @@ void DirectLighting::shadow_rays(std::span<const ShadingPoint> points, std::span
       glm::vec3 f[kLanes];
       for (int l = 0; l < kLanes; ++l) {
         const std::size_t k = at[l] - j0;
-        if (!varies_at[k])
-          f[l] = f_at[k];
-        else
-          f[l] = live[l] ? ctx[k].bsdf->eval(ctx[k].n, detail::lane(s.wi, l), ctx[k].wo) : glm::vec3(0.0f);
+        f[l] = detail::lane_f(varies_at[k], f_at[k], ctx[k], s.wi, l, live[l]);
       }
       detail::V4 value = detail::unoccluded4(s, detail::gather4(f), cos_theta, live);
       if constexpr (!kOne) value = value * weight;
@@ -483,7 +480,7 @@ void DirectLighting::shadow_rays(std::span<const ShadingPoint> points, std::span
       }
     };
     if (choices) {
-      // Out of line: inlined, it cost the per-light loop below registers (1.01x its instructions).
+      // Out of line: inlined, it cost the per-light loop below registers (1.03x its instructions).
       const auto union_part = [&]() __attribute__((noinline)) {
         // ... and its last: the union's rays (weighed as generate() weighs them), the BSDF samples.
         // (Every point of the chunk takes this path.)

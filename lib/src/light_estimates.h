@@ -42,8 +42,7 @@ inline V4 unoccluded4(const LightSample4& s, const V4& f, f4 cos_theta, m4& live
 // f toward lane l's direction of wi, for unoccluded4: `constant` (the Bsdf's constant(), or 1/pi
 // without one) unless f `varies`, else the Bsdf's eval where the lane is live, else 0 (its value
 // is not read). constant() is asked once per point, not per lane: it is a virtual call. (A flag
-// and a value, not a pointer or an optional: either made the per-light loop 1.07x the
-// instructions.)
+// and a value, not a pointer: with one, the per-light loop took 1.03x its instructions.)
 inline glm::vec3 lane_f(bool varies, const glm::vec3& constant, const LightSampleContext& ctx,
                         const V4& wi, int l, bool live) {
   if (!varies) return constant;
