@@ -40,15 +40,15 @@ float power_heuristic(float a, float b) {
   return a2 / (a2 + b2);
 }
 
-// Where MIS draws BSDF samples: at points whose reflection has a glossy lobe, or may have one
-// (a Bsdf without a bound). A Lambertian point is light-sampled alone: its BSDF samples would
-// carry weights near 0 there (the light densities are far sharper than the cosine) at the cost of
-// a ray each. Decided per point, so that both strategies of a point weigh each other.
 // f where it is the same toward every direction (Bsdf::constant()), 1/pi without a Bsdf.
 std::optional<glm::vec3> constant_f(const LightSampleContext& ctx) {
   return ctx.bsdf ? ctx.bsdf->constant() : glm::vec3(1.0f / detail::kPi);
 }
 
+// Where MIS draws BSDF samples: at points whose reflection has a glossy lobe, or may have one
+// (a Bsdf without a bound). A Lambertian point is light-sampled alone: its BSDF samples would
+// carry weights near 0 there (the light densities are far sharper than the cosine) at the cost of
+// a ray each. Decided per point, so that both strategies of a point weigh each other.
 bool glossy(const LightSampleContext& ctx) {
   if (!ctx.bsdf) return false;  // Lambertian of albedo 1
   const std::optional<ReflectionBound> b = ctx.bsdf->bound();
